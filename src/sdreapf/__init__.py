@@ -1,0 +1,60 @@
+"""sdreapf: SDRE regulation of robot teams with APF collision avoidance in the state weight.
+
+The loop, layer by layer (each imports only the ones before it)::
+
+    riccati (CARE + checks)  <-  models (Plant, SDCModel)  <-  weights (Q(x) with the APF term)
+      <-  controllers (SDREController)  <-  simulation (simulate -> SimulationResult)
+      <-  scenario (TOML -> BuiltScenario)  <-  cli, plotting, results
+
+A minimal library use::
+
+    from sdreapf import load_scenario, build, simulate
+    built = build(load_scenario("paper-uav"))
+    result = simulate(built.agents, built.config)
+    result.status, result.distances.min()
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .controllers import ControlStep, FailurePolicy, SDREController
+from .errors import ConfigError, InputError, ModelError, RiccatiError, RiccatiFailure, SdreapfError
+from .integrators import Integrator
+from .models.base import Plant, SDCModel, StateGroup
+from .riccati import CareSolver, RiccatiChecks, RiccatiResult, ScipyCareSolver, solve_care
+from .scenario import BuiltScenario, Scenario, build, load_scenario
+from .simulation import Agent, RunStatus, SimulationConfig, SimulationResult, simulate
+from .weights import AvoidanceLaw, StateWeight
+
+__all__ = [
+    "Agent",
+    "AvoidanceLaw",
+    "BuiltScenario",
+    "CareSolver",
+    "ConfigError",
+    "ControlStep",
+    "FailurePolicy",
+    "InputError",
+    "Integrator",
+    "ModelError",
+    "Plant",
+    "RiccatiChecks",
+    "RiccatiError",
+    "RiccatiFailure",
+    "RiccatiResult",
+    "RunStatus",
+    "SDCModel",
+    "SDREController",
+    "Scenario",
+    "ScipyCareSolver",
+    "SdreapfError",
+    "SimulationConfig",
+    "SimulationResult",
+    "StateGroup",
+    "StateWeight",
+    "build",
+    "load_scenario",
+    "simulate",
+    "solve_care",
+]

@@ -1,0 +1,146 @@
+"""The ``sdreapf`` command line: a thin shell over the library.
+
+Errors a user can cause (bad scenario, bad option, unreadable file, unwritable folder) print one
+line on stderr and exit with code 2. A run that ends early still writes its results; its exit
+code says how it ended: 0 completed (a collision is a result, not an error), 1 diverged or
+Riccati failure, 130 interrupted (SIGINT or SIGTERM).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from .errors import SdreapfError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="SDRE control of robot teams with APF collision avoidance.")
+err_console = Console(stderr=True, highlight=False)
+out_console = Console(highlight=False, soft_wrap=True)
+
+EXIT_USAGE = 2
+EXIT_FAILED_RUN = 1
+EXIT_INTERRUPTED = 130
+
+
+def _fail(message: str) -> typer.Exit:
+    err_console.print(f"error: {message}", markup=False, soft_wrap=True)
+    return typer.Exit(EXIT_USAGE)
+
+
+@app.command("list")
+def list_scenarios() -> None:
+    """List the scenarios shipped with sdreapf."""
+    from .scenario import builtin_scenarios
+
+    for name, description in builtin_scenarios().items():
+        out_console.print(f"{name:32s} {description}", markup=False)
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="Built-in scenario name (see `sdreapf list`) or a .toml file.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder (created).")] = Path("results"),
+    set_: Annotated[list[str] | None, typer.Option("--set", help="Override a key: --set avoidance.power=5 (repeatable).")] = None,
+    plot: Annotated[bool, typer.Option("--plot/--no-plot", help="Draw the figures after the run.")] = True,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar (only on a terminal).")] = True,
+) -> None:
+    """Run a scenario and write summary.json, timeseries.csv, scenario.toml and figures to OUT."""
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
+    try:
+        spec = load_scenario(scenario, set_ or [])
+        _check_writable(out)
+    except SdreapfError as err:
+        raise _fail(str(err)) from None
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        show = progress and err_console.is_terminal
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, disable=not show, transient=True) as bar:
+            task = bar.add_task(f"{spec.name}", total=1.0)
+            outcome = run_scenario(spec, out, progress=lambda f: bar.update(task, completed=f))
+    except SdreapfError as err:
+        raise _fail(str(err)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    _print_summary(outcome.summary, out)
+    if plot and outcome.result.n_samples > 1:
+        _plot_folder(out)
+    status = outcome.summary["status"]
+    if status == "interrupted":
+        raise typer.Exit(EXIT_INTERRUPTED)
+    if status in ("diverged", "riccati_failure"):
+        raise typer.Exit(EXIT_FAILED_RUN)
+
+
+def _check_writable(out: Path) -> None:
+    from .errors import InputError
+
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError("--out", str(out), f"{probe} is not a folder")
+    import os
+
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError("--out", str(out), f"{probe} is not writable")
+
+
+def _print_summary(summary: dict[str, object], out: Path) -> None:
+    s = summary
+    lines = [f"{s['scenario']}: {s['status']} ({s['message']})"]
+    if s.get("min_distance_m") is not None:
+        verdict = "COLLISION" if s["collision"] else "no collision"
+        lines.append(f"  min distance {s['min_distance_m']:.4f} m at t = {s['t_min_distance_s']:.3f} s; threshold {s['collision_threshold_m']:g} m: {verdict}")
+    for name, a in s["agents"].items():  # type: ignore[attr-defined]
+        settle = "never" if a["settling_time_s"] is None else f"{a['settling_time_s']:.3f} s"
+        lines.append(f"  {name}: final error {a['final_error']:.3g}, position error {a['final_position_error_m']:.3g} m, settling {settle}, effort {a['control_effort']:.4g}")
+    r = s["riccati"]
+    lines.append(f"  Riccati: {r['solves']} solves, {r['failures']} failures, max residual {r['max_residual']:.2g}")  # type: ignore[index]
+    lines.append(f"  {s['samples']} samples in {s['wall_time_s']:.2f} s wall (real-time factor {s['real_time_factor'] or 0:.2f}); results in {out}")
+    for line in lines:
+        out_console.print(line, markup=False)
+
+
+def _plot_folder(folder: Path) -> list[Path]:
+    from .plotting import save_figures
+    from .results import load_results
+
+    return save_figures(load_results(folder), folder)
+
+
+@app.command()
+def plot(folder: Annotated[Path, typer.Argument(help="A results folder written by `sdreapf run`.")]) -> None:
+    """Draw the figures of a results folder (PNG and PDF next to the data)."""
+    needed = [folder / n for n in ("summary.json", "timeseries.csv", "scenario.toml")]
+    missing = [p.name for p in needed if not p.is_file()]
+    if missing:
+        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
+    try:
+        written = _plot_folder(folder)
+    except (OSError, ValueError, KeyError) as err:
+        raise _fail(f"cannot plot {folder}: {err}") from None
+    for path in written:
+        if path.suffix == ".png":
+            out_console.print(str(path), markup=False)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script; ``argv`` defaults to ``sys.argv[1:]``."""
+    try:
+        app(args=argv, prog_name="sdreapf", standalone_mode=True)
+    except KeyboardInterrupt:
+        err_console.print("interrupted", markup=False)
+        sys.exit(EXIT_INTERRUPTED)

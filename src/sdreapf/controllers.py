@@ -1,0 +1,119 @@
+r"""The SDRE regulator of one agent.
+
+At every control sample, with error :math:`e = x - x_g` and the distance :math:`d` to the nearest
+other agent,
+
+.. math::
+
+    K = \mathrm{CARE}(A(x), B(x), Q(x; d), R), \qquad
+    u = u_{ff}(x) - R^{-1} B(x)^\top K\, e .
+
+The controller sees only its own state and the distance; it keeps no time. What happens when a
+solve is rejected is the :class:`FailurePolicy`.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError, RiccatiError
+from .models.base import Array, SDCModel, dimensions
+from .riccati import CareSolver, RiccatiResult, ScipyCareSolver, check_weights
+from .weights import StateWeight
+
+
+class FailurePolicy(enum.Enum):
+    """What to do when a Riccati solve fails or is rejected."""
+
+    STOP = "stop"
+    """End the run with status ``riccati_failure``, keeping what was computed."""
+    HOLD = "hold"
+    """Apply the last accepted gain to the current error (counted); stop if there is none."""
+
+
+@dataclass(frozen=True, slots=True)
+class ControlStep:
+    """One control sample: the input and what produced it."""
+
+    u: Array
+    q: float
+    floor_active: bool
+    cap_active: bool
+    riccati: RiccatiResult | None
+    """The accepted solve, or None when the last good gain was held."""
+    failure: RiccatiError | None
+    """The rejected solve behind a held gain, else None."""
+
+
+class SDREController:
+    """SDRE regulator of one agent toward a fixed goal.
+
+    Parameters
+    ----------
+    model
+        The SDC design model (what the controller believes).
+    goal
+        Goal state x_g, (n,).
+    weight
+        State weight Q(x; d).
+    R
+        Input weight, (m, m) symmetric PD, or (m,) for a diagonal.
+    solver
+        CARE solver instance owned by this controller (it may keep a warm start).
+    failure_policy
+        What to do with a rejected solve.
+    """
+
+    def __init__(
+        self,
+        model: SDCModel,
+        goal: Array,
+        weight: StateWeight,
+        R: Array,
+        *,
+        solver: CareSolver | None = None,
+        failure_policy: FailurePolicy = FailurePolicy.STOP,
+    ) -> None:
+        n, m = dimensions(model)
+        goal = np.asarray(goal, dtype=np.float64)
+        if goal.shape != (n,) or not np.all(np.isfinite(goal)):
+            raise InputError("goal", goal.tolist(), f"must be {n} finite numbers")
+        R = np.asarray(R, dtype=np.float64)
+        if R.ndim == 1:
+            R = np.diag(R)
+        if R.shape != (m, m):
+            raise InputError("R", R.tolist(), f"must be ({m}, {m}) or {m} diagonal entries")
+        check_weights(weight.Q0, R, field="weights")
+        if weight.n != n:
+            raise InputError("weight", weight.n, f"Q has size {weight.n}, model has {n} states")
+        self.model = model
+        self.goal = goal
+        self.weight = weight
+        self.R = R
+        self.solver = solver if solver is not None else ScipyCareSolver()
+        self.failure_policy = failure_policy
+        self._last_gain: Array | None = None
+
+    def reset(self) -> None:
+        """Forget the held gain and the solver's warm start."""
+        self._last_gain = None
+        self.solver.reset()
+
+    def step(self, x: Array, nearest_distance_m: float) -> ControlStep:
+        """Compute the control at state x; raises RiccatiError if the policy cannot absorb a failure."""
+        sample = self.weight(nearest_distance_m)
+        e = x - self.goal
+        B = self.model.B(x)
+        try:
+            result = self.solver.solve(self.model.A(x), B, sample.Q, self.R)
+        except RiccatiError as err:
+            if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
+                u = self.model.feedforward(x) - self._last_gain @ e
+                return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, None, err)
+            raise
+        self._last_gain = result.gain
+        u = self.model.feedforward(x) - result.gain @ e
+        return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, result, None)

@@ -1,0 +1,1 @@
+"""Robot models: the interface (:mod:`.base`) and the bundled robots."""

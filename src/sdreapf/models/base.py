@@ -1,0 +1,120 @@
+r"""The model interface a user implements to put a robot into the SDRE + APF loop.
+
+Two roles are kept apart, so that robustness studies can simulate one model and design with
+another:
+
+* a :class:`Plant` is what is simulated: :math:`\dot x = f(x, u)`;
+* an :class:`SDCModel` is what the controller believes: the state-dependent coefficient form
+
+  .. math::
+
+      f(x, u_{ff}(x) + u) = A(x)\,x + B(x)\,u ,
+
+  where :math:`u_{ff}(x)` is a feed-forward (e.g. gravity compensation) that makes the goal an
+  equilibrium. An SDC model is also a plant (its own ``f``), so the paper's set-up, where the
+  design model is simulated, needs one object.
+
+Conventions: SI units and radians; a state is a 1-D float64 array of shape ``(n,)``, an input
+``(m,)``; the collision point ``h(x)`` is a position in the world frame, shape ``(dim,)`` with
+dim = 2 (planar) or 3, in metres. The controller regulates the error ``e = x - x_goal`` with
+``A(x)``; this is exact when ``A(x) x_goal = 0``, which holds for goals at rest when the SDC
+columns of the configuration states are zero (both bundled models), and is the usual SDRE
+approximation otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class StateGroup:
+    """A named slice of the state for plots and summaries (e.g. position, unit ``m``)."""
+
+    name: str
+    indices: tuple[int, ...]
+    unit: str
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What is simulated.
+
+    Attributes
+    ----------
+    state_names, input_names
+        One name per state and input entry; their lengths are n and m.
+    state_groups
+        Named groups of states for plots (position, attitude, ...).
+    """
+
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    state_groups: tuple[StateGroup, ...]
+
+    def f(self, x: Array, u: Array) -> Array:
+        """Return the state derivative, shape (n,)."""
+        ...
+
+    def collision_point(self, x: Array) -> Array:
+        """Return the point h(x) used for inter-agent distances, shape (dim,), metres."""
+        ...
+
+
+@runtime_checkable
+class SDCModel(Plant, Protocol):
+    """What the controller believes: A(x), B(x) and a feed-forward, consistent with ``f``."""
+
+    def A(self, x: Array) -> Array:
+        """Return the SDC state matrix, shape (n, n)."""
+        ...
+
+    def B(self, x: Array) -> Array:
+        """Return the SDC input matrix, shape (n, m)."""
+        ...
+
+    def feedforward(self, x: Array) -> Array:
+        """Return u_ff(x), shape (m,), with f(x, u_ff(x) + u) = A(x) x + B(x) u."""
+        ...
+
+
+def dimensions(model: Plant) -> tuple[int, int]:
+    """Return (n, m), the state and input dimensions of a model."""
+    return len(model.state_names), len(model.input_names)
+
+
+def christoffel_coriolis(dM: Array, qd: Array) -> Array:
+    r"""Coriolis matrix from the partial derivatives of a mass matrix (Christoffel symbols).
+
+    .. math::
+
+        C_{ij} = \sum_k \tfrac12\left(\frac{\partial M_{ij}}{\partial q_k}
+                 + \frac{\partial M_{ik}}{\partial q_j} - \frac{\partial M_{jk}}{\partial q_i}\right)
+                 \dot q_k
+
+    With this choice :math:`\dot M - 2C` is skew-symmetric.
+
+    Parameters
+    ----------
+    dM
+        ``dM[k] = dM/dq_k``, shape (n, n, n).
+    qd
+        Generalized velocities, shape (n,).
+    """
+    dM_qd = np.tensordot(qd, dM, axes=(0, 0))  # sum_k dM_ij/dq_k qd_k
+    # term2_ij = sum_k dM_ik/dq_j qd_k ; term3_ij = sum_k dM_jk/dq_i qd_k
+    term2 = np.einsum("jik,k->ij", dM, qd)
+    return 0.5 * (dM_qd + term2 - term2.T)
+
+
+def check_sdc_identity(model: SDCModel, x: Array, u: Array) -> float:
+    """Return ``max |f(x, u_ff + u) - (A x + B u)|`` scaled by ``1 + max |f|`` (for tests)."""
+    lhs = model.f(x, model.feedforward(x) + u)
+    rhs = model.A(x) @ x + model.B(x) @ u
+    return float(np.max(np.abs(lhs - rhs)) / (1.0 + np.max(np.abs(lhs))))

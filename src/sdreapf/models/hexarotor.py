@@ -1,0 +1,277 @@
+r"""Fully actuated hexarotor with fixed tilted rotors (the paper's Section III-B).
+
+State (n = 12) and input (m = 6), SI units:
+
+.. math::
+
+    x = [\xi_1, \xi_2, \upsilon_1, \upsilon_2]
+      = [x, y, z, \phi, \theta, \psi, u, v, w, p, q, r], \qquad
+    u = [F_B, \tau_B] \in \mathbb{R}^6 ,
+
+with z up, :math:`R = R_z(\psi) R_y(\theta) R_x(\phi)` (body to world) and
+:math:`\dot\xi_2 = T(\xi_2)\,\upsilon_2`, :math:`T = W^{-1}`,
+:math:`W = [[1, 0, -s_\theta], [0, c_\phi, c_\theta s_\phi], [0, -s_\phi, c_\theta c_\phi]]`.
+
+Two plants, one design model:
+
+* :class:`HexarotorHover` is the paper's hover model and its SDC design model
+  (paper-notes section 3):
+
+  .. math::
+
+      \dot\xi_1 = R\upsilon_1,\quad \dot\xi_2 = T\upsilon_2,\quad
+      \dot\upsilon_1 = \tfrac1m (R F_B - m g e_3 - D\upsilon_1),\quad
+      \dot\upsilon_2 = J^{-1}(\tau_B - C(\xi_2, \dot\xi_2)\upsilon_2),
+
+  with :math:`J = W^\top I W` and :math:`C` its Christoffel Coriolis matrix. SDC blocks:
+  ``A[0:3, 6:9] = R``, ``A[3:6, 9:12] = T``, ``A[6:9, 6:9] = -D/m``, ``A[9:12, 9:12] = -J^{-1} C``;
+  ``B[6:9, 0:3] = R/m``, ``B[9:12, 3:6] = J^{-1}``. Gravity is cancelled by the feed-forward
+  :math:`F_{ff} = m g R^\top e_3` (the paper prints it with the wrong sign). The SDRE force acts
+  in the body frame through ``B``, so the paper's extra :math:`R^\top` is not applied.
+* :class:`HexarotorRigidBody` is the Newton-Euler rigid body (body velocity, body rates,
+  gyroscopic term): :math:`\dot\upsilon_1 = F_B/m - g R^\top e_3 - \upsilon_2\times\upsilon_1
+  - R^\top D R\,\upsilon_1/m`, :math:`\dot\upsilon_2 = I^{-1}(\tau_B - \upsilon_2 \times I\upsilon_2)`.
+  It agrees with the hover model at hover.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import final
+
+import numpy as np
+
+from ..errors import InputError
+from .base import Array, StateGroup, christoffel_coriolis
+
+STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+INPUT_NAMES = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
+STATE_GROUPS = (
+    StateGroup("position", (0, 1, 2), "m"),
+    StateGroup("attitude", (3, 4, 5), "rad"),
+    StateGroup("velocity", (6, 7, 8), "m/s"),
+    StateGroup("body rate", (9, 10, 11), "rad/s"),
+)
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise InputError(name, value, "must be a finite number > 0")
+
+
+@dataclass(frozen=True, slots=True)
+class HexarotorParams:
+    """Physical parameters of a tilted-rotor hexarotor. Defaults are the paper's values.
+
+    ==========================  ==================  =====================================
+    attribute                   unit                source
+    ==========================  ==================  =====================================
+    mass_kg                     kg                  paper: 1.2
+    drag_kg_per_s               kg/s (x, y, z)      paper: 0.25 each
+    inertia_kg_m2               kg m^2 (xx, yy, zz) paper: 7e-3, 7.3e-3, 3.3e-3
+    arm_length_m                m                   paper: 0.2
+    propeller_radius_m          m                   paper: 0.125
+    gravity_m_s2                m/s^2               9.81
+    tilt_deg                    deg                 assumption: 20 (alternating cant)
+    yaw_moment_coefficient_m    m                   assumption: 0.02 (drag torque / thrust)
+    ==========================  ==================  =====================================
+    """
+
+    mass_kg: float = 1.2
+    drag_kg_per_s: tuple[float, float, float] = (0.25, 0.25, 0.25)
+    inertia_kg_m2: tuple[float, float, float] = (7e-3, 7.3e-3, 3.3e-3)
+    arm_length_m: float = 0.2
+    propeller_radius_m: float = 0.125
+    gravity_m_s2: float = 9.81
+    tilt_deg: float = 20.0
+    yaw_moment_coefficient_m: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("mass_kg", "arm_length_m", "propeller_radius_m", "gravity_m_s2", "yaw_moment_coefficient_m"):
+            _positive(name, getattr(self, name))
+        for name in ("drag_kg_per_s", "inertia_kg_m2"):
+            values = getattr(self, name)
+            if len(values) != 3:
+                raise InputError(name, values, "must have 3 entries")
+            for i, v in enumerate(values):
+                if name == "drag_kg_per_s":
+                    if not (math.isfinite(v) and v >= 0):
+                        raise InputError(f"{name}[{i}]", v, "must be finite and >= 0")
+                else:
+                    _positive(f"{name}[{i}]", v)
+        if not (math.isfinite(self.tilt_deg) and 0 < self.tilt_deg < 90):
+            raise InputError("tilt_deg", self.tilt_deg, "must be in (0, 90) degrees")
+
+    @property
+    def collision_radius_m(self) -> float:
+        """Radius of the sphere that contains the vehicle: arm plus propeller radius."""
+        return self.arm_length_m + self.propeller_radius_m
+
+
+def rotation_zyx(eta: Array) -> Array:
+    """Body-to-world rotation R = Rz(psi) Ry(theta) Rx(phi), shape (3, 3)."""
+    cph, sph = math.cos(eta[0]), math.sin(eta[0])
+    cth, sth = math.cos(eta[1]), math.sin(eta[1])
+    cps, sps = math.cos(eta[2]), math.sin(eta[2])
+    return np.array(
+        [
+            [cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph],
+            [sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph],
+            [-sth, cth * sph, cth * cph],
+        ]
+    )
+
+
+def euler_rate_map(eta: Array) -> tuple[Array, Array]:
+    """Return (W, T) with body rates = W(eta) eta_dot and eta_dot = T(eta) body rates.
+
+    Singular at theta = +-90 deg.
+    """
+    cph, sph = math.cos(eta[0]), math.sin(eta[0])
+    cth, sth = math.cos(eta[1]), math.sin(eta[1])
+    W = np.array([[1.0, 0.0, -sth], [0.0, cph, cth * sph], [0.0, -sph, cth * cph]])
+    T = np.array([[1.0, sph * sth / cth, cph * sth / cth], [0.0, cph, -sph], [0.0, sph / cth, cph / cth]])
+    return W, T
+
+
+def euler_inertia(eta: Array, inertia: Array) -> tuple[Array, Array]:
+    """Return J(eta) = W' I W, shape (3, 3), and dJ/deta, shape (3, 3, 3)."""
+    cph, sph = math.cos(eta[0]), math.sin(eta[0])
+    cth, sth = math.cos(eta[1]), math.sin(eta[1])
+    W, _ = euler_rate_map(eta)
+    dW = np.zeros((3, 3, 3))
+    dW[0] = [[0.0, 0.0, 0.0], [0.0, -sph, cth * cph], [0.0, -cph, -cth * sph]]
+    dW[1] = [[0.0, 0.0, -cth], [0.0, 0.0, -sth * sph], [0.0, 0.0, -sth * cph]]
+    IW = inertia[:, None] * W
+    J = W.T @ IW
+    dJ = np.empty((3, 3, 3))
+    for k in range(3):
+        half = dW[k].T @ IW
+        dJ[k] = half + half.T
+    return J, dJ
+
+
+@final
+@dataclass(frozen=True)
+class HexarotorHover:
+    """The paper's hover model: SDC design model and, in the paper's simulations, the plant."""
+
+    params: HexarotorParams = field(default_factory=HexarotorParams)
+    state_names: tuple[str, ...] = STATE_NAMES
+    input_names: tuple[str, ...] = INPUT_NAMES
+    state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
+        object.__setattr__(self, "_drag", np.array(self.params.drag_kg_per_s, dtype=float))
+
+    def _rotational(self, x: Array) -> tuple[Array, Array, Array]:
+        eta, omega = x[3:6], x[9:12]
+        _, T = euler_rate_map(eta)
+        J, dJ = euler_inertia(eta, self._inertia)  # type: ignore[attr-defined]
+        C = christoffel_coriolis(dJ, T @ omega)
+        J_inv = np.linalg.inv(J)
+        return T, J_inv, C
+
+    def A(self, x: Array) -> Array:
+        """SDC state matrix, (12, 12)."""
+        T, J_inv, C = self._rotational(x)
+        A = np.zeros((12, 12))
+        A[0:3, 6:9] = rotation_zyx(x[3:6])
+        A[3:6, 9:12] = T
+        A[6:9, 6:9] = np.diag(-self._drag / self.params.mass_kg)  # type: ignore[attr-defined]
+        A[9:12, 9:12] = -J_inv @ C
+        return A
+
+    def B(self, x: Array) -> Array:
+        """SDC input matrix, (12, 6)."""
+        _, J_inv, _ = self._rotational(x)
+        B = np.zeros((12, 6))
+        B[6:9, 0:3] = rotation_zyx(x[3:6]) / self.params.mass_kg
+        B[9:12, 3:6] = J_inv
+        return B
+
+    def feedforward(self, x: Array) -> Array:
+        """Gravity compensation u_ff = [m g R' e3, 0], (6,)."""
+        u_ff = np.zeros(6)
+        u_ff[0:3] = self.params.mass_kg * self.params.gravity_m_s2 * rotation_zyx(x[3:6])[2, :]
+        return u_ff
+
+    def f(self, x: Array, u: Array) -> Array:
+        """Hover-model dynamics, (12,)."""
+        xdot = self.A(x) @ x + self.B(x) @ u
+        xdot[8] -= self.params.gravity_m_s2
+        return xdot
+
+    def collision_point(self, x: Array) -> Array:
+        """Centre of mass, (3,), m."""
+        return x[0:3]
+
+
+@final
+@dataclass(frozen=True)
+class HexarotorRigidBody:
+    """Newton-Euler rigid-body plant with body-frame velocity and body rates."""
+
+    params: HexarotorParams = field(default_factory=HexarotorParams)
+    state_names: tuple[str, ...] = STATE_NAMES
+    input_names: tuple[str, ...] = INPUT_NAMES
+    state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
+        object.__setattr__(self, "_drag", np.diag(self.params.drag_kg_per_s))
+
+    def f(self, x: Array, u: Array) -> Array:
+        """Rigid-body dynamics, (12,)."""
+        m, g = self.params.mass_kg, self.params.gravity_m_s2
+        R = rotation_zyx(x[3:6])
+        _, T = euler_rate_map(x[3:6])
+        v, omega = x[6:9], x[9:12]
+        inertia = self._inertia  # type: ignore[attr-defined]
+        xdot = np.empty(12)
+        xdot[0:3] = R @ v
+        xdot[3:6] = T @ omega
+        xdot[6:9] = u[0:3] / m - g * R[2, :] - np.cross(omega, v) - R.T @ self._drag @ R @ v / m  # type: ignore[attr-defined]
+        xdot[9:12] = (u[3:6] - np.cross(omega, inertia * omega)) / inertia
+        return xdot
+
+    def collision_point(self, x: Array) -> Array:
+        """Centre of mass, (3,), m."""
+        return x[0:3]
+
+
+@final
+@dataclass(frozen=True)
+class RotorAllocation:
+    r"""Fixed-tilt star allocation: rotor thrusts :math:`f \in \mathbb{R}^6` (N) to the wrench.
+
+    **Assumption** (not in the paper): arms at 60 deg spacing starting on +x, rotor i canted by
+    :math:`(-1)^i\alpha` about its arm, spinning with sign :math:`(-1)^i`, yaw drag torque
+    :math:`\kappa f_i` along the thrust axis. Then :math:`[F_B; \tau_B] = M_{alloc} f` with
+    column i equal to :math:`[n_i; r_i \times n_i + \sigma_i \kappa n_i]`.
+    """
+
+    params: HexarotorParams = field(default_factory=HexarotorParams)
+    output_names: tuple[str, ...] = tuple(f"thrust_{i + 1}" for i in range(6))
+
+    def __post_init__(self) -> None:
+        p = self.params
+        alpha = math.radians(p.tilt_deg)
+        M = np.zeros((6, 6))
+        for i in range(6):
+            angle = i * math.pi / 3
+            cant = alpha if i % 2 == 0 else -alpha
+            spin = 1.0 if i % 2 == 0 else -1.0
+            n_i = np.array([math.sin(cant) * math.sin(angle), -math.sin(cant) * math.cos(angle), math.cos(cant)])
+            r_i = p.arm_length_m * np.array([math.cos(angle), math.sin(angle), 0.0])
+            M[0:3, i] = n_i
+            M[3:6, i] = np.cross(r_i, n_i) + spin * p.yaw_moment_coefficient_m * n_i
+        object.__setattr__(self, "matrix", M)
+        object.__setattr__(self, "_inverse", np.linalg.inv(M))
+
+    def __call__(self, x: Array, u: Array) -> Array:
+        """Per-rotor thrusts (N) that produce the wrench u = [F_B, tau_B]; negative = infeasible."""
+        return self._inverse @ u  # type: ignore[attr-defined, no-any-return]

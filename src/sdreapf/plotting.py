@@ -1,0 +1,165 @@
+"""Figures of a results folder (the paper's Figs. 5-9 equivalents), drawn from the files alone.
+
+Every function takes a :class:`sdreapf.results.LoadedRun` and returns a matplotlib Figure; no
+plotting happens inside the algorithms. :func:`save_figures` writes PNG (for viewing) and PDF
+(vector, for papers) of each.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from .results import LoadedRun  # noqa: E402
+
+STYLE = {
+    "figure.dpi": 110,
+    "savefig.dpi": 200,
+    "font.size": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.fontsize": 8,
+    "legend.frameon": False,
+}
+COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _groups(run: LoadedRun, agent: str) -> list[dict[str, object]]:
+    return list(run.summary["agents"][agent]["state_groups"])
+
+
+def _group_figure(run: LoadedRun, group: str, title: str) -> Figure | None:
+    agents = run.agent_names()
+    specs = [next((g for g in _groups(run, a) if g["name"] == group), None) for a in agents]
+    if all(s is None for s in specs):
+        return None
+    t = run.columns["t"]
+    width = max(len(s["states"]) for s in specs if s is not None)  # type: ignore[arg-type]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(width, 1, figsize=(6.0, 1.7 * width + 0.4), sharex=True, squeeze=False)
+        for ai, (agent, spec) in enumerate(zip(agents, specs, strict=True)):
+            if spec is None:
+                continue
+            goal = run.summary["agents"][agent]["goal_state"]
+            for row, state in enumerate(spec["states"]):  # type: ignore[arg-type]
+                ax = axes[row, 0]
+                ax.plot(t, run.columns[f"{agent}.{state}"], color=COLORS[ai % len(COLORS)], label=agent)
+                if state in goal:
+                    ax.axhline(goal[state], color=COLORS[ai % len(COLORS)], ls=":", lw=0.8)
+                ax.set_ylabel(f"{state} [{spec['unit']}]")
+        axes[0, 0].legend(loc="best", ncols=len(agents))
+        axes[0, 0].set_title(title)
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.tight_layout()
+    return fig
+
+
+def positions_figure(run: LoadedRun) -> Figure | None:
+    """Position states vs time (paper Fig. 5); goals dotted."""
+    return _group_figure(run, "position", "Positions")
+
+
+def attitudes_figure(run: LoadedRun) -> Figure | None:
+    """Attitude states vs time (paper Fig. 6); goals dotted."""
+    return _group_figure(run, "attitude", "Attitudes")
+
+
+def paths_figure(run: LoadedRun) -> Figure:
+    """Collision-point paths with start (circle) and goal (cross) markers (paper Fig. 7)."""
+    agents = run.agent_names()
+    dim = len(run.series(f"{agents[0]}.point"))
+    with plt.rc_context(STYLE):
+        fig = plt.figure(figsize=(5.5, 4.5))
+        ax = fig.add_subplot(projection="3d") if dim == 3 else fig.add_subplot()
+        for ai, agent in enumerate(agents):
+            pts = np.column_stack([run.columns[f"{agent}.point.{k}"] for k in range(dim)])
+            goal = np.asarray(run.summary["agents"][agent]["goal_point"])
+            c = COLORS[ai % len(COLORS)]
+            ax.plot(*pts.T, color=c, label=agent)
+            ax.scatter(*pts[0], color=c, marker="o", s=30)
+            ax.scatter(*goal, color=c, marker="x", s=40)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        if dim == 3:
+            ax.set_zlabel("z [m]")  # type: ignore[attr-defined]
+        else:
+            ax.set_aspect("equal")
+        ax.set_title("Paths (o start, x goal)")
+        ax.legend(loc="upper left")
+        fig.tight_layout()
+    return fig
+
+
+def distance_figure(run: LoadedRun) -> Figure:
+    """Inter-agent distances with the collision threshold (paper Fig. 8)."""
+    t = run.columns["t"]
+    s = run.summary
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(6.0, 2.8))
+        for pair, d in run.series("d").items():
+            ax.plot(t, d, label=pair)
+        thr = s["collision_threshold_m"]
+        if thr > 0:
+            ax.axhline(thr, color="tab:red", ls="--", lw=1, label=f"collision threshold {thr:g} m")
+        if s.get("min_distance_m") is not None:
+            ax.plot([s["t_min_distance_s"]], [s["min_distance_m"]], "kv", ms=5, label=f"min {s['min_distance_m']:.3f} m at {s['t_min_distance_s']:.3f} s")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("distance [m]")
+        ax.set_ylim(bottom=0)
+        ax.set_title("Distance between collision points")
+        ax.legend(loc="best")
+        fig.tight_layout()
+    return fig
+
+
+def q_figure(run: LoadedRun) -> Figure:
+    """The APF scalar q(t) of every responsible agent (paper Fig. 9), log scale."""
+    t = run.columns["t"]
+    responsible = run.scenario.get("avoidance", {}).get("responsible", [])
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(6.0, 2.8))
+        for ai, agent in enumerate(run.agent_names()):
+            if agent in responsible:
+                ax.semilogy(t, run.columns[f"{agent}.q"], color=COLORS[ai % len(COLORS)], label=f"{agent} q(t)")
+        if not responsible:
+            ax.text(0.5, 0.5, "no responsible agent: no APF term", ha="center", va="center", transform=ax.transAxes)
+        ax.axhline(1.0, color="gray", ls=":", lw=0.8)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("q [-]")
+        ax.set_title("Collision-avoidance scalar q(d(t))")
+        if responsible:
+            ax.legend(loc="best")
+        fig.tight_layout()
+    return fig
+
+
+FIGURES = {
+    "positions": positions_figure,
+    "attitudes": attitudes_figure,
+    "paths": paths_figure,
+    "distance": distance_figure,
+    "q": q_figure,
+}
+
+
+def save_figures(run: LoadedRun, out_dir: Path, *, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    """Draw every applicable figure and save it as ``fig_<name>.<fmt>``; return the paths."""
+    written = []
+    for name, make in FIGURES.items():
+        fig = make(run)
+        if fig is None:
+            continue
+        for fmt in formats:
+            path = out_dir / f"fig_{name}.{fmt}"
+            fig.savefig(path)
+            written.append(path)
+        plt.close(fig)
+    return written

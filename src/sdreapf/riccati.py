@@ -1,0 +1,297 @@
+r"""Continuous algebraic Riccati equation: solvers and the checks every solution must pass.
+
+The SDRE law needs, at every control step, the stabilizing solution :math:`K` of
+
+.. math::
+
+    A^\top K + K A - K B R^{-1} B^\top K + Q = 0,
+
+with :math:`A` (n, n), :math:`B` (n, m), :math:`Q = Q^\top \succeq 0` (n, n) and
+:math:`R = R^\top \succ 0` (m, m). The symbol :math:`K` follows the paper (elsewhere it is often
+called :math:`P` or :math:`X`); the state-feedback gain is :math:`G_K = R^{-1} B^\top K` (m, n)
+and the control is :math:`u = -G_K e`.
+
+A solution is accepted only if
+
+* the normalized residual
+  :math:`\|\mathcal{R}(K)\|_F / (\|Q\|_F + 2\|A\|_F\|K\|_F + \|K\|_F^2\|BR^{-1}B^\top\|_F)`
+  is at most ``residual_tol``;
+* :math:`K` is symmetric positive semidefinite;
+* the closed loop :math:`A - B G_K` has spectral abscissa below ``-stability_margin``.
+
+This module is pure numerics: it imports nothing else from sdreapf but its errors.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
+
+from .errors import InputError, RiccatiError, RiccatiFailure
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class RiccatiChecks:
+    """Acceptance thresholds applied to every Riccati solution.
+
+    Attributes
+    ----------
+    residual_tol
+        Largest accepted normalized residual (dimensionless).
+    stability_margin
+        Closed-loop eigenvalues must have real part below ``-stability_margin`` (1/s). Absolute,
+        not scaled by ``||A||``: a scaled margin wrongly rejects valid large problems.
+    psd_tol
+        ``K`` may have eigenvalues down to ``-psd_tol * ||K||_2`` and still count as PSD.
+    axis_tol
+        Hamiltonian eigenvalues with ``|Re| <= axis_tol * ||H||_2`` count as on the axis.
+    pbh_tol
+        Scale-aware PBH margin below which (A, B) counts as not stabilizable.
+    """
+
+    residual_tol: float = 1e-8
+    stability_margin: float = 1e-9
+    psd_tol: float = 1e-9
+    axis_tol: float = 1e-10
+    pbh_tol: float = 1e-10
+
+    def __post_init__(self) -> None:
+        for name in ("residual_tol", "psd_tol", "axis_tol", "pbh_tol"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(name, value, "must be a finite number > 0")
+        if not (np.isfinite(self.stability_margin) and self.stability_margin >= 0):
+            raise InputError("stability_margin", self.stability_margin, "must be finite and >= 0")
+
+
+@dataclass(frozen=True, slots=True)
+class RiccatiResult:
+    """An accepted solution of the CARE.
+
+    Attributes
+    ----------
+    K
+        Stabilizing solution, (n, n), symmetric PSD.
+    gain
+        State-feedback gain :math:`G_K = R^{-1} B^\\top K`, (m, n).
+    residual
+        Normalized residual (dimensionless).
+    spectral_abscissa
+        Largest real part of the eigenvalues of :math:`A - B G_K` (1/s), negative.
+    method
+        Name of the algorithm that produced it.
+    iterations
+        Iterations used by an iterative method (0 for direct ones).
+    """
+
+    K: Array
+    gain: Array
+    residual: float
+    spectral_abscissa: float
+    method: str
+    iterations: int = 0
+
+
+def as_float_matrix(name: str, value: object, shape: tuple[int, int] | None = None) -> Array:
+    """Cast ``value`` to a finite float64 2-D array, or raise :class:`RiccatiError`.
+
+    Casting first matters: SciPy's own CAREX data stores some weights as ``uint8``, whose negation
+    wraps around.
+    """
+    try:
+        M = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise RiccatiError(RiccatiFailure.BAD_SHAPE, f"{name} is not numeric: {exc}") from None
+    if M.ndim == 0:
+        M = M.reshape(1, 1)
+    if M.ndim != 2 or (shape is not None and M.shape != shape):
+        want = f"{shape}" if shape is not None else "2-D"
+        raise RiccatiError(RiccatiFailure.BAD_SHAPE, f"{name} has shape {M.shape}, expected {want}")
+    if not np.all(np.isfinite(M)):
+        raise RiccatiError(RiccatiFailure.NON_FINITE_INPUT, f"{name} contains NaN or inf")
+    return M
+
+
+def checked_problem(A: object, B: object, Q: object, R: object) -> tuple[Array, Array, Array, Array]:
+    """Cast and shape-check a CARE problem; R must be symmetric positive definite."""
+    A_ = as_float_matrix("A", A)
+    n = A_.shape[0]
+    if A_.shape != (n, n):
+        raise RiccatiError(RiccatiFailure.BAD_SHAPE, f"A has shape {A_.shape}, expected square")
+    B_ = as_float_matrix("B", B)
+    if B_.shape[0] != n:
+        raise RiccatiError(RiccatiFailure.BAD_SHAPE, f"B has shape {B_.shape}, expected ({n}, m)")
+    m = B_.shape[1]
+    Q_ = as_float_matrix("Q", Q, (n, n))
+    R_ = as_float_matrix("R", R, (m, m))
+    if not np.allclose(R_, R_.T, rtol=1e-12, atol=0.0):
+        raise RiccatiError(RiccatiFailure.R_NOT_POSITIVE_DEFINITE, "R is not symmetric")
+    try:
+        sla.cholesky(R_, lower=True)
+    except np.linalg.LinAlgError:
+        raise RiccatiError(RiccatiFailure.R_NOT_POSITIVE_DEFINITE, "Cholesky of R failed") from None
+    return A_, B_, Q_, R_
+
+
+def check_weights(Q: object, R: object, *, field: str = "", max_r_condition: float = 1e12) -> None:
+    """Validate user weights: Q symmetric PSD, R symmetric PD and well conditioned.
+
+    Raises :class:`InputError` naming ``field + "Q"`` or ``field + "R"``. Meant for weights a user
+    writes down (scenario files, model construction), not for benchmark matrices, whose published
+    Q is sometimes indefinite.
+    """
+    prefix = f"{field}." if field else ""
+    Qm = np.asarray(Q, dtype=np.float64)
+    Rm = np.asarray(R, dtype=np.float64)
+    for name, M in (("Q", Qm), ("R", Rm)):
+        if M.ndim != 2 or M.shape[0] != M.shape[1]:
+            raise InputError(prefix + name, M.shape, "must be a square matrix")
+        if not np.all(np.isfinite(M)):
+            raise InputError(prefix + name, M.tolist(), "must be finite")
+        if not np.allclose(M, M.T, rtol=1e-12, atol=1e-14):
+            raise InputError(prefix + name, M.tolist(), "must be symmetric")
+    q_eigs = np.linalg.eigvalsh(Qm) if Qm.size else np.zeros(0)
+    q_scale = max(float(np.max(np.abs(q_eigs), initial=0.0)), 1e-300)
+    if q_eigs.size and q_eigs.min() < -1e-10 * q_scale:
+        raise InputError(prefix + "Q", Qm.tolist(), f"must be positive semidefinite (eigenvalue {q_eigs.min():.3g})")
+    r_eigs = np.linalg.eigvalsh(Rm)
+    if r_eigs.min() <= 0:
+        raise InputError(prefix + "R", Rm.tolist(), f"must be positive definite (eigenvalue {r_eigs.min():.3g})")
+    if r_eigs.max() / r_eigs.min() > max_r_condition:
+        raise InputError(prefix + "R", Rm.tolist(), f"condition number {r_eigs.max() / r_eigs.min():.3g} exceeds {max_r_condition:.3g}")
+
+
+def normalized_residual(A: Array, B: Array, Q: Array, R: Array, K: Array) -> float:
+    """Return ``||A'K + KA - K G K + Q||_F / (||Q|| + 2||A|| ||K|| + ||K||^2 ||G||)``, G = B R^-1 B'."""
+    G = B @ np.linalg.solve(R, B.T)
+    KA = K @ A
+    res = KA.T + KA - K @ G @ K + Q
+    nA, nK, nG, nQ = (float(np.linalg.norm(M)) for M in (A, K, G, Q))
+    scale = nQ + 2.0 * nA * nK + nK * nK * nG
+    return float(np.linalg.norm(res) / scale) if scale > 0 else float(np.linalg.norm(res))
+
+
+def pbh_margin(A: Array, B: Array, delta: float = 0.0) -> float:
+    """Scale-aware PBH stabilizability margin.
+
+    ``min over eigenvalues lambda of A with Re(lambda) >= -delta`` of
+    ``sigma_min([A - lambda I, B]) / max(||A||_2, ||B||_2, 1)``; ``inf`` if A has no such
+    eigenvalue. Zero (to round-off) means an uncontrollable mode that is not stable.
+    """
+    n = A.shape[0]
+    scale = max(float(np.linalg.norm(A, 2)), float(np.linalg.norm(B, 2)), 1.0)
+    margin = np.inf
+    for lam in np.linalg.eigvals(A):
+        if lam.real >= -delta:
+            pencil = np.hstack([A - lam * np.eye(n), B.astype(complex)])
+            sigma = np.linalg.svd(pencil, compute_uv=False)[-1]
+            margin = min(margin, float(sigma) / scale)
+    return margin
+
+
+def hamiltonian_axis_distance(A: Array, B: Array, Q: Array, R: Array) -> float:
+    """Return ``min |Re(lambda)| / ||H||_2`` over the eigenvalues of the Hamiltonian matrix."""
+    G = B @ np.linalg.solve(R, B.T)
+    H = np.block([[A, -G], [-Q, -A.T]])
+    eigs = np.linalg.eigvals(H)
+    return float(np.min(np.abs(eigs.real)) / max(float(np.linalg.norm(H, 2)), 1e-300))
+
+
+def diagnose(A: Array, B: Array, Q: Array, R: Array, checks: RiccatiChecks, detail: str) -> RiccatiError:
+    """Explain why a solver could not produce a solution (called only after a failure)."""
+    margin = pbh_margin(A, B, checks.stability_margin)
+    if margin <= checks.pbh_tol:
+        return RiccatiError(RiccatiFailure.NOT_STABILIZABLE, f"PBH margin {margin:.3g}")
+    axis = hamiltonian_axis_distance(A, B, Q, R)
+    if axis <= checks.axis_tol:
+        return RiccatiError(RiccatiFailure.HAMILTONIAN_AXIS_EIGENVALUES, f"min |Re|/||H|| = {axis:.3g}")
+    return RiccatiError(RiccatiFailure.SOLVER_FAILED, detail)
+
+
+def accept(A: Array, B: Array, Q: Array, R: Array, K: Array, checks: RiccatiChecks, method: str, iterations: int = 0) -> RiccatiResult:
+    """Run the post-solve checks on a candidate ``K``; return the result or raise RiccatiError."""
+    if not np.all(np.isfinite(K)):
+        raise RiccatiError(RiccatiFailure.SOLVER_FAILED, f"{method} returned non-finite K")
+    K = 0.5 * (K + K.T)
+    residual = normalized_residual(A, B, Q, R, K)
+    if not residual <= checks.residual_tol:
+        raise RiccatiError(RiccatiFailure.RESIDUAL_TOO_LARGE, f"{residual:.3g} > {checks.residual_tol:.3g} ({method})")
+    k_eigs = np.linalg.eigvalsh(K)
+    if k_eigs[0] < -checks.psd_tol * max(abs(k_eigs[-1]), 1e-300):
+        raise RiccatiError(RiccatiFailure.SOLUTION_NOT_PSD, f"smallest eigenvalue {k_eigs[0]:.3g} ({method})")
+    gain = np.linalg.solve(R, B.T @ K)
+    abscissa = float(np.max(np.linalg.eigvals(A - B @ gain).real))
+    if not abscissa < -checks.stability_margin:
+        raise RiccatiError(RiccatiFailure.CLOSED_LOOP_UNSTABLE, f"spectral abscissa {abscissa:.3g} ({method})")
+    return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations)
+
+
+class CareSolver(abc.ABC):
+    """A CARE solver that may keep state (e.g. a warm start) between calls.
+
+    One instance serves one agent: consecutive calls come from consecutive control steps. Every
+    returned :class:`RiccatiResult` has passed :func:`accept`; a failure raises
+    :class:`RiccatiError` and leaves the solver usable.
+    """
+
+    name: str = "abstract"
+
+    def __init__(self, checks: RiccatiChecks | None = None) -> None:
+        self.checks = checks if checks is not None else RiccatiChecks()
+
+    @abc.abstractmethod
+    def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        """Solve the CARE for (A, B, Q, R) and return the checked result."""
+
+    def reset(self) -> None:  # noqa: B027 - a stateless solver has nothing to forget
+        """Forget any state kept between calls."""
+
+
+class ScipyCareSolver(CareSolver):
+    """``scipy.linalg.solve_continuous_are`` followed by the acceptance checks."""
+
+    name = "scipy"
+
+    def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        """Solve with SciPy's generalized-Schur method and check the result."""
+        A, B, Q, R = checked_problem(A, B, Q, R)
+        try:
+            K = sla.solve_continuous_are(A, B, Q, R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise diagnose(A, B, Q, R, self.checks, str(exc).splitlines()[0]) from None
+        return accept(A, B, Q, R, K, self.checks, self.name)
+
+
+def solve_care(A: object, B: object, Q: object, R: object, *, checks: RiccatiChecks | None = None) -> RiccatiResult:
+    """Solve the CARE once and return the checked :class:`RiccatiResult`.
+
+    Examples
+    --------
+    Scalar integrator x' = u with Q = 4, R = 1: K = sqrt(Q R) = 2, gain sqrt(Q / R) = 2.
+
+    >>> result = solve_care([[0.0]], [[1.0]], [[4.0]], [[1.0]])
+    >>> round(float(result.K[0, 0]), 12), round(float(result.gain[0, 0]), 12)
+    (2.0, 2.0)
+    """
+    return ScipyCareSolver(checks).solve(A, B, Q, R)  # type: ignore[arg-type]
+
+
+@contextlib.contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Limit BLAS to one thread inside the block, restoring the caller's setting after.
+
+    Multithreaded OpenBLAS makes SciPy's CARE 20-40x slower on these small matrices (see
+    docs/performance.md). The limit is scoped so that code outside the control loop keeps its own
+    setting.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield

@@ -1,0 +1,1 @@
+"""Scenario files shipped with sdreapf (data; listed by ``sdreapf list``)."""

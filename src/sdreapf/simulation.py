@@ -1,0 +1,322 @@
+"""The team loop: N agents, each with its own plant and SDRE controller, sampled at dt.
+
+At sample k (time t_k = k dt) every agent's collision point is measured from its plant state,
+the pairwise distances are formed, each controller computes u_k from its own state and the
+distance to its nearest neighbour, and each plant is advanced over [t_k, t_k + dt] with u_k held.
+States must stay finite; a collision (distance below the threshold) is recorded and, if asked,
+ends the run. Whatever ends the run, the samples computed so far are returned.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from .controllers import SDREController
+from .errors import InputError, RiccatiError
+from .integrators import Integrator, advance
+from .models.base import Array, Plant, StateGroup, dimensions
+from .riccati import single_blas_thread
+
+
+class RunStatus(enum.Enum):
+    """How a run ended."""
+
+    COMPLETED = "completed"
+    COLLIDED = "collided"
+    DIVERGED = "diverged"
+    RICCATI_FAILURE = "riccati_failure"
+    INTERRUPTED = "interrupted"
+
+
+class OutputMap(Protocol):
+    """Extra per-sample outputs of an agent (e.g. rotor thrusts), computed from (x, u)."""
+
+    output_names: tuple[str, ...]
+
+    def __call__(self, x: Array, u: Array) -> Array:
+        """Return the outputs, (len(output_names),)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Agent:
+    """One robot of the team: what is simulated, what controls it, where it starts."""
+
+    name: str
+    plant: Plant
+    controller: SDREController
+    x0: Array
+    outputs: OutputMap | None = None
+
+    def __post_init__(self) -> None:
+        n, m = dimensions(self.plant)
+        if dimensions(self.controller.model) != (n, m):
+            raise InputError(f"{self.name}.plant", (n, m), f"plant and design model dimensions differ: {dimensions(self.controller.model)}")
+        x0 = np.asarray(self.x0, dtype=np.float64)
+        if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+            raise InputError(f"{self.name}.x0", np.asarray(self.x0).tolist(), f"must be {n} finite numbers")
+        object.__setattr__(self, "x0", x0)
+
+
+@dataclass(frozen=True, slots=True)
+class SimulationConfig:
+    """Time-stepping settings. Units: seconds, metres."""
+
+    t_final_s: float
+    dt_s: float = 1e-3
+    substeps: int = 1
+    integrator: Integrator = Integrator.RK4
+    collision_threshold_m: float = 0.0
+    stop_on_collision: bool = False
+    ivp_rtol: float = 1e-10
+    ivp_atol: float = 1e-12
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dt_s) and self.dt_s > 0):
+            raise InputError("dt_s", self.dt_s, "must be a finite number > 0")
+        if not (np.isfinite(self.t_final_s) and self.t_final_s > 0):
+            raise InputError("t_final_s", self.t_final_s, "must be a finite number > 0")
+        if self.t_final_s < self.dt_s:
+            raise InputError("t_final_s", self.t_final_s, f"must be >= dt_s = {self.dt_s}")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise InputError("substeps", self.substeps, "must be an integer >= 1")
+        if not (np.isfinite(self.collision_threshold_m) and self.collision_threshold_m >= 0):
+            raise InputError("collision_threshold_m", self.collision_threshold_m, "must be finite and >= 0")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods."""
+        return int(round(self.t_final_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class AgentTrace:
+    """Time series of one agent; row k is sample k (time-major)."""
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    state_groups: tuple[StateGroup, ...]
+    goal: Array
+    goal_point: Array  # collision point of the goal state
+    states: Array  # (N, n)
+    inputs: Array  # (N, m), u_k applied over [t_k, t_k+1)
+    feedforward: Array  # (N, m)
+    points: Array  # (N, dim) collision point
+    q: Array  # (N,) APF scalar (1 where no term)
+    residual: Array  # (N,) normalized Riccati residual (nan where the gain was held)
+    output_names: tuple[str, ...] = ()
+    outputs: Array | None = None  # (N, k)
+
+
+@dataclass(frozen=True)
+class RiccatiStats:
+    """Counts of Riccati solves and of what went wrong."""
+
+    solves: int
+    failures: int
+    held_gains: int
+    max_residual: float
+    methods: dict[str, int]
+    failure_reasons: dict[str, int]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What a run produced, whatever ended it. ``status`` says how; ``message`` why and when."""
+
+    status: RunStatus
+    message: str
+    t: Array  # (N,)
+    agents: tuple[AgentTrace, ...]
+    pairs: tuple[tuple[int, int], ...]
+    distances: Array  # (N, len(pairs))
+    riccati: RiccatiStats
+    floor_activations: int
+    cap_activations: int
+    first_collision_s: float | None
+    wall_time_s: float
+    config: SimulationConfig
+    events: tuple[str, ...] = field(default=())
+
+    @property
+    def n_samples(self) -> int:
+        """Number of recorded samples."""
+        return int(self.t.shape[0])
+
+
+ProgressCallback = Callable[[float], None]
+
+
+class _Recorder:
+    """Preallocated per-sample buffers, truncated to what was filled."""
+
+    def __init__(self, agents: Sequence[Agent], n_samples: int, dim: int) -> None:
+        self.t = np.full(n_samples, np.nan)
+        self.x = [np.full((n_samples, len(a.x0)), np.nan) for a in agents]
+        self.u = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
+        self.uff = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
+        self.points = [np.full((n_samples, dim), np.nan) for _ in agents]
+        self.q = [np.full(n_samples, np.nan) for _ in agents]
+        self.residual = [np.full(n_samples, np.nan) for _ in agents]
+        self.outputs = [None if a.outputs is None else np.full((n_samples, len(a.outputs.output_names)), np.nan) for a in agents]
+        self.filled = 0
+
+
+def _pairwise(points: Array) -> Array:
+    diff = points[:, None, :] - points[None, :, :]
+    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+
+
+def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: ProgressCallback | None = None) -> SimulationResult:
+    """Run the team loop and return a :class:`SimulationResult` (never raises for a failed run).
+
+    BLAS is limited to one thread for the duration of the loop (scoped; see
+    :func:`sdreapf.riccati.single_blas_thread`). A ``KeyboardInterrupt`` ends the run with status
+    ``interrupted`` and the samples so far.
+    """
+    if len(agents) < 1:
+        raise InputError("agents", len(agents), "need at least one agent")
+    names = [a.name for a in agents]
+    if len(set(names)) != len(names):
+        raise InputError("agents.name", names, "agent names must be unique")
+    dims = {len(a.plant.collision_point(a.x0)) for a in agents}
+    if len(dims) != 1:
+        raise InputError("collision_point", sorted(dims), "all agents' collision points must have one dimension")
+    dim = dims.pop()
+    for a in agents:
+        a.controller.reset()
+    n_agents = len(agents)
+    pairs = tuple((i, j) for i in range(n_agents) for j in range(i + 1, n_agents))
+    pair_i = np.array([p[0] for p in pairs], dtype=int)
+    pair_j = np.array([p[1] for p in pairs], dtype=int)
+    n_steps = config.n_steps
+    rec = _Recorder(agents, n_steps + 1, dim)
+    dist = np.full((n_steps + 1, len(pairs)), np.nan)
+    states = [a.x0.copy() for a in agents]
+    stats = {"solves": 0, "failures": 0, "held": 0, "floor": 0, "cap": 0}
+    methods: dict[str, int] = {}
+    reasons: dict[str, int] = {}
+    max_residual = 0.0
+    status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
+    first_collision: float | None = None
+    events: list[str] = []
+    report_every = max(1, n_steps // 100)
+    started = time.perf_counter()
+    k = 0
+    with single_blas_thread():
+        try:
+            for k in range(n_steps + 1):
+                t_k = k * config.dt_s
+                points = np.array([a.plant.collision_point(x) for a, x in zip(agents, states, strict=True)])
+                D = _pairwise(points)
+                np.fill_diagonal(D, np.inf)
+                nearest = D.min(axis=1)
+                controls = []
+                try:
+                    for i, agent in enumerate(agents):
+                        step = agent.controller.step(states[i], float(nearest[i]))
+                        controls.append(step)
+                except RiccatiError as err:
+                    stats["failures"] += 1
+                    reasons[err.reason.value] = reasons.get(err.reason.value, 0) + 1
+                    status = RunStatus.RICCATI_FAILURE
+                    message = f"Riccati failure for {agents[i].name} at t = {t_k:.6g} s: {err}"
+                    events.append(message)
+                    break
+                # the sample is complete: record it
+                rec.t[k] = t_k
+                if pairs:
+                    dist[k] = D[pair_i, pair_j]
+                for i, (agent, step) in enumerate(zip(agents, controls, strict=True)):
+                    rec.x[i][k] = states[i]
+                    rec.u[i][k] = step.u
+                    rec.uff[i][k] = agent.controller.model.feedforward(states[i])
+                    rec.points[i][k] = points[i]
+                    rec.q[i][k] = step.q
+                    stats["floor"] += step.floor_active
+                    stats["cap"] += step.cap_active
+                    if agent.outputs is not None:
+                        rec.outputs[i][k] = agent.outputs(states[i], step.u)  # type: ignore[index]
+                    if step.riccati is not None:
+                        stats["solves"] += 1
+                        methods[step.riccati.method] = methods.get(step.riccati.method, 0) + 1
+                        rec.residual[i][k] = step.riccati.residual
+                        max_residual = max(max_residual, step.riccati.residual)
+                    else:
+                        stats["failures"] += 1
+                        stats["held"] += 1
+                        assert step.failure is not None  # noqa: S101 - invariant of ControlStep
+                        key = step.failure.reason.value
+                        reasons[key] = reasons.get(key, 0) + 1
+                rec.filled = k + 1
+                if pairs and first_collision is None and dist[k].min() < config.collision_threshold_m:
+                    first_collision = t_k
+                    pi, pj = pairs[int(np.argmin(dist[k]))]
+                    events.append(f"collision of {agents[pi].name} and {agents[pj].name} at t = {t_k:.6g} s (d = {dist[k].min():.4g} m)")
+                    if config.stop_on_collision:
+                        status, message = RunStatus.COLLIDED, events[-1]
+                        break
+                if k == n_steps:
+                    break
+                for i, agent in enumerate(agents):
+                    states[i] = advance(agent.plant.f, states[i], controls[i].u, config.dt_s, integrator=config.integrator, substeps=config.substeps, rtol=config.ivp_rtol, atol=config.ivp_atol)
+                bad = [agents[i].name for i in range(n_agents) if not np.all(np.isfinite(states[i]))]
+                if bad:
+                    status = RunStatus.DIVERGED
+                    message = f"state of {', '.join(bad)} not finite after t = {t_k:.6g} s"
+                    events.append(message)
+                    break
+                if progress is not None and k % report_every == 0:
+                    progress(k / n_steps)
+        except KeyboardInterrupt:
+            status = RunStatus.INTERRUPTED
+            message = f"interrupted after t = {max(rec.filled - 1, 0) * config.dt_s:.6g} s"
+            events.append(message)
+    if progress is not None and status is RunStatus.COMPLETED:
+        progress(1.0)
+    wall = time.perf_counter() - started
+    n = rec.filled
+    traces = tuple(
+        AgentTrace(
+            name=a.name,
+            state_names=tuple(a.plant.state_names),
+            input_names=tuple(a.plant.input_names),
+            state_groups=tuple(a.plant.state_groups),
+            goal=a.controller.goal.copy(),
+            goal_point=np.asarray(a.plant.collision_point(a.controller.goal), dtype=np.float64).copy(),
+            states=rec.x[i][:n],
+            inputs=rec.u[i][:n],
+            feedforward=rec.uff[i][:n],
+            points=rec.points[i][:n],
+            q=rec.q[i][:n],
+            residual=rec.residual[i][:n],
+            output_names=tuple(a.outputs.output_names) if a.outputs is not None else (),
+            outputs=None if rec.outputs[i] is None else rec.outputs[i][:n],  # type: ignore[index]
+        )
+        for i, a in enumerate(agents)
+    )
+    riccati = RiccatiStats(
+        solves=stats["solves"], failures=stats["failures"], held_gains=stats["held"], max_residual=max_residual, methods=methods, failure_reasons=reasons
+    )
+    return SimulationResult(
+        status=status,
+        message=message,
+        t=rec.t[:n],
+        agents=traces,
+        pairs=pairs,
+        distances=dist[:n],
+        riccati=riccati,
+        floor_activations=stats["floor"],
+        cap_activations=stats["cap"],
+        first_collision_s=first_collision,
+        wall_time_s=wall,
+        config=config,
+        events=tuple(events),
+    )
