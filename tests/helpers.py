@@ -1,0 +1,32 @@
+"""Shared test fixtures: every bundled SDC model with a sampler of plausible states.
+
+Add each new model here so that the generic invariant tests run on it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdreapf.models.base import SDCModel
+from sdreapf.models.hexarotor import HexarotorHover
+
+
+@dataclass(frozen=True)
+class ModelCase:
+    name: str
+    model: SDCModel
+    sample_state: Callable[[np.random.Generator], np.ndarray]
+
+
+def _hexarotor_state(rng: np.random.Generator) -> np.ndarray:
+    x = rng.normal(size=12)
+    x[3:6] = rng.uniform(-0.6, 0.6, size=3)  # away from the Euler singularity at theta = +-90 deg
+    return x
+
+
+ALL_MODELS: list[ModelCase] = [
+    ModelCase("hexarotor-hover", HexarotorHover(), _hexarotor_state),
+]
