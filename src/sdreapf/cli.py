@@ -20,11 +20,32 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 
 from .errors import SdreapfError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="SDRE control of robot teams with APF collision avoidance.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="SDRE control of robot teams with APF collision avoidance.",
+)
 err_console = Console(stderr=True, highlight=False)
 out_console = Console(highlight=False, soft_wrap=True)
 
 EXIT_USAGE = 2
+
+
+def _usage_error_types() -> tuple[type[Exception], ...]:
+    # typer >= 0.29 vendors click (its errors derive from TyperException); older typer uses click.
+    types: list[type[Exception]] = [typer.TyperException]
+    try:
+        import click
+
+        types.append(click.ClickException)
+    except ImportError:
+        pass
+    return tuple(types)
+
+
+_USAGE_ERRORS = _usage_error_types()
 EXIT_FAILED_RUN = 1
 EXIT_INTERRUPTED = 130
 
@@ -61,7 +82,7 @@ def run(
 
     try:
         spec = load_scenario(scenario, set_ or [])
-        _check_writable(out)
+        _prepare_out(out)
     except SdreapfError as err:
         raise _fail(str(err)) from None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -84,18 +105,18 @@ def run(
         raise typer.Exit(EXIT_FAILED_RUN)
 
 
-def _check_writable(out: Path) -> None:
+def _prepare_out(out: Path) -> None:
+    """Create the results folder and prove it is writable before spending time on a run."""
+    import tempfile
+
     from .errors import InputError
 
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise InputError("--out", str(out), f"{probe} is not a folder")
-    import os
-
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError("--out", str(out), f"{probe} is not writable")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as err:
+        raise InputError("--out", str(out), f"cannot write there ({err.strerror or err})") from None
 
 
 def _print_summary(summary: dict[str, object], out: Path) -> None:
@@ -138,9 +159,19 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script; ``argv`` defaults to ``sys.argv[1:]``."""
+    """Entry point of the console script; ``argv`` defaults to ``sys.argv[1:]``.
+
+    Usage errors (unknown option, missing argument) are printed as one line, exit code 2.
+    """
+    command = typer.main.get_command(app)
     try:
-        app(args=argv, prog_name="sdreapf", standalone_mode=True)
-    except KeyboardInterrupt:
+        code = command.main(args=argv, prog_name="sdreapf", standalone_mode=False)
+    except _USAGE_ERRORS as err:
+        text = err.format_message()  # type: ignore[union-attr]
+        bare_help = type(err).__name__ == "NoArgsIsHelpError"
+        err_console.print(text if bare_help else f"error: {text}", markup=False, soft_wrap=True)
+        sys.exit(getattr(err, "exit_code", EXIT_USAGE))
+    except (KeyboardInterrupt, typer.Abort):
         err_console.print("interrupted", markup=False)
         sys.exit(EXIT_INTERRUPTED)
+    sys.exit(code if isinstance(code, int) else 0)
