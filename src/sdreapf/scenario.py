@@ -107,7 +107,8 @@ class BuiltScenario:
 
 
 def _dotted(loc: Sequence[int | str]) -> str:
-    return ".".join(str(p) for p in loc)
+    # pydantic names the union member it tried (e.g. "list[float]"); users only need the field.
+    return ".".join(str(p) for p in loc if not (isinstance(p, str) and ("[" in p or p in ("float", "int", "str", "bool"))))
 
 
 def validate_document(document: Mapping[str, Any], source: str = "scenario") -> Scenario:
@@ -115,8 +116,14 @@ def validate_document(document: Mapping[str, Any], source: str = "scenario") -> 
     try:
         return Scenario.model_validate(document)
     except ValidationError as err:
-        issues = [ConfigIssue(_dotted(e["loc"]), f"{e['msg']} (got {e.get('input')!r})" if e["type"] != "missing" else "required field missing") for e in err.errors()]
-        raise ConfigError(issues, source) from None
+        issues: dict[str, ConfigIssue] = {}
+        for e in err.errors():
+            path = _dotted(e["loc"])
+            message = "required field missing" if e["type"] == "missing" else f"{e['msg']} (got {e.get('input')!r})"
+            if path in issues and e["loc"] != tuple(path.split(".")):
+                message = "must be a list of numbers or a list of lists of numbers" if path.split(".")[-1] in ("q", "r") else message
+            issues[path] = ConfigIssue(path, message)
+        raise ConfigError(list(issues.values()), source) from None
 
 
 def builtin_scenarios() -> dict[str, str]:
