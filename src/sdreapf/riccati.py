@@ -19,6 +19,18 @@ A solution is accepted only if
 * :math:`K` is symmetric positive semidefinite;
 * the closed loop :math:`A - B G_K` has spectral abscissa below ``-stability_margin``.
 
+One validation sequence serves every solver path: :func:`checked_problem` (float64 cast,
+finiteness, shapes, R symmetric positive definite and not numerically singular) before the solve,
+:func:`accept` after it, and :func:`diagnose` when either the solver or :func:`accept` fails.
+User weights (Q PSD, R well conditioned) are checked once, when a scenario or controller is
+built, by :func:`check_weights`; benchmark data with an indefinite Q can still be solved.
+
+The stabilizability (PBH) test is a diagnosis, not a gate: a solution that passes the residual
+and closed-loop checks proves that :math:`(A, B)` is stabilizable (:math:`A - B G_K` is
+Hurwitz), so running :func:`pbh_margin` on every control step would only cost time. It runs in
+:func:`diagnose`, which turns a failed or rejected solve into the reason ``NOT_STABILIZABLE``
+(or ``HAMILTONIAN_AXIS_EIGENVALUES``) when that is what is behind it.
+
 This module is pure numerics: it imports nothing else from sdreapf but its errors.
 """
 
@@ -38,6 +50,9 @@ from .errors import InputError, RiccatiError, RiccatiFailure
 
 Array = NDArray[np.float64]
 
+R_CONDITION_LIMIT = 1e12
+"""Largest accepted condition number of R: beyond it R^-1 B^T loses most significant digits."""
+
 
 @dataclass(frozen=True, slots=True)
 class RiccatiChecks:
@@ -49,19 +64,24 @@ class RiccatiChecks:
         Largest accepted normalized residual (dimensionless).
     stability_margin
         Closed-loop eigenvalues must have real part below ``-stability_margin`` (1/s). Absolute,
-        not scaled by ``||A||``: a scaled margin wrongly rejects valid large problems.
+        not scaled by ``||A||``: a scaled margin wrongly rejects valid large problems. The
+        default 1e-6 rejects CAREX 2.5 at eps = 0 (Hamiltonian eigenvalues on the axis, where
+        round-off leaves a closed-loop pole at -4e-8) and keeps every valid CAREX case (the
+        slowest, CAREX 1.6, has -3.6e-3).
     psd_tol
         ``K`` may have eigenvalues down to ``-psd_tol * ||K||_2`` and still count as PSD.
     axis_tol
-        Hamiltonian eigenvalues with ``|Re| <= axis_tol * ||H||_2`` count as on the axis.
+        Hamiltonian eigenvalues with ``|Re| <= axis_tol * ||H||_2`` count as on the axis. Used
+        only to name the reason of a rejected solve. Round-off moves a 2x2 Jordan block on the
+        axis by about ``sqrt(eps) ||H||`` (1.5e-8), hence 1e-7, not eps.
     pbh_tol
         Scale-aware PBH margin below which (A, B) counts as not stabilizable.
     """
 
     residual_tol: float = 1e-8
-    stability_margin: float = 1e-9
+    stability_margin: float = 1e-6
     psd_tol: float = 1e-9
-    axis_tol: float = 1e-10
+    axis_tol: float = 1e-7
     pbh_tol: float = 1e-10
 
     def __post_init__(self) -> None:
@@ -75,14 +95,14 @@ class RiccatiChecks:
 
 @dataclass(frozen=True, slots=True)
 class RiccatiResult:
-    """An accepted solution of the CARE.
+    r"""An accepted solution of the CARE.
 
     Attributes
     ----------
     K
         Stabilizing solution, (n, n), symmetric PSD.
     gain
-        State-feedback gain :math:`G_K = R^{-1} B^\\top K`, (m, n).
+        State-feedback gain :math:`G_K = R^{-1} B^\top K`, (m, n).
     residual
         Normalized residual (dimensionless).
     spectral_abscissa
@@ -117,7 +137,8 @@ def as_float_matrix(name: str, value: object, shape: tuple[int, int] | None = No
         want = f"{shape}" if shape is not None else "2-D"
         raise RiccatiError(RiccatiFailure.BAD_SHAPE, f"{name} has shape {M.shape}, expected {want}")
     if not np.all(np.isfinite(M)):
-        raise RiccatiError(RiccatiFailure.NON_FINITE_INPUT, f"{name} contains NaN or inf")
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(M))[0])
+        raise RiccatiError(RiccatiFailure.NON_FINITE_INPUT, f"{name}[{where[0]}, {where[1]}] = {M[where]}")
     return M
 
 
@@ -136,13 +157,17 @@ def checked_problem(A: object, B: object, Q: object, R: object) -> tuple[Array, 
     if not np.allclose(R_, R_.T, rtol=1e-12, atol=0.0):
         raise RiccatiError(RiccatiFailure.R_NOT_POSITIVE_DEFINITE, "R is not symmetric")
     try:
-        sla.cholesky(R_, lower=True)
+        L = sla.cholesky(R_, lower=True)
     except np.linalg.LinAlgError:
         raise RiccatiError(RiccatiFailure.R_NOT_POSITIVE_DEFINITE, "Cholesky of R failed") from None
+    # (max L_ii / min L_ii)^2 is a lower bound on cond(R), enough to catch a numerically singular R.
+    pivots = np.abs(np.diag(L))
+    if pivots.min() == 0.0 or (pivots.max() / pivots.min()) ** 2 > R_CONDITION_LIMIT:
+        raise RiccatiError(RiccatiFailure.R_NOT_POSITIVE_DEFINITE, f"R is numerically singular (Cholesky pivots {pivots.min():.3g} to {pivots.max():.3g})")
     return A_, B_, Q_, R_
 
 
-def check_weights(Q: object, R: object, *, field: str = "", max_r_condition: float = 1e12) -> None:
+def check_weights(Q: object, R: object, *, field: str = "", max_r_condition: float = R_CONDITION_LIMIT) -> None:
     """Validate user weights: Q symmetric PSD, R symmetric PD and well conditioned.
 
     Raises :class:`InputError` naming ``field + "Q"`` or ``field + "R"``. Meant for weights a user
@@ -206,32 +231,47 @@ def hamiltonian_axis_distance(A: Array, B: Array, Q: Array, R: Array) -> float:
     return float(np.min(np.abs(eigs.real)) / max(float(np.linalg.norm(H, 2)), 1e-300))
 
 
-def diagnose(A: Array, B: Array, Q: Array, R: Array, checks: RiccatiChecks, detail: str) -> RiccatiError:
-    """Explain why a solver could not produce a solution (called only after a failure)."""
-    margin = pbh_margin(A, B, checks.stability_margin)
-    if margin <= checks.pbh_tol:
-        return RiccatiError(RiccatiFailure.NOT_STABILIZABLE, f"PBH margin {margin:.3g}")
-    axis = hamiltonian_axis_distance(A, B, Q, R)
+def diagnose(
+    A: Array, B: Array, Q: Array, R: Array, checks: RiccatiChecks, detail: str, fallback: RiccatiFailure = RiccatiFailure.SOLVER_FAILED
+) -> RiccatiError:
+    """Explain why a solve failed or was rejected (called only after a failure, never on success).
+
+    The structural causes are tested first, because they explain the symptom: (A, B) not
+    stabilizable (scale-aware PBH margin at most ``pbh_tol``), then Hamiltonian eigenvalues on
+    the imaginary axis (no stabilizing solution exists). Otherwise the symptom itself,
+    ``fallback`` with ``detail``, is the reason. Cost: one eigendecomposition of A, one SVD per
+    non-stable eigenvalue and one eigendecomposition of the 2n x 2n Hamiltonian.
+    """
+    with np.errstate(all="ignore"):
+        margin = pbh_margin(A, B, checks.stability_margin)
+        if margin <= checks.pbh_tol:
+            return RiccatiError(RiccatiFailure.NOT_STABILIZABLE, f"PBH margin {margin:.3g} <= {checks.pbh_tol:.3g}; {detail}")
+        axis = hamiltonian_axis_distance(A, B, Q, R)
     if axis <= checks.axis_tol:
-        return RiccatiError(RiccatiFailure.HAMILTONIAN_AXIS_EIGENVALUES, f"min |Re|/||H|| = {axis:.3g}")
-    return RiccatiError(RiccatiFailure.SOLVER_FAILED, detail)
+        return RiccatiError(RiccatiFailure.HAMILTONIAN_AXIS_EIGENVALUES, f"min |Re|/||H|| = {axis:.3g} <= {checks.axis_tol:.3g}; {detail}")
+    return RiccatiError(fallback, detail)
 
 
 def accept(A: Array, B: Array, Q: Array, R: Array, K: Array, checks: RiccatiChecks, method: str, iterations: int = 0) -> RiccatiResult:
-    """Run the post-solve checks on a candidate ``K``; return the result or raise RiccatiError."""
+    """Run the post-solve checks on a candidate ``K``; return the result or raise RiccatiError.
+
+    A rejection goes through :func:`diagnose`, so its reason names the cause when it is
+    structural (not stabilizable, Hamiltonian axis eigenvalues) rather than only the symptom.
+    """
     if not np.all(np.isfinite(K)):
-        raise RiccatiError(RiccatiFailure.SOLVER_FAILED, f"{method} returned non-finite K")
+        raise diagnose(A, B, Q, R, checks, f"{method} returned non-finite K")
     K = 0.5 * (K + K.T)
     residual = normalized_residual(A, B, Q, R, K)
     if not residual <= checks.residual_tol:
-        raise RiccatiError(RiccatiFailure.RESIDUAL_TOO_LARGE, f"{residual:.3g} > {checks.residual_tol:.3g} ({method})")
+        raise diagnose(A, B, Q, R, checks, f"normalized residual {residual:.3g} > {checks.residual_tol:.3g} ({method})", RiccatiFailure.RESIDUAL_TOO_LARGE)
     k_eigs = np.linalg.eigvalsh(K)
     if k_eigs[0] < -checks.psd_tol * max(abs(k_eigs[-1]), 1e-300):
-        raise RiccatiError(RiccatiFailure.SOLUTION_NOT_PSD, f"smallest eigenvalue {k_eigs[0]:.3g} ({method})")
+        raise diagnose(A, B, Q, R, checks, f"smallest eigenvalue of K {k_eigs[0]:.3g} ({method})", RiccatiFailure.SOLUTION_NOT_PSD)
     gain = np.linalg.solve(R, B.T @ K)
     abscissa = float(np.max(np.linalg.eigvals(A - B @ gain).real))
     if not abscissa < -checks.stability_margin:
-        raise RiccatiError(RiccatiFailure.CLOSED_LOOP_UNSTABLE, f"spectral abscissa {abscissa:.3g} ({method})")
+        detail = f"spectral abscissa {abscissa:.3g} >= -{checks.stability_margin:.3g} ({method})"
+        raise diagnose(A, B, Q, R, checks, detail, RiccatiFailure.CLOSED_LOOP_UNSTABLE)
     return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations)
 
 
