@@ -158,6 +158,34 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
             out_console.print(str(path), markup=False)
 
 
+@app.command()
+def sweep(
+    scenario: Annotated[str, typer.Argument(help="Built-in scenario name or a .toml file.")],
+    grid: Annotated[list[str], typer.Option("--grid", help="Swept key as a TOML array: --grid 'avoidance.power=[1, 3, 5]' (repeatable: Cartesian product).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Sweep folder: sweep.csv and one run-NNNN folder per point.")] = Path("results/sweep"),
+    set_: Annotated[list[str] | None, typer.Option("--set", help="Override applied to every run (repeatable).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Runs in parallel (processes).")] = 1,
+) -> None:
+    """Run a scenario over a grid of overrides; resumable (finished runs are not redone)."""
+    from .sweep import parse_grid, run_sweep
+
+    try:
+        axes = [parse_grid(g) for g in grid]
+        _prepare_out(out)
+        show = err_console.is_terminal
+        with Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=err_console, disable=not show) as bar:
+            task = bar.add_task("sweep", total=None)
+            rows = run_sweep(scenario, axes, out, fixed=set_ or [], jobs=jobs, progress=lambda done, total: bar.update(task, completed=done, total=total))
+    except SdreapfError as err:
+        raise _fail(str(err)) from None
+    keys = [a.key for a in axes]
+    for row in rows:
+        values = ", ".join(f"{k}={row[k]}" for k in keys)
+        d = row["min_distance_m"]
+        out_console.print(f"{row['run']}  {values}  status={row['status']}  min distance {d if d is None else f'{d:.4f}'} m  collision={row['collision']}", markup=False)
+    out_console.print(f"table: {out / 'sweep.csv'}", markup=False)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script; ``argv`` defaults to ``sys.argv[1:]``.
 
