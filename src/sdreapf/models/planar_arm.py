@@ -1,0 +1,327 @@
+r"""Planar two-link revolute arm in a vertical plane (the paper's Section III-A).
+
+State (n = 4) and input (m = 2), SI units:
+
+.. math::
+
+    x = [q; \dot q] = [\theta_1, \theta_2, \dot\theta_1, \dot\theta_2], \qquad u = \tau = [\tau_1, \tau_2],
+
+angles from +x (counter-clockwise positive), :math:`\theta_2` relative to link 1, gravity
+:math:`g` along -y. Link i has length :math:`a_i`, mass :math:`m_i`, centre of mass at
+:math:`l_i` from its joint and inertia :math:`I_i` about that centre. Lagrange's equations give
+:math:`M(q)\ddot q + C(q, \dot q)\dot q + g(q) = \tau` with
+
+.. math::
+
+    M = \begin{bmatrix} I_1 + I_2 + m_1 l_1^2 + m_2(a_1^2 + l_2^2 + 2 a_1 l_2 c_2) & I_2 + m_2(l_2^2 + a_1 l_2 c_2) \\
+        I_2 + m_2(l_2^2 + a_1 l_2 c_2) & I_2 + m_2 l_2^2 \end{bmatrix},
+
+    g = \begin{bmatrix} (m_1 l_1 + m_2 a_1)\, g\, c_1 + m_2 l_2\, g\, c_{12} \\ m_2 l_2\, g\, c_{12} \end{bmatrix},
+
+:math:`C` the Christoffel Coriolis matrix of :math:`M` (so :math:`\dot M - 2C` is skew-symmetric)
+and the end-effector :math:`h(q) = b + a_1[c_1, s_1] + a_2[c_{12}, s_{12}]` for the base
+:math:`b`. The potential energy is :math:`V = (m_1 l_1 + m_2 a_1) g s_1 + m_2 l_2 g s_{12}`.
+
+Gravity in the SDC form (:class:`GravityTreatment`), regulated to the goal :math:`x_g = [q_g; 0]`:
+
+* ``compensate`` (default; Nekoo, Acosta, Ollero, IET CTA 2022): :math:`u_{ff} = g(q)`,
+  :math:`A = [[0, I], [0, -M^{-1}C]]`, :math:`B = [[0], [M^{-1}]]`.
+* ``sdc`` (the paper's eq. 8 form, with its B sign typo corrected): gravity enters A through
+  :math:`G(q)` with :math:`G(q) q = g(q)`; the paper's factor is :math:`G = g(q) e_1^\top/\theta_1`,
+  singular at :math:`\theta_1 = 0`. **Guard**: the factor used is
+
+  .. math::
+
+      G_\varepsilon(q) = \frac{\theta_1}{\theta_1^2 + \varepsilon^2}\, g(q)\, e_1^\top,
+      \qquad |G_\varepsilon| \le \frac{|g|}{2\varepsilon},
+
+  equal to the paper's factor up to a relative :math:`\varepsilon^2/\theta_1^2` (below 1 % for
+  :math:`|\theta_1| > 10\varepsilon`) and fading to zero, i.e. to the compensated form, at
+  :math:`\theta_1 = 0`. The rest of gravity goes to the feed-forward,
+  :math:`u_{ff} = g(q) - G_\varepsilon(q)(q - q_g)`, so that the error dynamics are exact for any
+  :math:`\varepsilon \ge 0`:
+
+  .. math::
+
+      f(x, u_{ff}(x) + u) = A(x)(x - x_g) + B(x) u,
+      \quad A = [[0, I], [-M^{-1}G_\varepsilon, -M^{-1}C]].
+
+  At the goal :math:`u_{ff} = g(q_g)`, so the goal is an equilibrium. :math:`\varepsilon = 0` is
+  the unguarded paper form (infinite at :math:`\theta_1 = 0`). The feed-forward depends on the
+  goal: build the design model with :meth:`PlanarArm.regulated_to`.
+
+For ``compensate``, :math:`A(x) x_g = 0`, so the identity also holds in the absolute state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import final
+
+import numpy as np
+
+from ..errors import InputError
+from .base import Array, StateGroup, christoffel_coriolis
+from .mechanical import accelerations, second_order_sdc
+
+STATE_NAMES = ("theta1", "theta2", "dtheta1", "dtheta2")
+INPUT_NAMES = ("tau1", "tau2")
+STATE_GROUPS = (StateGroup("joint angle", (0, 1), "rad"), StateGroup("joint rate", (2, 3), "rad/s"))
+
+
+def _pair(name: str, values: object, *, minimum: float, strict: bool) -> tuple[float, float]:
+    if not (isinstance(values, tuple | list) and len(values) == 2):
+        raise InputError(name, values, "must have 2 entries")
+    out = []
+    for i, v in enumerate(values):
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and (v > minimum if strict else v >= minimum)
+        if not ok:
+            raise InputError(f"{name}[{i}]", v, f"must be a finite number {'>' if strict else '>='} {minimum}")
+        out.append(float(v))
+    return out[0], out[1]
+
+
+@dataclass(frozen=True, slots=True)
+class PlanarArmParams:
+    """Physical parameters of one planar 2-link arm.
+
+    The paper's Table I is missing; the defaults are the project's **assumption** (uniform rods,
+    paper-notes section 2).
+
+    ===================  ========  ================================================
+    attribute            unit      default and source
+    ===================  ========  ================================================
+    link_lengths_m       m         (0.5, 0.5), assumption
+    masses_kg            kg        (5, 5), assumption
+    com_distances_m      m         None = a_i / 2 (uniform rod), assumption
+    inertias_kg_m2       kg m^2    None = m_i a_i^2 / 12 about the COM (uniform rod)
+    base_m               m         (0, 0); the paper's bases are (-d, 0) and (d, 0)
+    gravity_m_s2         m/s^2     9.81 along -y (0 allowed: no gravity)
+    ===================  ========  ================================================
+    """
+
+    link_lengths_m: tuple[float, float] = (0.5, 0.5)
+    masses_kg: tuple[float, float] = (5.0, 5.0)
+    com_distances_m: tuple[float, float] | None = None
+    inertias_kg_m2: tuple[float, float] | None = None
+    base_m: tuple[float, float] = (0.0, 0.0)
+    gravity_m_s2: float = 9.81
+
+    def __post_init__(self) -> None:
+        a = _pair("link_lengths_m", self.link_lengths_m, minimum=0.0, strict=True)
+        _pair("masses_kg", self.masses_kg, minimum=0.0, strict=True)
+        if self.com_distances_m is not None:
+            lc = _pair("com_distances_m", self.com_distances_m, minimum=0.0, strict=False)
+            for i in range(2):
+                if lc[i] > a[i]:
+                    raise InputError(f"com_distances_m[{i}]", lc[i], f"must lie on the link (<= link length {a[i]})")
+        if self.inertias_kg_m2 is not None:
+            _pair("inertias_kg_m2", self.inertias_kg_m2, minimum=0.0, strict=True)
+        _pair("base_m", self.base_m, minimum=-math.inf, strict=True)
+        g = self.gravity_m_s2
+        if not (isinstance(g, int | float) and math.isfinite(g) and g >= 0):
+            raise InputError("gravity_m_s2", g, "must be a finite number >= 0")
+
+    @property
+    def com(self) -> tuple[float, float]:
+        """Centre-of-mass distances l_i from each joint (m)."""
+        a = self.link_lengths_m
+        return self.com_distances_m if self.com_distances_m is not None else (a[0] / 2, a[1] / 2)
+
+    @property
+    def inertias(self) -> tuple[float, float]:
+        """Link inertias I_i about their centres of mass (kg m^2)."""
+        if self.inertias_kg_m2 is not None:
+            return self.inertias_kg_m2
+        a, m = self.link_lengths_m, self.masses_kg
+        return (m[0] * a[0] ** 2 / 12, m[1] * a[1] ** 2 / 12)
+
+    @property
+    def reach_m(self) -> tuple[float, float]:
+        """Inner and outer radius of the reachable annulus around the base (m)."""
+        a1, a2 = self.link_lengths_m
+        return abs(a1 - a2), a1 + a2
+
+
+class GravityTreatment(enum.Enum):
+    """Where the SDC design puts gravity (see the module docstring)."""
+
+    COMPENSATE = "compensate"
+    SDC = "sdc"
+
+
+def forward_kinematics(params: PlanarArmParams, q: Array) -> Array:
+    """End-effector position h(q), shape (2,), m."""
+    return link_points(params, q)[2]
+
+
+def link_points(params: PlanarArmParams, q: Array) -> Array:
+    """Base, elbow and end-effector positions, shape (3, 2), m."""
+    a1, a2 = params.link_lengths_m
+    t1, t12 = q[0], q[0] + q[1]
+    base = np.asarray(params.base_m, dtype=np.float64)
+    elbow = base + a1 * np.array([math.cos(t1), math.sin(t1)])
+    tip = elbow + a2 * np.array([math.cos(t12), math.sin(t12)])
+    return np.vstack([base, elbow, tip])
+
+
+def inverse_kinematics(params: PlanarArmParams, point: Array, elbow_sign: int) -> Array:
+    r"""Joint angles ``[theta1, theta2]`` that put the end-effector at ``point`` (m).
+
+    ``elbow_sign`` chooses the branch: +1 gives :math:`\theta_2 \in [0, \pi]` (elbow clockwise of
+    the base-to-point chord seen from the base), -1 gives :math:`\theta_2 \in [-\pi, 0]`
+    (counter-clockwise). The mirror image :math:`x \to -x` of a configuration
+    :math:`(\theta_1, \theta_2)` is :math:`(\pi - \theta_1, -\theta_2)`, so mirror-symmetric arms use
+    opposite signs. :math:`\theta_1` is returned in :math:`(-\pi, \pi]`.
+
+    Raises
+    ------
+    InputError
+        ``point`` outside the reachable annulus, or ``elbow_sign`` not +-1.
+    """
+    if elbow_sign not in (-1, 1) or isinstance(elbow_sign, bool):
+        raise InputError("elbow_sign", elbow_sign, "must be +1 (theta2 >= 0) or -1 (theta2 <= 0)")
+    p = np.asarray(point, dtype=np.float64)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise InputError("point", np.asarray(point).tolist(), "must be 2 finite numbers (x, y) in m")
+    a1, a2 = params.link_lengths_m
+    r = p - np.asarray(params.base_m)
+    rho = math.hypot(r[0], r[1])
+    inner, outer = params.reach_m
+    slack = 1e-12 * outer
+    if not inner - slack <= rho <= outer + slack:
+        raise InputError("point", p.tolist(), f"unreachable: {rho:.6g} m from the base {list(params.base_m)}, reach is [{inner:.6g}, {outer:.6g}] m")
+    c2 = min(1.0, max(-1.0, (rho * rho - a1 * a1 - a2 * a2) / (2 * a1 * a2)))
+    t2 = elbow_sign * math.acos(c2)
+    t1 = math.atan2(r[1], r[0]) - math.atan2(a2 * math.sin(t2), a1 + a2 * math.cos(t2))
+    t1 = math.remainder(t1, 2 * math.pi)
+    if t1 == -math.pi:
+        t1 = math.pi
+    return np.array([t1, t2])
+
+
+@final
+@dataclass(frozen=True, eq=False)
+class PlanarArm:
+    r"""One planar 2-link arm: plant and SDC design model (see the module docstring).
+
+    Parameters
+    ----------
+    params
+        Physical parameters.
+    gravity
+        Gravity treatment of the SDC design (the simulated dynamics ``f`` are the same for both).
+    sdc_guard_rad
+        :math:`\varepsilon` (rad) of the ``sdc`` treatment's guard near :math:`\theta_1 = 0`.
+    goal
+        Goal state :math:`x_g` (4,) the design regulates to; only the ``sdc`` feed-forward uses it.
+        ``None`` means the origin. Use :meth:`regulated_to`.
+    """
+
+    params: PlanarArmParams = field(default_factory=PlanarArmParams)
+    gravity: GravityTreatment = GravityTreatment.COMPENSATE
+    sdc_guard_rad: float = 0.05
+    goal: Array | None = None
+    state_names: tuple[str, ...] = STATE_NAMES
+    input_names: tuple[str, ...] = INPUT_NAMES
+    state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.gravity, GravityTreatment):
+            raise InputError("gravity", self.gravity, f"must be one of {[g.value for g in GravityTreatment]}")
+        eps = self.sdc_guard_rad
+        if not (isinstance(eps, int | float) and math.isfinite(eps) and eps >= 0):
+            raise InputError("sdc_guard_rad", eps, "must be a finite number >= 0 (rad)")
+        if self.goal is not None:
+            goal = np.asarray(self.goal, dtype=np.float64)
+            if goal.shape != (4,) or not np.all(np.isfinite(goal)):
+                raise InputError("goal", np.asarray(self.goal).tolist(), "must be 4 finite numbers")
+            object.__setattr__(self, "goal", goal)
+        p = self.params
+        (a1, _), (m1, m2), (l1, l2), (I1, I2) = p.link_lengths_m, p.masses_kg, p.com, p.inertias
+        # M = [[k0 + 2 k1 c2, k2 + k1 c2], [k2 + k1 c2, k2]]; g = [w1 c1 + w2 c12, w2 c12]
+        object.__setattr__(self, "_k", (I1 + I2 + m1 * l1**2 + m2 * (a1**2 + l2**2), m2 * a1 * l2, I2 + m2 * l2**2))
+        object.__setattr__(self, "_w", ((m1 * l1 + m2 * a1) * p.gravity_m_s2, m2 * l2 * p.gravity_m_s2))
+
+    def regulated_to(self, goal: Array) -> PlanarArm:
+        """The same arm whose SDC design regulates to ``goal`` (4,)."""
+        return dataclasses.replace(self, goal=np.asarray(goal, dtype=np.float64))
+
+    # --- mechanics -------------------------------------------------------------------------
+    def mass_matrix(self, q: Array) -> Array:
+        """M(q), (2, 2), kg m^2; depends on theta2 only."""
+        k0, k1, k2 = self._k  # type: ignore[attr-defined]
+        c2 = math.cos(q[1])
+        off = k2 + k1 * c2
+        return np.array([[k0 + 2 * k1 * c2, off], [off, k2]])
+
+    def mass_matrix_partials(self, q: Array) -> Array:
+        """dM/dq_k stacked as (2, 2, 2): ``[k]`` is the derivative by q_k."""
+        k1 = self._k[1]  # type: ignore[attr-defined]
+        s2 = math.sin(q[1])
+        dM = np.zeros((2, 2, 2))
+        dM[1] = -k1 * s2 * np.array([[2.0, 1.0], [1.0, 0.0]])
+        return dM
+
+    def coriolis_matrix(self, q: Array, qd: Array) -> Array:
+        """C(q, qdot), (2, 2), kg m^2/s, from the Christoffel symbols of M."""
+        return christoffel_coriolis(self.mass_matrix_partials(q), qd)
+
+    def gravity_vector(self, q: Array) -> Array:
+        """g(q) = dV/dq, (2,), N m."""
+        w1, w2 = self._w  # type: ignore[attr-defined]
+        c12 = math.cos(q[0] + q[1])
+        return np.array([w1 * math.cos(q[0]) + w2 * c12, w2 * c12])
+
+    def gravity_factor(self, q: Array) -> Array:
+        """The guarded SDC gravity factor G_eps(q), (2, 2), N m/rad; zero for ``compensate``."""
+        G = np.zeros((2, 2))
+        if self.gravity is GravityTreatment.SDC:
+            t1 = q[0]
+            denom = t1 * t1 + self.sdc_guard_rad**2
+            G[:, 0] = self.gravity_vector(q) * (t1 / denom if denom > 0 else math.inf)
+        return G
+
+    def energy(self, x: Array) -> float:
+        """Kinetic plus potential energy, J (potential zero at the base height)."""
+        q, qd = x[:2], x[2:]
+        w1, w2 = self._w  # type: ignore[attr-defined]
+        kinetic = 0.5 * float(qd @ self.mass_matrix(q) @ qd)
+        return kinetic + w1 * math.sin(q[0]) + w2 * math.sin(q[0] + q[1])
+
+    # --- Plant -----------------------------------------------------------------------------
+    def f(self, x: Array, u: Array) -> Array:
+        """State derivative [qdot; qddot], (4,)."""
+        q, qd = x[:2], x[2:]
+        qdd = accelerations(self.mass_matrix(q), self.coriolis_matrix(q, qd), qd, self.gravity_vector(q), u)
+        return np.concatenate([qd, qdd])
+
+    def collision_point(self, x: Array) -> Array:
+        """End-effector position, (2,), m."""
+        return forward_kinematics(self.params, x)
+
+    # --- SDC design model ------------------------------------------------------------------
+    def _sdc(self, x: Array) -> tuple[Array, Array]:
+        q, qd = x[:2], x[2:]
+        G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
+        return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)
+
+    def A(self, x: Array) -> Array:
+        """SDC state matrix, (4, 4)."""
+        return self._sdc(x)[0]
+
+    def B(self, x: Array) -> Array:
+        """SDC input matrix [[0], [M^-1]], (4, 2)."""
+        return self._sdc(x)[1]
+
+    def feedforward(self, x: Array) -> Array:
+        """u_ff = g(q) - G_eps(q)(q - q_g), (2,), N m (= g(q) for ``compensate``)."""
+        q = x[:2]
+        u_ff = self.gravity_vector(q)
+        if self.gravity is GravityTreatment.SDC:
+            q_goal = np.zeros(2) if self.goal is None else self.goal[:2]
+            u_ff = u_ff - self.gravity_factor(q) @ (q - q_goal)
+        return u_ff
