@@ -12,6 +12,7 @@ import numpy as np
 
 from sdreapf.models.base import SDCModel
 from sdreapf.models.hexarotor import HexarotorHover
+from sdreapf.models.planar_arm import GravityTreatment, PlanarArm
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,13 @@ def _hexarotor_state(rng: np.random.Generator) -> np.ndarray:
     return x
 
 
+def _arm_state(rng: np.random.Generator) -> np.ndarray:
+    return np.concatenate([rng.uniform(-np.pi, np.pi, size=2), rng.normal(scale=2.0, size=2)])
+
+
 ALL_MODELS: list[ModelCase] = [
     ModelCase("hexarotor-hover", HexarotorHover(), _hexarotor_state),
+    ModelCase("planar-arm-compensate", PlanarArm(), _arm_state),
+    # goal None = the origin: the sdc treatment then satisfies the identity in the absolute state
+    ModelCase("planar-arm-sdc", PlanarArm(gravity=GravityTreatment.SDC), _arm_state),
 ]

@@ -20,6 +20,7 @@ import numpy as np
 from .errors import InputError
 from .models.base import Array, Plant, SDCModel
 from .models.hexarotor import HexarotorHover, HexarotorParams, HexarotorRigidBody, RotorAllocation
+from .models.planar_arm import GravityTreatment, PlanarArm, PlanarArmParams, inverse_kinematics
 from .simulation import OutputMap
 
 
@@ -38,12 +39,20 @@ class ModelBundle:
     state_from_point
         Maps a collision-point position (``initial_point`` / ``goal_point`` in a scenario) to a
         full state at rest, or None if the model has no such map.
+    design_for_goal
+        For models whose exact SDC error form depends on the goal (gravity inside the SDC), maps
+        the goal state to the design model that regulates to it; None if ``design`` serves all.
     """
 
     plant: Plant
     design: SDCModel
     outputs: OutputMap | None = None
     state_from_point: Callable[[Array], Array] | None = None
+    design_for_goal: Callable[[Array], SDCModel] | None = None
+
+    def design_regulating_to(self, goal: Array) -> SDCModel:
+        """Return the design model for a controller that regulates to ``goal``."""
+        return self.design if self.design_for_goal is None else self.design_for_goal(goal)
 
 
 BundleFactory = Callable[[Mapping[str, Any], "str | None"], ModelBundle]
@@ -93,7 +102,47 @@ def hexarotor_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundl
     return ModelBundle(plants[choice], design, RotorAllocation(hp) if options["rotor_allocation"] else None, at_rest)
 
 
-BUILTIN_MODELS: Mapping[str, BundleFactory] = MappingProxyType({"hexarotor": hexarotor_bundle})
+PLANAR_ARM_OPTIONS = {"gravity_treatment": "compensate", "sdc_guard_rad": 0.05, "elbow_sign": None}
+
+
+def planar_arm_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
+    """Planar 2-link arm (plant ``rigid-body``, the only one): plant and SDC design share the physics.
+
+    ``params`` holds :class:`~sdreapf.models.planar_arm.PlanarArmParams` fields plus the options
+
+    * ``gravity_treatment``: ``"compensate"`` (default, exact feed-forward) or ``"sdc"`` (the
+      paper's gravity-in-A form with the guard ``sdc_guard_rad``, default 0.05 rad, near
+      theta_1 = 0);
+    * ``elbow_sign``: +1 or -1, the inverse-kinematics branch (sign of theta_2) used to turn
+      ``initial_point`` / ``goal_point`` into joint angles at rest; required for points.
+    """
+    physical, options = _split_options(params, PLANAR_ARM_OPTIONS)
+    treatment = options["gravity_treatment"]
+    allowed = [g.value for g in GravityTreatment]
+    if treatment not in allowed:
+        raise InputError("params.gravity_treatment", treatment, f"must be one of {', '.join(allowed)}")
+    ap: PlanarArmParams = _dataclass_params(PlanarArmParams, physical)
+    if (plant or "rigid-body") != "rigid-body":
+        raise InputError("plant", plant, "planar-arm plants are rigid-body")
+    try:
+        design = PlanarArm(ap, GravityTreatment(treatment), options["sdc_guard_rad"])
+    except InputError as err:
+        raise InputError(f"params.{err.field}", err.value, err.reason) from None
+    elbow = options["elbow_sign"]
+
+    def at_rest(point: Array) -> Array:
+        if elbow is None:
+            raise InputError("params.elbow_sign", None, "required to turn a point into joint angles: +1 (theta2 >= 0) or -1 (theta2 <= 0)")
+        try:
+            q = inverse_kinematics(ap, point, elbow)
+        except InputError as err:
+            raise InputError(f"params.{err.field}" if err.field == "elbow_sign" else err.field, err.value, err.reason) from None
+        return np.concatenate([q, np.zeros(2)])
+
+    return ModelBundle(PlanarArm(ap), design, None, at_rest, design.regulated_to)
+
+
+BUILTIN_MODELS: Mapping[str, BundleFactory] = MappingProxyType({"hexarotor": hexarotor_bundle, "planar-arm": planar_arm_bundle})
 
 
 def resolve_factory(name: str) -> BundleFactory:

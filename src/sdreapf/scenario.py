@@ -297,7 +297,7 @@ def build(scenario: Scenario) -> BuiltScenario:
         if not ok or x0 is None or goal is None or (responsible and law is None):
             continue
         weight = StateWeight(Q0, law if responsible else None, np.asarray(entries) if responsible else None)
-        controller = SDREController(bundle.design, goal, weight, R, solver=ScipyCareSolver(checks), failure_policy=policy)
+        controller = SDREController(bundle.design_regulating_to(goal), goal, weight, R, solver=ScipyCareSolver(checks), failure_policy=policy)
         agents.append(Agent(spec.name, bundle.plant, controller, x0, bundle.outputs))
     if issues:
         raise ConfigError(issues, scenario.name)

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import Array, StateGroup, christoffel_coriolis
+from .mechanical import InverseDynamicsBlocks, inverse_dynamics_blocks
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 INPUT_NAMES = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
@@ -167,30 +168,29 @@ class HexarotorHover:
         object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
         object.__setattr__(self, "_drag", np.array(self.params.drag_kg_per_s, dtype=float))
 
-    def _rotational(self, x: Array) -> tuple[Array, Array, Array]:
+    def _rotational(self, x: Array) -> tuple[Array, InverseDynamicsBlocks]:
+        # J(eta) omega' + C omega = tau_B: the same M, C -> (M^-1, -M^-1 C) blocks as any mechanical model
         eta, omega = x[3:6], x[9:12]
         _, T = euler_rate_map(eta)
         J, dJ = euler_inertia(eta, self._inertia)  # type: ignore[attr-defined]
-        C = christoffel_coriolis(dJ, T @ omega)
-        J_inv = np.linalg.inv(J)
-        return T, J_inv, C
+        return T, inverse_dynamics_blocks(J, christoffel_coriolis(dJ, T @ omega))
 
     def A(self, x: Array) -> Array:
         """SDC state matrix, (12, 12)."""
-        T, J_inv, C = self._rotational(x)
+        T, rot = self._rotational(x)
         A = np.zeros((12, 12))
         A[0:3, 6:9] = rotation_zyx(x[3:6])
         A[3:6, 9:12] = T
         A[6:9, 6:9] = np.diag(-self._drag / self.params.mass_kg)  # type: ignore[attr-defined]
-        A[9:12, 9:12] = -J_inv @ C
+        A[9:12, 9:12] = rot.minus_Minv_C
         return A
 
     def B(self, x: Array) -> Array:
         """SDC input matrix, (12, 6)."""
-        _, J_inv, _ = self._rotational(x)
+        _, rot = self._rotational(x)
         B = np.zeros((12, 6))
         B[6:9, 0:3] = rotation_zyx(x[3:6]) / self.params.mass_kg
-        B[9:12, 3:6] = J_inv
+        B[9:12, 3:6] = rot.M_inv
         return B
 
     def feedforward(self, x: Array) -> Array:
