@@ -67,7 +67,7 @@ class SolverSection(_Strict):
 
     method: Literal["scipy"] = "scipy"
     residual_tol: PositiveFloat = 1e-8
-    stability_margin: NonNegativeFloat = 1e-9
+    stability_margin: NonNegativeFloat = RiccatiChecks().stability_margin
 
 
 class AgentSection(_Strict):
@@ -140,7 +140,7 @@ def read_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     """Read a built-in scenario by name or a TOML file by path; return (document, source label)."""
     text: str
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path.is_file():
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as err:
