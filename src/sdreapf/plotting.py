@@ -72,29 +72,54 @@ def attitudes_figure(run: LoadedRun) -> Figure | None:
     return _group_figure(run, "attitude", "Attitudes")
 
 
+def _closest_approach(run: LoadedRun) -> tuple[int, tuple[str, str]] | None:
+    pair = run.summary.get("min_distance_pair")
+    if not pair or run.summary.get("t_min_distance_s") is None:
+        return None
+    k = int(np.argmin(np.abs(run.columns["t"] - run.summary["t_min_distance_s"])))
+    return k, (pair[0], pair[1])
+
+
 def paths_figure(run: LoadedRun) -> Figure:
-    """Collision-point paths with start (circle) and goal (cross) markers (paper Fig. 7)."""
+    """Collision-point paths, start (o) and goal (x), closest approach dashed (paper Fig. 7).
+
+    3-D runs get the perspective view plus the top (x-y) and side (x-z) projections.
+    """
     agents = run.agent_names()
     dim = len(run.series(f"{agents[0]}.point"))
+    pts = {a: np.column_stack([run.columns[f"{a}.point.{k}"] for k in range(dim)]) for a in agents}
+    closest = _closest_approach(run)
+    views: list[tuple[int, ...]] = [tuple(range(dim))] + ([(0, 1), (0, 2)] if dim == 3 else [])
+    labels = ("x [m]", "y [m]", "z [m]")
     with plt.rc_context(STYLE):
-        fig = plt.figure(figsize=(5.5, 4.5))
-        ax = fig.add_subplot(projection="3d") if dim == 3 else fig.add_subplot()
-        for ai, agent in enumerate(agents):
-            pts = np.column_stack([run.columns[f"{agent}.point.{k}"] for k in range(dim)])
-            goal = np.asarray(run.summary["agents"][agent]["goal_point"])
-            c = COLORS[ai % len(COLORS)]
-            ax.plot(*pts.T, color=c, label=agent)
-            ax.scatter(*pts[0], color=c, marker="o", s=30)
-            ax.scatter(*goal, color=c, marker="x", s=40)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        if dim == 3:
-            ax.set_zlabel("z [m]")  # type: ignore[attr-defined]
-        else:
-            ax.set_aspect("equal")
-        ax.set_title("Paths (o start, x goal)")
-        ax.legend(loc="upper left")
-        fig.tight_layout()
+        fig = plt.figure(figsize=(12.5, 3.9) if dim == 3 else (5.5, 4.5))
+        for vi, axes_idx in enumerate(views):
+            three = len(axes_idx) == 3
+            ax = fig.add_subplot(1, len(views), vi + 1, projection="3d" if three else None)
+            for ai, agent in enumerate(agents):
+                c = COLORS[ai % len(COLORS)]
+                p = pts[agent][:, axes_idx]
+                goal = np.asarray(run.summary["agents"][agent]["goal_point"])[list(axes_idx)]
+                ax.plot(*p.T, color=c, label=agent)
+                ax.scatter(*p[0], color=c, marker="o", s=30)
+                ax.scatter(*goal, color=c, marker="x", s=40)
+            if closest is not None:
+                k, (a, b) = closest
+                seg = np.vstack([pts[a][k], pts[b][k]])[:, axes_idx]
+                ax.plot(*seg.T, "k--", lw=1, label=f"closest {run.summary['min_distance_m']:.3f} m")
+            ax.set_xlabel(labels[axes_idx[0]])
+            ax.set_ylabel(labels[axes_idx[1]])
+            if three:
+                ax.set_zlabel(labels[axes_idx[2]])  # type: ignore[attr-defined]
+                spans = [np.ptp(np.concatenate([pts[a][:, k] for a in agents])) for k in range(3)]
+                ax.set_box_aspect([max(s, 0.05 * max(spans)) for s in spans])  # type: ignore[arg-type]
+                ax.set_title("Paths (o start, x goal)")
+            else:
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.set_title("top view" if axes_idx == (0, 1) and dim == 3 else ("side view" if dim == 3 else "Paths (o start, x goal)"))
+            if vi == 0:
+                ax.legend(loc="upper left")
+        fig.tight_layout(w_pad=3.0)
     return fig
 
 
