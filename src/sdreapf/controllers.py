@@ -96,6 +96,7 @@ class SDREController:
         self.solver = solver if solver is not None else ScipyCareSolver()
         self.failure_policy = failure_policy
         self._last_gain: Array | None = None
+        self._sdc = getattr(model, "sdc", None)
 
     def reset(self) -> None:
         """Forget the held gain and the solver's warm start."""
@@ -106,9 +107,10 @@ class SDREController:
         """Compute the control at state x; raises RiccatiError if the policy cannot absorb a failure."""
         sample = self.weight(nearest_distance_m)
         e = x - self.goal
-        B = self.model.B(x)
+        # A model may offer sdc(x) -> (A, B) to share the work of the two matrices.
+        A, B = self._sdc(x) if self._sdc is not None else (self.model.A(x), self.model.B(x))
         try:
-            result = self.solver.solve(self.model.A(x), B, sample.Q, self.R)
+            result = self.solver.solve(A, B, sample.Q, self.R)
         except RiccatiError as err:
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
                 u = self.model.feedforward(x) - self._last_gain @ e

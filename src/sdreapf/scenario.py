@@ -25,8 +25,9 @@ from .errors import ConfigError, ConfigIssue, InputError
 from .integrators import Integrator
 from .models.base import dimensions
 from .modelspecs import build_bundle
-from .riccati import RiccatiChecks, ScipyCareSolver, check_weights
+from .riccati import RiccatiChecks, check_weights
 from .simulation import Agent, SimulationConfig
+from .solvers import make_solver
 from .weights import AvoidanceLaw, StateWeight
 
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -65,7 +66,8 @@ class AvoidanceSection(_Strict):
 class SolverSection(_Strict):
     """``[solver]``: the CARE method and its acceptance thresholds."""
 
-    method: Literal["scipy"] = "scipy"
+    method: Literal["auto", "scipy"] = "auto"
+    """``auto``: warm-started, block-aware fast solver (:mod:`sdreapf.solvers`); ``scipy``: the reference."""
     residual_tol: PositiveFloat = 1e-8
     stability_margin: NonNegativeFloat = RiccatiChecks().stability_margin
 
@@ -297,7 +299,8 @@ def build(scenario: Scenario) -> BuiltScenario:
         if not ok or x0 is None or goal is None or (responsible and law is None):
             continue
         weight = StateWeight(Q0, law if responsible else None, np.asarray(entries) if responsible else None)
-        controller = SDREController(bundle.design_regulating_to(goal), goal, weight, R, solver=ScipyCareSolver(checks), failure_policy=policy)
+        design = bundle.design_regulating_to(goal)
+        controller = SDREController(design, goal, weight, R, solver=make_solver(scenario.solver.method, checks, design), failure_policy=policy)
         agents.append(Agent(spec.name, bundle.plant, controller, x0, bundle.outputs))
     if issues:
         raise ConfigError(issues, scenario.name)

@@ -175,23 +175,31 @@ class HexarotorHover:
         J, dJ = euler_inertia(eta, self._inertia)  # type: ignore[attr-defined]
         return T, inverse_dynamics_blocks(J, christoffel_coriolis(dJ, T @ omega))
 
-    def A(self, x: Array) -> Array:
-        """SDC state matrix, (12, 12)."""
+    sdc_blocks = (((0, 1, 2, 6, 7, 8), (0, 1, 2)), ((3, 4, 5, 9, 10, 11), (3, 4, 5)))
+    """Translation and rotation do not couple through A or B; with diagonal weights the CARE
+    splits into these (states, inputs) blocks (a hint for block solvers, which verify it)."""
+
+    def sdc(self, x: Array) -> tuple[Array, Array]:
+        """Return (A(x), B(x)), (12, 12) and (12, 6), evaluating the rotational terms once."""
         T, rot = self._rotational(x)
+        R = rotation_zyx(x[3:6])
         A = np.zeros((12, 12))
-        A[0:3, 6:9] = rotation_zyx(x[3:6])
+        A[0:3, 6:9] = R
         A[3:6, 9:12] = T
         A[6:9, 6:9] = np.diag(-self._drag / self.params.mass_kg)  # type: ignore[attr-defined]
         A[9:12, 9:12] = rot.minus_Minv_C
-        return A
+        B = np.zeros((12, 6))
+        B[6:9, 0:3] = R / self.params.mass_kg
+        B[9:12, 3:6] = rot.M_inv
+        return A, B
+
+    def A(self, x: Array) -> Array:
+        """SDC state matrix, (12, 12)."""
+        return self.sdc(x)[0]
 
     def B(self, x: Array) -> Array:
         """SDC input matrix, (12, 6)."""
-        _, rot = self._rotational(x)
-        B = np.zeros((12, 6))
-        B[6:9, 0:3] = rotation_zyx(x[3:6]) / self.params.mass_kg
-        B[9:12, 3:6] = rot.M_inv
-        return B
+        return self.sdc(x)[1]
 
     def feedforward(self, x: Array) -> Array:
         """Gravity compensation u_ff = [m g R' e3, 0], (6,)."""
@@ -201,7 +209,8 @@ class HexarotorHover:
 
     def f(self, x: Array, u: Array) -> Array:
         """Hover-model dynamics, (12,)."""
-        xdot = self.A(x) @ x + self.B(x) @ u
+        A, B = self.sdc(x)
+        xdot = A @ x + B @ u
         xdot[8] -= self.params.gravity_m_s2
         return xdot
 

@@ -1,0 +1,26 @@
+"""CARE solvers for the control loop, chosen by name (``[solver] method`` in a scenario).
+
+* ``auto``: :class:`FastCareSolver` (warm Newton-Kleinman, Hamiltonian Schur, SciPy last; block
+  structure from the design model's ``sdc_blocks`` or detected; every result certified);
+* ``scipy``: :class:`~sdreapf.riccati.ScipyCareSolver`, the reference.
+"""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from ..riccati import CareSolver, RiccatiChecks, ScipyCareSolver
+from .fast import FastCareSolver
+
+METHODS = ("auto", "scipy")
+
+
+def make_solver(method: str, checks: RiccatiChecks | None = None, design: object | None = None) -> CareSolver:
+    """Return a new solver instance for one agent; ``design`` may declare ``sdc_blocks``."""
+    if method == "scipy":
+        return ScipyCareSolver(checks)
+    if method == "auto":
+        return FastCareSolver(checks, blocks=getattr(design, "sdc_blocks", None))
+    raise InputError("solver.method", method, f"must be one of {', '.join(METHODS)}")
+
+
+__all__ = ["METHODS", "FastCareSolver", "make_solver"]

@@ -1,0 +1,278 @@
+r"""The fast CARE solver of the control loop: warm Newton-Kleinman, Schur fallback, SciPy last.
+
+Per call, for each independent block (see :mod:`sdreapf.solvers.blocks`) of
+:math:`A^\top K + K A - K S K + Q = 0`, :math:`S = B R^{-1} B^\top`:
+
+1. **newton-kleinman** from the block's previous solution (the previous control step's), stopping
+   at normalized residual ``<= tol`` within ``max_iter`` iterations;
+2. **schur**: the Hamiltonian Schur solve (first step, or when the warm start fails), polished by
+   up to two Newton steps;
+3. **scipy**: ``scipy.linalg.solve_continuous_are`` on the block, polished the same way.
+
+Every result is certified before it is returned, with the thresholds of
+:class:`~sdreapf.riccati.RiccatiChecks`: the normalized residual of the whole problem (assembled
+exactly from the blocks' parts), K positive semidefinite, and the spectral abscissa of
+:math:`A - B G_K` (computed for the returned K, block by block) below ``-stability_margin``. The
+cheap PSD test is sufficient, not necessary; when it or the residual test fails the decision is
+left to :func:`sdreapf.riccati.accept` on the full matrices, so the fast path is never weaker and
+never stricter than the reference checks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import RiccatiError
+from ..riccati import Array, CareSolver, RiccatiChecks, RiccatiResult, accept, checked_problem, diagnose
+from . import blocks as blk
+from .kernels import Factored, NewtonOutcome, Residual, closed_loop_abscissa, hamiltonian_schur, is_psd, lyapunov_certificate, newton_kleinman
+
+METHOD_RANK = {"newton-kleinman": 0, "schur": 1, "scipy": 2}
+"""A result made of blocks is named after the costliest method any block needed."""
+
+
+def _fro(M: Array) -> float:
+    return float(np.sqrt(np.einsum("ij,ij->", M, M)))
+
+
+@dataclass(slots=True)
+class _BlockSolution:
+    K: Array
+    residual: Residual
+    abscissa: float  # spectral abscissa of A_b - S_b K_b, or a certified upper bound of it
+    method: str
+    iterations: int
+    gain: Array  # R_b^-1 B_b^T K_b, (m_b, n_b)
+    norm_S: float  # ||B_b R_b^-1 B_b^T||_F
+
+
+class FastCareSolver(CareSolver):
+    """Warm-started, block-aware CARE solver for one agent's consecutive control steps.
+
+    Parameters
+    ----------
+    checks
+        Acceptance thresholds (the same as for the SciPy solver).
+    blocks
+        Declared independent blocks ``((states, inputs), ...)``, e.g. a model's ``sdc_blocks``.
+        ``None``: detected from the sparsity of the first problem. Verified at every call either way.
+    use_blocks
+        False solves the full matrices as one block.
+    warm
+        False forgets every solution (each call is a cold Schur solve): the "schur" method.
+    tol
+        Newton-Kleinman stops at this normalized residual (dimensionless); at most
+        ``checks.residual_tol``.
+    max_iter
+        Cap on warm Newton-Kleinman iterations per block and call.
+    """
+
+    name = "auto"
+
+    def __init__(
+        self,
+        checks: RiccatiChecks | None = None,
+        *,
+        blocks: Sequence[tuple[Sequence[int], Sequence[int]]] | None = None,
+        use_blocks: bool = True,
+        warm: bool = True,
+        tol: float = 1e-12,
+        max_iter: int = 6,
+        contraction: float = 1e-3,
+        extrapolate: bool = True,
+    ) -> None:
+        super().__init__(checks)
+        self.declared_blocks = None if blocks is None else tuple((tuple(s), tuple(u)) for s, u in blocks)
+        self.use_blocks = use_blocks
+        self.warm = warm
+        self.tol = min(float(tol), self.checks.residual_tol)
+        self.max_iter = int(max_iter)
+        self.contraction = float(contraction)
+        self.extrapolate = bool(extrapolate)
+        self.repartitions = 0
+        """How often a verified partition failed and blocks were merged (diagnostic)."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start, the partition and the cached factors of R."""
+        self._shape: tuple[int, int] | None = None
+        self._R: Array | None = None
+        self._partition: blk.Partition | None = None
+        self._Rinv_parts: list[Array] | None = None
+        self._warm: list[Array | None] = []
+        self._factored: list[Factored | None] = []
+        self._older: list[Array | None] = []
+        self._abscissa: list[float] = []
+        self._K_full: Array | None = None
+
+    # ---- input handling -------------------------------------------------------------------
+    def _inputs(self, A: Array, B: Array, Q: Array, R: Array) -> tuple[Array, Array, Array, Array]:
+        """Cheap path for float64 arrays of the known shapes and the same R; full checks otherwise."""
+        shape = self._shape
+        known = (
+            shape is not None
+            and type(A) is np.ndarray
+            and type(B) is np.ndarray
+            and type(Q) is np.ndarray
+            and A.dtype == np.float64
+            and B.dtype == np.float64
+            and Q.dtype == np.float64
+            and A.shape == (shape[0], shape[0])
+            and B.shape == shape
+            and Q.shape == A.shape
+            and np.array_equal(R, self._R)  # type: ignore[arg-type]
+        )
+        if known and np.isfinite(A.sum() + B.sum() + Q.sum()):
+            return A, B, Q, self._R  # type: ignore[return-value]
+        A, B, Q, R = checked_problem(A, B, Q, R)
+        if self._shape != B.shape or not np.array_equal(R, self._R):  # type: ignore[arg-type]
+            if self._shape != B.shape:
+                self._partition, self._warm, self._K_full = None, [], None
+            self._shape, self._R, self._Rinv_parts = B.shape, R, None
+        return A, B, Q, R
+
+    def _current_partition(self, A: Array, B: Array, Q: Array, R: Array) -> blk.Partition:
+        n, m = B.shape
+        part = self._partition
+        if part is None:
+            if not self.use_blocks:
+                part = blk.single_block(n, m)
+            elif self.declared_blocks is not None:
+                part = blk.from_declaration(self.declared_blocks, n, m)
+            else:
+                part = blk.components(A != 0, B != 0, R != 0) if not Q.any() else blk.components((A != 0) | (Q != 0), B != 0, R != 0)
+            self._set_partition(part)
+        if not part.holds(A, B, Q, R):
+            part = blk.components(*blk.merge_patterns(part, A, B, Q, R))
+            self.repartitions += 1
+            self._set_partition(part)
+        return part
+
+    def _set_partition(self, part: blk.Partition) -> None:
+        self._partition = part
+        self._Rinv_parts = None
+        K = self._K_full
+        self._warm = [None if K is None else K[np.ix_(s, s)] for s, _ in part.index]  # type: ignore[attr-defined]
+        self._factored = [None] * len(part.blocks)
+        self._older = [None] * len(part.blocks)
+        self._abscissa = [0.0] * len(part.blocks)
+
+    # ---- solving --------------------------------------------------------------------------
+    def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        """Solve the CARE for (A, B, Q, R), warm-starting from the previous call, and certify it."""
+        A, B, Q, R = self._inputs(A, B, Q, R)
+        part = self._current_partition(A, B, Q, R)
+        index = part.index  # type: ignore[attr-defined]
+        trivial = len(index) == 1
+        if self._Rinv_parts is None:  # R is constant along a run; B is not
+            self._Rinv_parts = [np.linalg.inv(R[np.ix_(u, u)]) for _, u in index]
+        results: list[_BlockSolution] = []
+        for b, (s, _) in enumerate(index):
+            if trivial:
+                A_b, B_b, Q_b, R_b = A, B, Q, R
+            else:
+                ss, su, uu, _ = part.slices[b]  # type: ignore[attr-defined]
+                A_b, B_b, Q_b, R_b = A[ss], B[su], Q[ss], R[uu]
+            RinvBt = self._Rinv_parts[b] @ B_b.T
+            S_b = B_b @ RinvBt
+            found = self._solve_block(b, A_b, B_b, Q_b, R_b, S_b)
+            if found is None:
+                self._warm[b] = None
+                self._factored[b] = None
+                raise diagnose(A, B, Q, R, self.checks, f"fast solver: every method failed on block {b} (states {s.tolist()})")
+            found.gain = RinvBt @ found.K
+            found.norm_S = _fro(S_b)
+            results.append(found)
+        return self._assemble(A, B, Q, R, part, results)
+
+    def _solve_block(self, b: int, A: Array, B: Array, Q: Array, R: Array, S: Array) -> _BlockSolution | None:
+        norms = {"norm_A": _fro(A), "norm_S": _fro(S), "norm_Q": _fro(Q)}
+        K0 = self._warm[b] if self.warm else None
+        if K0 is not None:
+            older = self._older[b]
+            if self.extrapolate and older is not None:
+                # K(t) is smooth along a trajectory: K_k ~ 2 K_{k-1} - K_{k-2} is a second-order guess.
+                K0 = 2.0 * K0 - older
+            out = newton_kleinman(A, S, Q, K0, self._factored[b], tol=self.tol, max_iter=self.max_iter, contraction=self.contraction, **norms)
+            found = self._certified(b, A, Q, out, "newton-kleinman")
+            if found is not None:
+                return found
+        for method in ("schur", "scipy"):
+            K = hamiltonian_schur(A, S, Q) if method == "schur" else self._scipy(A, B, Q, R)
+            if K is None:
+                continue
+            out = newton_kleinman(A, S, Q, K, None, tol=self.tol, max_iter=3, **norms)
+            found = self._certified(b, A, Q, out, method)
+            if found is not None:
+                return found
+        return None
+
+    def _certified(self, b: int, A: Array, Q: Array, out: NewtonOutcome | None, method: str) -> _BlockSolution | None:
+        """Stability of A - S K and K PSD for a candidate; None if it fails (the caller tries the next method)."""
+        if out is None:
+            return None
+        margin = self.checks.stability_margin
+        hint = self._abscissa[b]
+        if out.factored is not None:
+            hint = out.factored.abscissa
+        abscissa = float("nan")
+        # The Lyapunov certificate proves Re(lambda) < -sigma; try a sigma near the last known abscissa first.
+        for sigma in (max(margin, -0.5 * hint) if hint < 0 else margin, margin):
+            if lyapunov_certificate(out.K, Q, out.residual, sigma):
+                abscissa = -sigma
+                break
+        else:
+            abscissa = closed_loop_abscissa(A - out.residual.SK)
+            if not (abscissa < -margin and is_psd(out.K, self.checks.psd_tol)):
+                return None
+        self._older[b] = self._warm[b] if method == "newton-kleinman" else None
+        self._warm[b], self._factored[b] = out.K, out.factored
+        if out.factored is not None:
+            self._abscissa[b] = out.factored.abscissa
+        return _BlockSolution(out.K, out.residual, abscissa, method, out.iterations, out.K, 0.0)
+
+    @staticmethod
+    def _scipy(A: Array, B: Array, Q: Array, R: Array) -> Array | None:
+        try:
+            K = sla.solve_continuous_are(A, B, Q, R)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        return 0.5 * (K + K.T) if np.all(np.isfinite(K)) else None
+
+    def _assemble(self, A: Array, B: Array, Q: Array, R: Array, part: blk.Partition, results: list[_BlockSolution]) -> RiccatiResult:
+        n, m = B.shape
+        if part.trivial:
+            K, gain, method = results[0].K, results[0].gain, results[0].method
+        else:
+            K = np.zeros((n, n))
+            gain = np.zeros((m, n))
+            for (ss, _, _, us), r in zip(part.slices, results, strict=True):  # type: ignore[attr-defined]
+                K[ss] = r.K
+                gain[us] = r.gain
+            method = max((r.method for r in results), key=METHOD_RANK.__getitem__)
+        self._K_full = K
+        # Frobenius norms of a block-diagonal matrix are root sums of the blocks' squares.
+        res_norm = float(np.sqrt(sum(r.residual.norm**2 for r in results)))
+        norm_S = float(np.sqrt(sum(r.norm_S**2 for r in results)))
+        norm_K = _fro(K)
+        scale = _fro(Q) + 2.0 * _fro(A) * norm_K + norm_K * norm_K * norm_S
+        residual = res_norm / scale if scale > 0 else res_norm
+        abscissa = max(r.abscissa for r in results)
+        iterations = sum(r.iterations for r in results)
+        if residual <= self.checks.residual_tol:
+            return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations)
+        try:
+            return accept(A, B, Q, R, K, self.checks, method, iterations)
+        except RiccatiError:
+            self.reset_warm_start()
+            raise
+
+    def reset_warm_start(self) -> None:
+        """Forget the blocks' previous solutions and factorizations (keeps the partition)."""
+        count = len(self._warm)
+        self._warm, self._factored, self._older, self._abscissa = [None] * count, [None] * count, [None] * count, [0.0] * count
+        self._K_full = None
