@@ -184,6 +184,16 @@ def sweep(
         d = row["min_distance_m"]
         out_console.print(f"{row['run']}  {values}  status={row['status']}  min distance {d if d is None else f'{d:.4f}'} m  collision={row['collision']}", markup=False)
     out_console.print(f"table: {out / 'sweep.csv'}", markup=False)
+    numeric = len(axes) == 1 and all(isinstance(v, int | float) and not isinstance(v, bool) for v in axes[0].values)
+    if numeric and rows:
+        import json
+
+        from .plotting import sweep_figure
+
+        threshold = json.loads((out / rows[0]["run"] / "summary.json").read_text())["collision_threshold_m"]
+        for fmt in ("png", "pdf"):
+            sweep_figure(rows, axes[0].key, threshold).savefig(out / f"fig_sweep.{fmt}")
+        out_console.print(f"figure: {out / 'fig_sweep.png'}", markup=False)
 
 
 def main(argv: list[str] | None = None) -> None:

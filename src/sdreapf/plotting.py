@@ -166,6 +166,26 @@ def q_figure(run: LoadedRun) -> Figure:
     return fig
 
 
+def sweep_figure(rows: list[dict[str, object]], key: str, threshold_m: float | None = None) -> Figure:
+    """Minimum distance against one swept key (e.g. the APF power p), collisions marked red."""
+    x = np.array([float(r[key]) for r in rows])  # type: ignore[arg-type]
+    d = np.array([np.nan if r["min_distance_m"] is None else float(r["min_distance_m"]) for r in rows])  # type: ignore[arg-type]
+    collided = np.array([bool(r["collision"]) for r in rows])
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(4.8, 3.0))
+        ax.plot(x, d, "-", color="gray", lw=1)
+        ax.plot(x[~collided], d[~collided], "o", color="tab:blue", label="no collision")
+        ax.plot(x[collided], d[collided], "o", color="tab:red", label="collision")
+        if threshold_m:
+            ax.axhline(threshold_m, color="tab:red", ls="--", lw=1, label=f"threshold {threshold_m:g} m")
+        ax.set_xlabel(key)
+        ax.set_ylabel("minimum distance [m]")
+        ax.set_ylim(bottom=0)
+        ax.legend(loc="best")
+        fig.tight_layout()
+    return fig
+
+
 FIGURES = {
     "positions": positions_figure,
     "attitudes": attitudes_figure,
