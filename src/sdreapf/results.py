@@ -30,11 +30,21 @@ from .metrics import agent_summary, separation
 from .simulation import SimulationResult
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write text to ``path`` through a temporary file and ``os.replace``."""
+    """Write text to ``path`` through a temporary file and ``os.replace``.
+
+    The file gets the usual permissions (0666 less the umask), not mkstemp's private 0600.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
             fh.flush()
@@ -120,8 +130,13 @@ def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]
 
 
 def write_results(out_dir: Path, result: SimulationResult, scenario_document: dict[str, Any], scenario_name: str) -> dict[str, Any]:
-    """Write the three result files into ``out_dir``; return the summary."""
+    """Write the three result files into ``out_dir``; return the summary.
+
+    ``summary.json`` is the commit marker: a stale one is removed first and the new one is
+    written last, so a folder interrupted while writing never pairs old and new files.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").unlink(missing_ok=True)
     names, data = timeseries_columns(result)
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")

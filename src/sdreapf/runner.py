@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,9 +24,27 @@ class RunOutcome:
     out_dir: Path
 
 
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM inside the block; one that arrived is delivered right after it.
+
+    Used while the result files are written, so that a second Ctrl-C cannot cut the run's
+    results short. A no-op where the platform or thread cannot mask signals.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def run_scenario(scenario: Scenario, out_dir: Path, *, progress: ProgressCallback | None = None) -> RunOutcome:
     """Build and simulate ``scenario``, write ``out_dir``; results are written whatever the status."""
     built = build(scenario)
     result = simulate(built.agents, built.config, progress=progress)
-    summary = write_results(out_dir, result, scenario.model_dump(mode="json", exclude_none=True), scenario.name)
+    with signals_deferred():
+        summary = write_results(out_dir, result, scenario.model_dump(mode="json", exclude_none=True), scenario.name)
     return RunOutcome(result, summary, out_dir)

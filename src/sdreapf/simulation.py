@@ -23,6 +23,10 @@ from .integrators import Integrator, advance
 from .models.base import Array, Plant, StateGroup, dimensions
 from .riccati import single_blas_thread
 
+MAX_STEPS = 10_000_000
+"""Most control periods in one run: the recorder preallocates every sample (about 0.5 kB per
+sample for two hexarotors, so 5 GB at the limit); a longer run needs a larger ``dt_s``."""
+
 
 class RunStatus(enum.Enum):
     """How a run ended."""
@@ -84,6 +88,8 @@ class SimulationConfig:
             raise InputError("t_final_s", self.t_final_s, "must be a finite number > 0")
         if self.t_final_s < self.dt_s:
             raise InputError("t_final_s", self.t_final_s, f"must be >= dt_s = {self.dt_s}")
+        if self.t_final_s / self.dt_s > MAX_STEPS:
+            raise InputError("t_final_s", self.t_final_s, f"is {self.t_final_s / self.dt_s:.3g} steps of dt_s = {self.dt_s}, more than {MAX_STEPS}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise InputError("substeps", self.substeps, "must be an integer >= 1")
         if not (np.isfinite(self.collision_threshold_m) and self.collision_threshold_m >= 0):
@@ -210,7 +216,8 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     report_every = max(1, n_steps // 100)
     started = time.perf_counter()
     k = 0
-    with single_blas_thread():
+    # Overflow on the way to a divergence is detected below (finite-state check), not warned about.
+    with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
         try:
             for k in range(n_steps + 1):
                 t_k = k * config.dt_s
@@ -227,7 +234,8 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                     stats["failures"] += 1
                     reasons[err.reason.value] = reasons.get(err.reason.value, 0) + 1
                     status = RunStatus.RICCATI_FAILURE
-                    message = f"Riccati failure for {agents[i].name} at t = {t_k:.6g} s: {err}"
+                    err = err.with_context(f"agent {agents[i].name}, t = {t_k:.6g} s, x = {np.array2string(states[i], precision=4, max_line_width=10**4)}")
+                    message = f"Riccati failure at t = {t_k:.6g} s: {err}"
                     events.append(message)
                     break
                 # the sample is complete: record it
@@ -265,12 +273,26 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                         break
                 if k == n_steps:
                     break
+                why = "not finite"
                 for i, agent in enumerate(agents):
-                    states[i] = advance(agent.plant.f, states[i], controls[i].u, config.dt_s, integrator=config.integrator, substeps=config.substeps, rtol=config.ivp_rtol, atol=config.ivp_atol)
+                    try:
+                        states[i] = advance(
+                            agent.plant.f,
+                            states[i],
+                            controls[i].u,
+                            config.dt_s,
+                            integrator=config.integrator,
+                            substeps=config.substeps,
+                            rtol=config.ivp_rtol,
+                            atol=config.ivp_atol,
+                        )
+                    except (ArithmeticError, ValueError) as exc:  # e.g. math.cos(inf) inside f on the way to a blow-up
+                        states[i] = np.full_like(states[i], np.nan)
+                        why = f"not computable ({type(exc).__name__}: {exc})"
                 bad = [agents[i].name for i in range(n_agents) if not np.all(np.isfinite(states[i]))]
                 if bad:
                     status = RunStatus.DIVERGED
-                    message = f"state of {', '.join(bad)} not finite after t = {t_k:.6g} s"
+                    message = f"state of {', '.join(bad)} {why} after t = {t_k:.6g} s"
                     events.append(message)
                     break
                 if progress is not None and k % report_every == 0:
