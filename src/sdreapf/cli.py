@@ -159,6 +159,32 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
 
 
 @app.command()
+def animate(
+    folder: Annotated[Path, typer.Argument(help="A results folder of a planar-arm run.")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Output .gif, or .mp4 with the 'video' extra (default FOLDER/arms.gif).")] = None,
+    fps: Annotated[int, typer.Option("--fps", help="Frames per second.")] = 25,
+    duration: Annotated[float | None, typer.Option("--duration", help="Length of the clip in seconds (default: real time).")] = None,
+) -> None:
+    """Animate the arms of a results folder (GIF via Pillow; MP4 via the optional imageio-ffmpeg)."""
+    from .arm_plots import animate as write_animation
+    from .results import load_results
+
+    needed = [folder / n for n in ("summary.json", "timeseries.csv", "scenario.toml")]
+    missing = [p.name for p in needed if not p.is_file()]
+    if missing:
+        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
+    if duration is not None and not duration > 0:
+        raise _fail(f"--duration = {duration}: must be > 0")
+    try:
+        path = write_animation(load_results(folder), out if out is not None else folder / "arms.gif", fps=fps, duration_s=duration)
+    except SdreapfError as err:
+        raise _fail(str(err)) from None
+    except (OSError, ValueError, KeyError) as err:
+        raise _fail(f"cannot animate {folder}: {err}") from None
+    out_console.print(str(path), markup=False)
+
+
+@app.command()
 def sweep(
     scenario: Annotated[str, typer.Argument(help="Built-in scenario name or a .toml file.")],
     grid: Annotated[list[str], typer.Option("--grid", help="Swept key as a TOML array: --grid 'avoidance.power=[1, 3, 5]' (repeatable: Cartesian product).")],

@@ -196,10 +196,17 @@ FIGURES = {
 
 
 def save_figures(run: LoadedRun, out_dir: Path, *, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
-    """Draw every applicable figure and save it as ``fig_<name>.<fmt>``; return the paths."""
+    """Draw every applicable figure and save it as ``fig_<name>.<fmt>``; return the paths.
+
+    Runs whose agents are all planar arms also get :func:`sdreapf.arm_plots.arm_figures`.
+    """
+    from .arm_plots import arm_figures, is_arm_run  # imports this module: deferred
+
+    figures = {name: make(run) for name, make in FIGURES.items()}
+    if is_arm_run(run):
+        figures.update(arm_figures(run))
     written = []
-    for name, make in FIGURES.items():
-        fig = make(run)
+    for name, fig in figures.items():
         if fig is None:
             continue
         for fmt in formats:
