@@ -105,6 +105,8 @@ class SDREController:
 
     def step(self, x: Array, nearest_distance_m: float) -> ControlStep:
         """Compute the control at state x; raises RiccatiError if the policy cannot absorb a failure."""
+        if not nearest_distance_m >= 0.0:  # NaN or negative: a bug upstream, never a weight
+            raise InputError("nearest_distance_m", nearest_distance_m, "must be a number >= 0 (m)")
         sample = self.weight(nearest_distance_m)
         e = x - self.goal
         # A model may offer sdc(x) -> (A, B) to share the work of the two matrices.

@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .controllers import FailurePolicy, SDREController
-from .errors import ConfigError, ConfigIssue, InputError
+from .errors import ConfigError, ConfigIssue, InputError, SdreapfError
 from .integrators import Integrator
 from .models.base import dimensions
 from .modelspecs import build_bundle
@@ -216,8 +216,12 @@ def load_scenario(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Sc
     return validate_document(apply_overrides(document, overrides), source)
 
 
-def _matrix(value: list[float] | list[list[float]]) -> np.ndarray:
-    M = np.asarray(value, dtype=np.float64)
+def _matrix(value: list[float] | list[list[float]]) -> np.ndarray | None:
+    """Diagonal entries or rows as a matrix; None for rows of different lengths."""
+    try:
+        M = np.asarray(value, dtype=np.float64)
+    except ValueError:
+        return None
     return np.diag(M) if M.ndim == 1 else M
 
 
@@ -238,7 +242,7 @@ def _state(agent: AgentSection, which: str, bundle_point: Any, n: int, where: st
         return None
     try:
         return np.asarray(bundle_point(np.asarray(point, dtype=np.float64)), dtype=np.float64)
-    except InputError as err:
+    except SdreapfError as err:
         issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}"))
         return None
 
@@ -273,13 +277,19 @@ def build(scenario: Scenario) -> BuiltScenario:
         except InputError as err:
             issues.append(ConfigIssue(f"{where}.{err.field}", f"{err.value!r}: {err.reason}"))
             continue
+        except (SdreapfError, TypeError, ValueError, KeyError, AttributeError, ArithmeticError) as err:  # a user factory's own failure
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r} could not build this agent: {type(err).__name__}: {err}"))
+            continue
         n, m = dimensions(bundle.design)
         x0 = _state(spec, "initial", bundle.state_from_point, n, where, issues)
         goal = _state(spec, "goal", bundle.state_from_point, n, where, issues)
         Q0, R = _matrix(spec.q), _matrix(spec.r)
         ok = True
         for key, M, size in (("q", Q0, n), ("r", R, m)):
-            if M.shape != (size, size):
+            if M is None:
+                issues.append(ConfigIssue(f"{where}.{key}", "rows have different lengths"))
+                ok = False
+            elif M.shape != (size, size):
                 issues.append(ConfigIssue(f"{where}.{key}", f"has shape {M.shape}, expected {size} diagonal entries or ({size}, {size})"))
                 ok = False
         if ok:
@@ -298,18 +308,25 @@ def build(scenario: Scenario) -> BuiltScenario:
             ok = False
         if not ok or x0 is None or goal is None or (responsible and law is None):
             continue
-        weight = StateWeight(Q0, law if responsible else None, np.asarray(entries) if responsible else None)
-        design = bundle.design_regulating_to(goal)
-        controller = SDREController(design, goal, weight, R, solver=make_solver(scenario.solver.method, checks, design), failure_policy=policy)
-        agents.append(Agent(spec.name, bundle.plant, controller, x0, bundle.outputs))
+        try:
+            weight = StateWeight(Q0, law if responsible else None, np.asarray(entries) if responsible else None)
+            design = bundle.design_regulating_to(goal)
+            controller = SDREController(design, goal, weight, R, solver=make_solver(scenario.solver.method, checks, design), failure_policy=policy)
+            agents.append(Agent(spec.name, bundle.plant, controller, x0, bundle.outputs))
+        except SdreapfError as err:
+            field = f"{where}.{err.field}" if isinstance(err, InputError) else where
+            issues.append(ConfigIssue(field, str(err)))
+    try:
+        config = SimulationConfig(
+            t_final_s=sim.t_final_s,
+            dt_s=sim.dt_s,
+            substeps=sim.substeps,
+            integrator=Integrator(sim.integrator),
+            collision_threshold_m=sim.collision_threshold_m,
+            stop_on_collision=sim.stop_on_collision,
+        )
+    except InputError as err:
+        issues.append(ConfigIssue(f"simulation.{err.field}", f"{err.value!r}: {err.reason}"))
     if issues:
         raise ConfigError(issues, scenario.name)
-    config = SimulationConfig(
-        t_final_s=sim.t_final_s,
-        dt_s=sim.dt_s,
-        substeps=sim.substeps,
-        integrator=Integrator(sim.integrator),
-        collision_threshold_m=sim.collision_threshold_m,
-        stop_on_collision=sim.stop_on_collision,
-    )
     return BuiltScenario(scenario, tuple(agents), config)
