@@ -92,3 +92,15 @@ def test_unwritable_out_folder(tmp_path, capsys):
 def test_python_dash_m_entry_point():
     proc = subprocess.run([sys.executable, "-m", "sdreapf", "list"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "paper-uav" in proc.stdout
+
+
+def test_rotor_allocation_reports_thrusts(tmp_path, capsys):
+    from sdreapf.models.hexarotor import RotorAllocation
+
+    code, _, _ = run_cli(["run", "paper-uav", "--out", str(tmp_path), "--no-plot", *SHORT, "--set", "agents.uav1.params.rotor_allocation=true"], capsys)
+    assert code == 0
+    run = load_results(tmp_path)
+    thrusts = np.column_stack([run.columns[f"uav1.thrust_{i}"] for i in range(1, 7)])
+    wrench = np.column_stack([run.columns[f"uav1.u.{n}"] for n in ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")])
+    np.testing.assert_allclose(thrusts @ RotorAllocation().matrix.T, wrench, atol=1e-6)
+    assert "uav2.thrust_1" not in run.columns
