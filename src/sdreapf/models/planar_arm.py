@@ -304,18 +304,19 @@ class PlanarArm:
         return forward_kinematics(self.params, x)
 
     # --- SDC design model ------------------------------------------------------------------
-    def _sdc(self, x: Array) -> tuple[Array, Array]:
+    def sdc(self, x: Array) -> tuple[Array, Array]:
+        """Return (A(x), B(x)), (4, 4) and (4, 2), from one evaluation of M and C."""
         q, qd = x[:2], x[2:]
         G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
         return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)
 
     def A(self, x: Array) -> Array:
         """SDC state matrix, (4, 4)."""
-        return self._sdc(x)[0]
+        return self.sdc(x)[0]
 
     def B(self, x: Array) -> Array:
         """SDC input matrix [[0], [M^-1]], (4, 2)."""
-        return self._sdc(x)[1]
+        return self.sdc(x)[1]
 
     def feedforward(self, x: Array) -> Array:
         """u_ff = g(q) - G_eps(q)(q - q_g), (2,), N m (= g(q) for ``compensate``)."""
