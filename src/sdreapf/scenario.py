@@ -242,8 +242,8 @@ def _state(agent: AgentSection, which: str, bundle_point: Any, n: int, where: st
         return None
     try:
         return np.asarray(bundle_point(np.asarray(point, dtype=np.float64)), dtype=np.float64)
-    except SdreapfError as err:
-        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}"))
+    except (SdreapfError, ArithmeticError, ValueError) as err:  # the map is the model's, possibly a user's
+        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}" if isinstance(err, SdreapfError) else f"{type(err).__name__}: {err}"))
         return None
 
 
