@@ -19,12 +19,15 @@ Usage::
 
     python examples/arm_sensitivity.py --out /tmp/arm-study [--jobs 2] [--quick]
 
-writes ``sensitivity.md`` (the tables quoted in docs/reproduction.md) and ``sensitivity.json``.
+writes ``sensitivity.md`` (the tables quoted in docs/reproduction.md) and ``sensitivity.json``;
+``--c1-grid`` instead runs simulation 1 over a Cartesian grid of the assumptions (``c1_grid.md``).
+Every run halves its control period until ``max|eig(A - B G_K)| dt <= 1`` (at most three times).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
@@ -53,6 +56,11 @@ def _both(key: str, left: str, right: str | None = None) -> list[str]:
     return [f"agents.left.params.{key}={left}", f"agents.right.params.{key}={right if right is not None else left}"]
 
 
+# theta1 in [0, 2 pi) keeps the flipped right arm's start and goal on one turn, as mirror images of the left
+RIGHT_FLIPPED = ["agents.right.params.elbow_sign=-1", "agents.right.params.theta1_min_rad=0.0"]
+MAX_SAMPLING_RATIO = 1.0
+MAX_REFINEMENTS = 3
+
 VARIANTS: dict[str, list[str]] = {
     "default (a = 0.5 m, m = 5 kg, d = 0.5 m)": [],
     "masses 1 kg": _both("masses_kg", "[1.0, 1.0]"),
@@ -63,9 +71,9 @@ VARIANTS: dict[str, list[str]] = {
     "base offset d = 0.4 m": _both("base_m", "[-0.4, 0.0]", "[0.4, 0.0]"),
     "base offset d = 0.6 m": _both("base_m", "[-0.6, 0.0]", "[0.6, 0.0]"),
     "gravity in the SDC (paper form)": _both("gravity_treatment", '"sdc"'),
-    "left elbow flipped": ["agents.left.params.elbow_sign=1"],
-    "right elbow flipped": ["agents.right.params.elbow_sign=-1"],
-    "both elbows flipped": ["agents.left.params.elbow_sign=1", "agents.right.params.elbow_sign=-1"],
+    "left elbow flipped (not mirror images)": ["agents.left.params.elbow_sign=1"],
+    "right elbow flipped (not mirror images)": [*RIGHT_FLIPPED],
+    "both elbows flipped (mirror images)": ["agents.left.params.elbow_sign=1", *RIGHT_FLIPPED],
     "control period halved": ["simulation.dt_s=HALF"],
 }
 QUICK = ("default (a = 0.5 m, m = 5 kg, d = 0.5 m)", "masses 1 kg", "control period halved")
@@ -104,11 +112,22 @@ def mirror_asymmetry(result: SimulationResult) -> float:
 
 
 def run_case(scenario: str, overrides: list[str]) -> dict[str, Any]:
+    """Run one scenario; halve the control period until the sampling ratio is at most 1 (3 times at most)."""
+    dt = load_scenario(scenario).simulation.dt_s
+    resolved = [o.replace("HALF", repr(dt / 2)) for o in overrides]
+    dt = load_scenario(scenario, resolved).simulation.dt_s
+    for refinement in range(MAX_REFINEMENTS + 1):
+        out = run_once(scenario, [*resolved, f"simulation.dt_s={dt!r}"])
+        out["refinements"] = refinement
+        if out["sampling_ratio"] <= MAX_SAMPLING_RATIO:
+            break
+        dt /= 2
+    return out
+
+
+def run_once(scenario: str, overrides: list[str]) -> dict[str, Any]:
     """Run one scenario with overrides and return its figures of merit."""
-    spec = load_scenario(scenario)
-    resolved = [o.replace("HALF", repr(spec.simulation.dt_s / 2)) for o in overrides]
-    spec = load_scenario(scenario, resolved)
-    built = build(spec)
+    built = build(load_scenario(scenario, overrides))
     started = time.perf_counter()
     result = simulate(built.agents, built.config)
     wall = time.perf_counter() - started
@@ -161,16 +180,16 @@ def _markdown(results: dict[str, dict[str, dict[str, Any]]], symmetry: list[dict
     lines = [
         "## Minimum end-effector distance (m) per variant; (hit) = below the 0.05 m collision radius",
         "",
-        "| variant | 1 (L=1) | 1-off (L=0) | 2 (right) | 2-off | 2-both | right/left arrival 2 cm (s) | max ratio |dt lambda| |",
+        "| variant | 1 (L=1) | 1-off (L=0) | 2 (right) | 2-off | 2-both | right/left arrival 2 cm (s) | dt used (ms), 1 / 2 / 2-both |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         two = r["2"]
         ra, la = two["right_arrival_0.02_s"], two["left_arrival_0.02_s"]
         arr = f"{'-' if ra is None else f'{ra:.2f}'} / {'-' if la is None else f'{la:.2f}'}"
-        ratio = max(r[c]["sampling_ratio"] for c in ("1-on", "1-off", "2", "2-off"))
         cells = [_fmt_d(r[c]) for c in CASES]
-        lines.append(f"| {name} | {' | '.join(cells)} | {arr} | {ratio:.2f} |")
+        dts = " / ".join(f"{max(r[c]['dt_s'] for c in group) * 1e3:g}" for group in (("1-on", "1-off"), ("2", "2-off"), ("2-both",)))
+        lines.append(f"| {name} | {' | '.join(cells)} | {arr} | {dts} |")
     lines += ["", "## Claims per variant (yes = the paper's claim holds)", ""]
     keys = list(claims(next(iter(results.values()))))
     lines += ["| variant | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
@@ -186,13 +205,69 @@ def _markdown(results: dict[str, dict[str, dict[str, Any]]], symmetry: list[dict
     return "\n".join(lines) + "\n"
 
 
+C1_GRID = {
+    "masses_kg": (1.0, 2.0, 5.0, 10.0),
+    "link_m": (0.4, 0.5, 0.6),
+    "half_offset_m": (0.4, 0.5, 0.6),
+    "elbows": ("-1/+1", "+1/+1", "-1/-1", "+1/-1"),
+    "gravity": ("compensate", "sdc"),
+}
+
+
+def c1_overrides(masses: float, link: float, half_offset: float, elbows: str, gravity: str) -> list[str]:
+    """Overrides of simulation 1 for one point of the C1 grid (elbows: left/right elbow_sign)."""
+    left, right = elbows.split("/")
+    out = [*_both("masses_kg", f"[{masses}, {masses}]"), *_both("link_lengths_m", f"[{link}, {link}]")]
+    out += _both("base_m", f"[{-half_offset}, 0.0]", f"[{half_offset}, 0.0]") + _both("gravity_treatment", f'"{gravity}"')
+    out += [f"agents.left.params.elbow_sign={int(left)}", f"agents.right.params.elbow_sign={int(right)}"]
+    return out + (["agents.right.params.theta1_min_rad=0.0"] if right == "-1" else [])
+
+
+def c1_grid(pool: ProcessPoolExecutor) -> list[dict[str, Any]]:
+    """Simulation 1 with and without the term over the whole C1 grid (one row per setting)."""
+    points = list(itertools.product(*C1_GRID.values()))
+    futures = [(pt, pool.submit(run_case, "paper-arms-1", c1_overrides(*pt)), pool.submit(run_case, "paper-arms-1-off", c1_overrides(*pt))) for pt in points]
+    rows = []
+    for pt, on, off in futures:
+        r_on, r_off = on.result(), off.result()
+        outcome = {"d_on_m": r_on["min_distance_m"], "d_off_m": r_off["min_distance_m"], "on_collided": r_on["collided"], "off_collided": r_off["collided"]}
+        rows.append({**dict(zip(C1_GRID, pt, strict=True)), **outcome})
+    return rows
+
+
+def c1_markdown(rows: list[dict[str, Any]]) -> str:
+    """Counts of the four outcomes of simulation 1 over the grid, and the settings that reproduce C1."""
+    n = len(rows)
+    both = [r for r in rows if r["off_collided"] and not r["on_collided"]]
+    lines = [f"## Simulation 1 over {n} settings ({' x '.join(f'{k} {list(v)}' for k, v in C1_GRID.items())})", ""]
+    lines += ["| L = 0 collides | L = 1 collides | settings |", "|---|---|---|"]
+    for off in (True, False):
+        for on in (True, False):
+            lines.append(f"| {off} | {on} | {sum(r['off_collided'] == off and r['on_collided'] == on for r in rows)} |")
+    lines += ["", f"Settings that reproduce the paper's claim (L = 0 collides, L = 1 does not): {len(both)}", ""]
+    if both:
+        keys = list(C1_GRID)
+        lines += ["| " + " | ".join(keys) + " | d (L=1) | d (L=0) |", "|---" * (len(keys) + 2) + "|"]
+        lines += ["| " + " | ".join(str(r[k]) for k in keys) + f" | {r['d_on_m']:.3f} | {r['d_off_m']:.3f} |" for r in both]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     """Run the study and write the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--quick", action="store_true", help="only a few variants")
+    parser.add_argument("--c1-grid", action="store_true", help="only the simulation-1 grid (c1_grid.md)")
     args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.c1_grid:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            rows = c1_grid(pool)
+        (args.out / "c1_grid.json").write_text(json.dumps(rows, indent=1) + "\n")
+        (args.out / "c1_grid.md").write_text(c1_markdown(rows))
+        print(c1_markdown(rows))
+        return
     variants = {k: v for k, v in VARIANTS.items() if not args.quick or k in QUICK}
     offsets = (0.0, 1e-9, 1e-6, 1e-3, 1e-2)
     with ProcessPoolExecutor(args.jobs) as pool:
@@ -206,7 +281,6 @@ def main() -> None:
             results[name][case] = fut.result()
             print(f"{name:42s} {case:7s} d_min {results[name][case]['min_distance_m']:.4f} ({results[name][case]['wall_s']:.1f} s)", flush=True)
         symmetry = [{"offset_m": off, **fut.result()} for off, fut in sym.items()]
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "sensitivity.json").write_text(json.dumps({"variants": results, "symmetry": symmetry}, indent=1, default=float) + "\n")
     (args.out / "sensitivity.md").write_text(_markdown(results, symmetry))
     print(_markdown(results, symmetry))

@@ -162,6 +162,18 @@ def test_inverse_kinematics_other_branch_reaches_the_same_point_with_other_angle
     np.testing.assert_allclose(forward_kinematics(PlanarArmParams(), down), p, atol=1e-12)
 
 
+def test_inverse_kinematics_returns_theta1_in_the_chosen_turn():
+    params = PlanarArmParams(base_m=(0.5, 0.0))
+    p = np.array([-0.05, 0.0])
+    default = inverse_kinematics(params, p, -1)  # theta1 = -123.4 deg
+    shifted = inverse_kinematics(params, p, -1, theta1_min_rad=0.0)  # the same pose as +236.6 deg
+    assert -np.pi <= default[0] < 0 <= shifted[0] < 2 * np.pi
+    assert shifted[0] - default[0] == pytest.approx(2 * np.pi, abs=1e-12) and shifted[1] == default[1]
+    with pytest.raises(InputError) as err:
+        inverse_kinematics(params, p, -1, theta1_min_rad=float("nan"))
+    assert err.value.field == "theta1_min_rad"
+
+
 def test_mirror_image_states_are_mirror_solutions():
     left = PlanarArmParams(base_m=(-0.5, 0.0))
     right = PlanarArmParams(base_m=(0.5, 0.0))

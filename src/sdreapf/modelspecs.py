@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -102,7 +103,7 @@ def hexarotor_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundl
     return ModelBundle(plants[choice], design, RotorAllocation(hp) if options["rotor_allocation"] else None, at_rest)
 
 
-PLANAR_ARM_OPTIONS = {"gravity_treatment": "compensate", "sdc_guard_rad": 0.05, "elbow_sign": None}
+PLANAR_ARM_OPTIONS = {"gravity_treatment": "compensate", "sdc_guard_rad": 0.05, "elbow_sign": None, "theta1_min_rad": -math.pi}
 
 
 def planar_arm_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
@@ -114,7 +115,9 @@ def planar_arm_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBund
       paper's gravity-in-A form with the guard ``sdc_guard_rad``, default 0.05 rad, near
       theta_1 = 0);
     * ``elbow_sign``: +1 or -1, the inverse-kinematics branch (sign of theta_2) used to turn
-      ``initial_point`` / ``goal_point`` into joint angles at rest; required for points.
+      ``initial_point`` / ``goal_point`` into joint angles at rest; required for points;
+    * ``theta1_min_rad``: inverse kinematics returns theta_1 in [theta1_min_rad, theta1_min_rad + 2 pi)
+      (default -pi); choose it so that start and goal lie on the same turn.
     """
     physical, options = _split_options(params, PLANAR_ARM_OPTIONS)
     treatment = options["gravity_treatment"]
@@ -134,9 +137,9 @@ def planar_arm_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBund
         if elbow is None:
             raise InputError("params.elbow_sign", None, "required to turn a point into joint angles: +1 (theta2 >= 0) or -1 (theta2 <= 0)")
         try:
-            q = inverse_kinematics(ap, point, elbow)
+            q = inverse_kinematics(ap, point, elbow, options["theta1_min_rad"])
         except InputError as err:
-            raise InputError(f"params.{err.field}" if err.field == "elbow_sign" else err.field, err.value, err.reason) from None
+            raise InputError(f"params.{err.field}" if err.field != "point" else err.field, err.value, err.reason) from None
         return np.concatenate([q, np.zeros(2)])
 
     return ModelBundle(PlanarArm(ap), design, None, at_rest, design.regulated_to)

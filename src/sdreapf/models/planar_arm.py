@@ -168,14 +168,17 @@ def link_points(params: PlanarArmParams, q: Array) -> Array:
     return np.vstack([base, elbow, tip])
 
 
-def inverse_kinematics(params: PlanarArmParams, point: Array, elbow_sign: int) -> Array:
+def inverse_kinematics(params: PlanarArmParams, point: Array, elbow_sign: int, theta1_min_rad: float = -math.pi) -> Array:
     r"""Joint angles ``[theta1, theta2]`` that put the end-effector at ``point`` (m).
 
     ``elbow_sign`` chooses the branch: +1 gives :math:`\theta_2 \in [0, \pi]` (elbow clockwise of
     the base-to-point chord seen from the base), -1 gives :math:`\theta_2 \in [-\pi, 0]`
     (counter-clockwise). The mirror image :math:`x \to -x` of a configuration
     :math:`(\theta_1, \theta_2)` is :math:`(\pi - \theta_1, -\theta_2)`, so mirror-symmetric arms use
-    opposite signs. :math:`\theta_1` is returned in :math:`(-\pi, \pi]`.
+    opposite signs. :math:`\theta_1` is returned in ``[theta1_min_rad, theta1_min_rad + 2 pi)``
+    (default :math:`[-\pi, \pi)`). The regulator drives the joint angles, not their values modulo
+    :math:`2\pi`: a goal across the end of that interval from the start makes the arm turn the long
+    way, and the mirror image of a motion needs the mirrored interval (``pi - theta1_max``).
 
     Raises
     ------
@@ -197,9 +200,9 @@ def inverse_kinematics(params: PlanarArmParams, point: Array, elbow_sign: int) -
     c2 = min(1.0, max(-1.0, (rho * rho - a1 * a1 - a2 * a2) / (2 * a1 * a2)))
     t2 = elbow_sign * math.acos(c2)
     t1 = math.atan2(r[1], r[0]) - math.atan2(a2 * math.sin(t2), a1 + a2 * math.cos(t2))
-    t1 = math.remainder(t1, 2 * math.pi)
-    if t1 == -math.pi:
-        t1 = math.pi
+    if isinstance(theta1_min_rad, bool) or not (isinstance(theta1_min_rad, int | float) and math.isfinite(theta1_min_rad)):
+        raise InputError("theta1_min_rad", theta1_min_rad, "must be a finite angle (rad)")
+    t1 = theta1_min_rad + (t1 - theta1_min_rad) % (2 * math.pi)
     return np.array([t1, t2])
 
 
