@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import InputError, RiccatiError
 from .models.base import Array, SDCModel, dimensions
-from .riccati import CareSolver, RiccatiResult, ScipyCareSolver, check_weights
+from .riccati import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
 from .weights import StateWeight
 
 
@@ -112,7 +112,7 @@ class SDREController:
         # A model may offer sdc(x) -> (A, B) to share the work of the two matrices.
         A, B = self._sdc(x) if self._sdc is not None else (self.model.A(x), self.model.B(x))
         try:
-            result = self.solver.solve(A, B, sample.Q, self.R)
+            result = self._solve(A, B, sample.Q)
         except RiccatiError as err:
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
                 u = self.model.feedforward(x) - self._last_gain @ e
@@ -121,3 +121,13 @@ class SDREController:
         self._last_gain = result.gain
         u = self.model.feedforward(x) - result.gain @ e
         return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, result, None)
+
+    def _solve(self, A: Array, B: Array, Q: Array) -> RiccatiResult:
+        """The solver's checked result; any other exception from it becomes a diagnosed RiccatiError."""
+        try:
+            return self.solver.solve(A, B, Q, self.R)
+        except RiccatiError:
+            raise
+        except (ArithmeticError, ValueError) as exc:  # a solver defect must end as a typed failure, never a traceback or a gain
+            A_, B_, Q_, R_ = checked_problem(A, B, Q, self.R)
+            raise diagnose(A_, B_, Q_, R_, self.solver.checks, f"{self.solver.name} raised {type(exc).__name__}: {exc}") from None

@@ -26,19 +26,25 @@ class RunOutcome:
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM inside the block; one that arrived is delivered right after it.
+    """Hold SIGINT and SIGTERM inside the block; one that arrived is raised again right after it.
 
     Used while the result files are written, so that a second Ctrl-C cannot cut the run's
-    results short. A no-op where the platform or thread cannot mask signals.
+    results short. Python-level handlers, not a signal mask: a mask only covers the calling
+    thread, and BLAS worker threads would still take the signal. A no-op off the main thread.
     """
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    caught: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, lambda signum, frame: caught.append(signum)) for signum in held}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, progress: ProgressCallback | None = None) -> RunOutcome:

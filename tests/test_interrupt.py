@@ -1,0 +1,257 @@
+"""Runs that end early keep their results: Riccati failure, divergence, SIGINT, SIGTERM.
+
+The interruption tests start a real ``sdreapf run`` process, let it simulate, send the signal
+and then read the folder back: results up to the last good sample, status "interrupted", a
+non-zero exit code and only whole files (no temporary leftovers, summary consistent with the
+time series). The failing runs use the small models below, reached from a scenario file as
+``model = "tests.test_interrupt:make_bundle"``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sdreapf.controllers import FailurePolicy, SDREController
+from sdreapf.errors import RiccatiFailure
+from sdreapf.models.base import StateGroup
+from sdreapf.modelspecs import ModelBundle
+from sdreapf.results import atomic_write_text, load_results, write_results
+from sdreapf.riccati import ScipyCareSolver
+from sdreapf.runner import signals_deferred
+from sdreapf.simulation import Agent, RunStatus, SimulationConfig, simulate
+from sdreapf.solvers import METHODS, make_solver
+from sdreapf.weights import StateWeight
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class CutoffDoubleIntegrator:
+    """p' = v, v' = b(p) u with b = 1 below ``cutoff_m`` and 0 from there on (not stabilizable)."""
+
+    cutoff_m: float = math.inf
+    state_names: tuple[str, ...] = ("p", "v")
+    input_names: tuple[str, ...] = ("a",)
+    state_groups: tuple[StateGroup, ...] = (StateGroup("position", (0,), "m"),)
+
+    def A(self, x):
+        return np.array([[0.0, 1.0], [0.0, 0.0]])
+
+    def B(self, x):
+        return np.array([[0.0], [1.0 if x[0] < self.cutoff_m else 0.0]])
+
+    def feedforward(self, x):
+        return np.zeros(1)
+
+    def f(self, x, u):
+        return self.A(x) @ x + self.B(x) @ u
+
+    def collision_point(self, x):
+        return np.array([x[0], 0.0])
+
+
+@dataclass(frozen=True)
+class ExplosivePlant(CutoffDoubleIntegrator):
+    """The same layout with v' = u + 1e3 p^3: finite escape time once p is away from 0."""
+
+    def f(self, x, u):
+        return np.array([x[1], u[0] + 1e3 * x[0] ** 3])
+
+
+def make_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
+    """Scenario factory: params ``cutoff_m`` (m); plant ``explosive`` or the design model itself."""
+    design = CutoffDoubleIntegrator(float(params.get("cutoff_m", math.inf)))
+    return ModelBundle(ExplosivePlant() if plant == "explosive" else design, design)
+
+
+def _agent(plant, design, x0=(0.0, 0.0), policy=FailurePolicy.STOP, solver=None):
+    controller = SDREController(design, np.array([1.0, 0.0]), StateWeight(np.eye(2)), np.eye(1), failure_policy=policy, solver=solver)
+    return Agent("di", plant, controller, np.array(x0))
+
+
+def _assert_prefix_is_clean(result, config):
+    n = result.n_samples
+    np.testing.assert_allclose(result.t, np.arange(n) * config.dt_s, rtol=0, atol=1e-12)
+    for trace in result.agents:
+        assert trace.states.shape[0] == n and np.all(np.isfinite(trace.states)) and np.all(np.isfinite(trace.inputs))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_riccati_failure_mid_run_keeps_the_good_samples(method):
+    design = CutoffDoubleIntegrator(cutoff_m=0.5)
+    config = SimulationConfig(t_final_s=5.0, dt_s=0.01)
+    result = simulate([_agent(design, design, solver=make_solver(method))], config)
+    assert result.status is RunStatus.RICCATI_FAILURE
+    _assert_prefix_is_clean(result, config)
+    assert 10 < result.n_samples < config.n_steps  # failed mid-run, everything before it is kept
+    last_p = result.agents[0].states[-1, 0]
+    assert last_p < 0.5  # the last recorded sample is the last one the controller could serve
+    t_fail = result.n_samples * config.dt_s
+    assert f"t = {t_fail:.6g} s" in result.message and "agent di" in result.message and "x = [" in result.message
+    assert result.riccati.failures == 1 and result.riccati.failure_reasons == {RiccatiFailure.NOT_STABILIZABLE.value: 1}
+
+
+class DefectiveSolver(ScipyCareSolver):
+    """A solver with a bug: raises a plain ZeroDivisionError once the pair is not stabilizable."""
+
+    name = "defective"
+
+    def solve(self, A, B, Q, R):
+        if not np.any(B):
+            raise ZeroDivisionError("complex division by zero")
+        return super().solve(A, B, Q, R)
+
+
+def test_solver_defect_ends_as_diagnosed_riccati_failure_not_a_traceback():
+    design = CutoffDoubleIntegrator(cutoff_m=0.5)
+    result = simulate([_agent(design, design, solver=DefectiveSolver())], SimulationConfig(t_final_s=5.0, dt_s=0.01))
+    assert result.status is RunStatus.RICCATI_FAILURE and "defective raised ZeroDivisionError" in result.message
+    assert result.riccati.failure_reasons == {RiccatiFailure.NOT_STABILIZABLE.value: 1}
+
+
+def test_hold_policy_counts_every_held_gain():
+    design = CutoffDoubleIntegrator(cutoff_m=0.5)
+    config = SimulationConfig(t_final_s=3.0, dt_s=0.01)
+    result = simulate([_agent(design, design, policy=FailurePolicy.HOLD)], config)
+    assert result.status is RunStatus.COMPLETED and result.n_samples == config.n_steps + 1
+    held = result.riccati.held_gains
+    assert held > 0 and held == result.riccati.failures == result.riccati.failure_reasons[RiccatiFailure.NOT_STABILIZABLE.value]
+    assert held == int(np.sum(np.isnan(result.agents[0].residual)))  # each held sample is marked
+    assert held + result.riccati.solves == result.n_samples
+
+
+def test_divergence_is_reported_with_its_time_and_keeps_the_finite_samples():
+    config = SimulationConfig(t_final_s=5.0, dt_s=0.01)
+    result = simulate([_agent(ExplosivePlant(), CutoffDoubleIntegrator())], config)
+    assert result.status is RunStatus.DIVERGED and "after t = " in result.message
+    _assert_prefix_is_clean(result, config)
+    assert 1 < result.n_samples < config.n_steps
+
+
+def _scenario_file(tmp_path: Path, agent_line: str) -> Path:
+    lines = [
+        'name = "cutoff"',
+        "[simulation]",
+        "t_final_s = 5.0",
+        "dt_s = 0.01",
+        "[[agents]]",
+        'name = "di"',
+        'model = "tests.test_interrupt:make_bundle"',
+        agent_line,
+    ]
+    lines += ["initial_state = [0.0, 0.0]", "goal = [1.0, 0.0]", "q = [1, 1]", "r = [1]"]
+    path = tmp_path / "cutoff.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _sdreapf(*args: str) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")]))}
+    return subprocess.Popen([sys.executable, "-m", "sdreapf", *args], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _assert_whole_folder(out: Path, status: str) -> dict[str, Any]:
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
+    run = load_results(out)
+    summary = run.summary
+    assert summary["status"] == status
+    t = run.columns["t"]
+    assert summary["samples"] == t.shape[0] > 0 and summary["t_end_s"] == pytest.approx(t[-1])
+    for name, column in run.columns.items():
+        assert column.shape == t.shape, name
+    return summary
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("agent_line, status", [("params = { cutoff_m = 0.5 }", "riccati_failure"), ('plant = "explosive"', "diverged")])
+def test_cli_failed_run_writes_results_and_exits_1(tmp_path, agent_line, status):
+    out = tmp_path / "out"
+    proc = _sdreapf("run", str(_scenario_file(tmp_path, agent_line)), "--out", str(out), "--no-plot")
+    _, err = proc.communicate(timeout=100)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    summary = _assert_whole_folder(out, status)
+    assert "t = " in summary["message"] and summary["t_end_s"] < 5.0
+
+
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_during_run_keeps_results(tmp_path, signum):
+    out = tmp_path / "out"
+    proc = _sdreapf("run", "paper-uav", "--out", str(out), "--no-plot", "--set", "simulation.t_final_s=60")
+    deadline = time.monotonic() + 60
+    while not out.is_dir():  # created just before the run starts
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(1.5)  # let the loop compute a few hundred samples
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    summary = _assert_whole_folder(out, "interrupted")
+    assert 0 < summary["t_end_s"] < 60 and not summary["complete"]
+    assert f"interrupted after t = {summary['t_end_s']:.6g} s" in summary["message"]
+
+
+def test_signal_while_writing_is_delivered_after_the_files(tmp_path):
+    # A second Ctrl-C while the results are written must not cut them short.
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # would be interrupted here without the mask
+            atomic_write_text(tmp_path / "done.txt", "whole\n")
+    assert (tmp_path / "done.txt").read_text() == "whole\n"
+
+
+def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    target = tmp_path / "summary.json"
+    atomic_write_text(target, "old\n")
+
+    def killed(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write_text(target, "new and longer\n")
+    assert target.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_interrupted_folder_write_never_pairs_old_summary_with_new_data(tmp_path, monkeypatch):
+    design = CutoffDoubleIntegrator()
+    config = SimulationConfig(t_final_s=0.05, dt_s=0.01)
+    result = simulate([_agent(design, design)], config)
+    write_results(tmp_path, result, {"name": "x"}, "x")
+    assert load_results(tmp_path).summary["samples"] == 6
+
+    import sdreapf.results as results
+
+    real = results.atomic_write_text
+
+    def dies_before_summary(path, text):
+        if path.name == "summary.json":
+            raise KeyboardInterrupt
+        real(path, text)
+
+    monkeypatch.setattr(results, "atomic_write_text", dies_before_summary)
+    with pytest.raises(KeyboardInterrupt):
+        write_results(tmp_path, simulate([_agent(design, design)], SimulationConfig(t_final_s=0.02, dt_s=0.01)), {"name": "x"}, "x")
+    assert not (tmp_path / "summary.json").exists()  # the folder does not load as a whole run
+    with pytest.raises(FileNotFoundError):
+        load_results(tmp_path)
+
+
+def test_result_files_are_readable_like_any_other_file(tmp_path):
+    atomic_write_text(tmp_path / "f.txt", "x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o666 & ~mask
