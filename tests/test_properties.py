@@ -1,0 +1,178 @@
+"""Invariants over random inputs: SDC identity, Q(x) PSD, mirror symmetry, integrator order.
+
+Hypothesis runs derandomized (fixed examples, deterministic in CI) with modest counts.
+
+Mirror symmetry, and its floating-point limit: reflecting the world in the xz-plane (y -> -y)
+maps a hexarotor state by M = diag(1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1) (x, y, z; phi,
+theta, psi; u, v, w; p, q, r) and its input by N = diag(1, -1, 1, -1, 1, -1). The hover model is
+exactly equivariant (f(Mx, Nu) = M f(x, u), A(Mx) = M A(x) M, B(Mx) = M B(x) N, checked to the
+last bit below), diagonal weights are invariant and distances are unchanged, so the mirrored
+scenario's exact trajectory is M times the original. In floating point the CARE solver's
+rounding does not commute with the sign flips, so the two runs differ by round-off that the
+stable closed loop keeps from growing: measured 5e-15 over 300 samples; the test allows
+``MIRROR_TOL`` = 1e-10 (absolute, states of order 1), five orders above that; a wrong reflection
+(theta flipped as well) deviates by 3.5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from sdreapf.integrators import RK4_ORDER, rk4_step
+from sdreapf.models.base import check_sdc_identity, dimensions
+from sdreapf.models.hexarotor import HexarotorHover
+from sdreapf.riccati import solve_care
+from sdreapf.scenario import build, load_scenario, validate_document
+from sdreapf.simulation import simulate
+from sdreapf.weights import AvoidanceLaw, StateWeight
+
+from .helpers import ALL_MODELS
+
+SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
+FEW = settings(max_examples=40, derandomize=True, deadline=None)
+MIRROR_TOL = 1e-10
+M_STATE = np.diag([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+N_INPUT = np.diag([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+@pytest.mark.parametrize("case", ALL_MODELS, ids=lambda c: c.name)
+@FEW
+@given(seed=SEEDS)
+def test_sdc_identity_over_random_states(case, seed):
+    # f(x, u_ff(x) + u) = A(x) x + B(x) u, to round-off relative to |f| (check_sdc_identity scales by 1 + max|f|).
+    rng = np.random.default_rng(seed)
+    x = case.sample_state(rng)
+    u = rng.normal(scale=3.0, size=dimensions(case.model)[1])
+    assert check_sdc_identity(case.model, x, u) <= 1e-12
+
+
+DISTANCES = st.one_of(
+    st.floats(min_value=0.0, max_value=1e3, allow_nan=False),
+    st.sampled_from([0.0, 5e-324, 1e-2, np.nextafter(1.0, 0.0), 1.0, np.nextafter(1.0, 2.0), 1e3]),
+)
+
+
+@FEW
+@given(
+    seed=SEEDS,
+    d=DISTANCES,
+    power=st.floats(min_value=0.5, max_value=12.0),
+    gain=st.floats(min_value=0.0, max_value=100.0),
+    switched=st.booleans(),
+)
+def test_state_weight_is_symmetric_psd_and_finite(seed, d, power, gain, switched):
+    rng = np.random.default_rng(seed)
+    n = 12
+    L = rng.normal(size=(n, 3))
+    Q0 = L @ L.T  # rank 3: PSD with zero eigenvalues, the hard case
+    w = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(0.0, 10.0, n))
+    sample = StateWeight(Q0, AvoidanceLaw(power=power, gain=gain, switched=switched), w)(d)
+    Q = sample.Q
+    assert np.all(np.isfinite(Q)) and np.array_equal(Q, Q.T)
+    assert np.linalg.eigvalsh(Q).min() >= -1e-12 * max(1.0, float(np.abs(Q).max()))
+    assert 0.0 < sample.q <= 1e8
+
+
+@pytest.fixture(scope="module")
+def paper_uav():
+    return build(load_scenario("paper-uav"))
+
+
+@FEW
+@given(seed=SEEDS)
+def test_q_of_x_psd_over_random_team_states(paper_uav, seed):
+    # Q(x) as the loop forms it: distance from the two agents' collision points.
+    rng = np.random.default_rng(seed)
+    a, b = paper_uav.agents
+    xa, xb = rng.normal(scale=2.0, size=12), rng.normal(scale=2.0, size=12)
+    if rng.random() < 0.2:
+        xb[:3] = xa[:3]  # coincident: d = 0
+    d = float(np.linalg.norm(a.plant.collision_point(xa) - b.plant.collision_point(xb)))
+    for agent in (a, b):
+        Q = agent.controller.weight(d).Q
+        assert np.all(np.isfinite(Q)) and np.linalg.eigvalsh(Q).min() >= -1e-12 * float(np.abs(Q).max())
+
+
+@FEW
+@given(seed=SEEDS)
+def test_hover_model_is_mirror_equivariant(seed):
+    rng = np.random.default_rng(seed)
+    model = HexarotorHover()
+    x, u = ALL_MODELS[0].sample_state(rng), rng.normal(size=6)
+    mx, nu = M_STATE @ x, N_INPUT @ u
+    np.testing.assert_array_equal(model.f(mx, nu), M_STATE @ model.f(x, u))
+    np.testing.assert_array_equal(model.A(mx), M_STATE @ model.A(x) @ M_STATE)
+    np.testing.assert_array_equal(model.B(mx), M_STATE @ model.B(x) @ N_INPUT)
+    np.testing.assert_array_equal(model.feedforward(mx), N_INPUT @ model.feedforward(x))
+
+
+def _paper_uav(mirrored: bool):
+    doc = load_scenario("paper-uav", ["simulation.t_final_s=0.3"]).model_dump(mode="json", exclude_none=True)
+    if mirrored:
+        for agent in doc["agents"]:
+            agent["initial_state"] = (M_STATE @ np.array(agent["initial_state"])).tolist()
+            agent["goal"] = (M_STATE @ np.array(agent["goal"])).tolist()
+    built = build(validate_document(doc))
+    return simulate(built.agents, built.config)
+
+
+def test_mirrored_scenario_gives_the_mirrored_trajectory():
+    original, mirrored = _paper_uav(False), _paper_uav(True)
+    assert original.status.value == mirrored.status.value == "completed"
+    for a, b in zip(original.agents, mirrored.agents, strict=True):
+        assert np.abs(a.states[-1] - a.states[0]).max() > 0.1  # the agents really moved
+        np.testing.assert_allclose(b.states, a.states @ M_STATE, rtol=0, atol=MIRROR_TOL)
+        np.testing.assert_allclose(b.inputs, a.inputs @ N_INPUT, rtol=0, atol=MIRROR_TOL * max(1.0, float(np.abs(a.inputs).max())))
+    np.testing.assert_allclose(mirrored.distances, original.distances, rtol=0, atol=MIRROR_TOL)
+
+
+def _smooth_closed_loop():
+    """Hexarotor hover model under a fixed LQR gain at the goal: a smooth autonomous ODE."""
+    model = HexarotorHover()
+    goal = np.zeros(12)
+    goal[:3] = [1.0, -1.0, 0.5]
+    gain = solve_care(model.A(goal), model.B(goal), np.diag([1.0] * 6 + [0.5] * 3 + [0.1] * 3), np.diag([0.01] * 3 + [1.0] * 3)).gain
+
+    def f(x, _u):
+        return model.f(x, model.feedforward(x) - gain @ (x - goal))
+
+    x0 = np.zeros(12)
+    x0[3:6] = [0.2, -0.1, 0.3]
+    return f, x0
+
+
+def test_rk4_observed_order_is_four():
+    f, x0 = _smooth_closed_loop()
+    T = 1.0
+    ref = solve_ivp(lambda _t, y: f(y, None), (0.0, T), x0, method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
+    errors = []
+    for n in (100, 200, 400, 800):  # asymptotic range: the fastest closed-loop mode is about 30/s
+        x = x0.copy()
+        for _ in range(n):
+            x = rk4_step(f, x, None, T / n)
+        errors.append(float(np.abs(x - ref).max()))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert errors[-1] > 1e-12  # still above the reference's own error, so the orders are meaningful
+    assert np.all(np.abs(orders[1:] - RK4_ORDER) < 0.25), orders
+
+
+def test_solve_ivp_reference_agrees_with_rk4_as_the_step_shrinks():
+    common = ["solver.method=scipy", "simulation.t_final_s=0.4", "simulation.dt_s=0.02"]
+
+    def final_states(*overrides):
+        built = build(load_scenario("paper-uav", [*common, *overrides]))
+        result = simulate(built.agents, built.config)
+        assert result.status.value == "completed"
+        return np.concatenate([a.states for a in result.agents], axis=1)
+
+    reference = final_states('simulation.integrator="solve_ivp"')
+    gaps = [float(np.abs(final_states(f"simulation.substeps={s}") - reference).max()) for s in (1, 2, 4, 8)]
+    ratios = np.array(gaps[:-1]) / np.array(gaps[1:])
+    assert np.all(ratios > 2 ** (RK4_ORDER - 0.5)), (gaps, ratios)  # measured 13.6, 15.4, 15.9
+    assert gaps[-1] < 1e-5 and math.isfinite(gaps[0])
