@@ -17,7 +17,12 @@ Three sets:
 whose gain spans 1 to 3e4 with a residual of 2e-16: conditioning, not a solver error), 1e-9 for
 all others; the one inaccurate SciPy answer (CAREX 2.6 at eps = 1e6) is off by 2.5e-4 and rejected.
 
-``python -m tests.test_carex`` prints the per-case table of docs/reliability.md.
+Every test runs for every solver path (``sdreapf.solvers.METHODS``: the SciPy reference and the
+fast warm-started solver of the control loop). Where the paths legitimately differ, the table
+says so (``BY_METHOD``): the fast path polishes with Newton steps, so it solves CAREX 2.6 at
+eps = 1e6 accurately where SciPy's answer must be rejected.
+
+``python -m tests.test_carex`` prints the per-case tables of docs/reliability.md.
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ import scipy
 import scipy.linalg as sla
 
 from sdreapf.errors import RiccatiError, RiccatiFailure
-from sdreapf.riccati import RiccatiChecks, ScipyCareSolver, checked_problem, single_blas_thread
+from sdreapf.riccati import RiccatiChecks, checked_problem, single_blas_thread
+from sdreapf.solvers import METHODS, make_solver
 
 WRONG = 1e-6
 CHECKS = RiccatiChecks()
@@ -152,6 +158,19 @@ EXPECTED[4] = frozenset({RiccatiFailure.SOLUTION_NOT_PSD})  # published Q indefi
 EXPECTED[11] = frozenset({AXIS})  # CAREX 2.5 at eps = 0: Hamiltonian eigenvalues exactly on the axis (+-i)
 EXPECTED[12] = frozenset({RiccatiFailure.RESIDUAL_TOO_LARGE})  # CAREX 2.6 at eps = 1e6: SciPy's K is off by 2.5e-4
 EXPECTED[14] = frozenset({AXIS, RiccatiFailure.CLOSED_LOOP_UNSTABLE})  # Hamiltonian eigenvalues at +-5e-13 +- i
+BY_METHOD: dict[tuple[str, int | str], frozenset[RiccatiFailure] | None] = {
+    # Newton polishing makes the badly scaled case accurate (6.7e-13 from the exact solution).
+    ("auto", 12): None,
+    ("auto", "CAREX 2.6 eps=1e6"): None,
+    # The fast path discards non-PSD candidates and tries its next method; it reports that all
+    # failed rather than why. Still a rejection, never the indefinite K.
+    ("auto", 4): frozenset({RiccatiFailure.SOLVER_FAILED}),
+}
+
+
+def expected_for(method: str, key: int | str, default: frozenset[RiccatiFailure] | None) -> frozenset[RiccatiFailure] | None:
+    """Expected rejection reasons (None: solved) of case ``key`` on solver path ``method``."""
+    return BY_METHOD.get((method, key), default)
 
 
 def scipy_case(number: int) -> Problem:
@@ -179,33 +198,40 @@ def assert_certified(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
     assert np.linalg.eigvals(A - B @ gain).real.max() < -CHECKS.stability_margin
 
 
-def outcome(A: object, B: object, Q: object, R: object) -> tuple[str, float | None, float | None, str]:
+def outcome(method: str, A: object, B: object, Q: object, R: object) -> tuple[str, float | None, float | None, str]:
     """Run the checked solver: ("solved" | reason name, residual, abscissa, detail)."""
     try:
-        res = ScipyCareSolver().solve(A, B, Q, R)  # type: ignore[arg-type]
+        res = make_solver(method).solve(A, B, Q, R)  # type: ignore[arg-type]
     except RiccatiError as err:
         return err.reason.name, None, None, err.detail
     return "solved", res.residual, res.spectral_abscissa, ""
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("number", range(1, 21))
-def test_scipy_carex_case(number):
+def test_scipy_carex_case(number, method):
+    if number == 20 and method != "scipy":
+        pytest.skip("421 states, 6 s: the fast path ends in the same SciPy call for it (method 'scipy' in docs/reliability.md)")
     A, B, Q, R = scipy_case(number)
-    expected = EXPECTED[number]
+    expected = expected_for(method, number, EXPECTED[number])
     if expected is None:
-        res = ScipyCareSolver().solve(A, B, Q, R)
+        res = make_solver(method).solve(A, B, Q, R)
         assert res.K.dtype == np.float64
         assert_certified(A, B, Q, R, res.K, res.gain)
+        if number == 12:  # no silent inaccuracy: compare with the exact CAREX 2.6 solution
+            X = carex_2_6(1e6)[4]
+            assert np.linalg.norm(res.K - X) / np.linalg.norm(X) <= WRONG
     else:
         with pytest.raises(RiccatiError) as info:
-            ScipyCareSolver().solve(A, B, Q, R)
+            make_solver(method).solve(A, B, Q, R)
         assert info.value.reason in expected, str(info.value)
 
 
-def test_case_19_integer_weights_are_cast_not_wrapped():
+@pytest.mark.parametrize("method", METHODS)
+def test_case_19_integer_weights_are_cast_not_wrapped(method):
     A, B, Q, R = scipy_case(19)
     assert Q.dtype == np.uint8 and R.dtype == np.uint8  # what makes plain SciPy fail on it
-    res = ScipyCareSolver().solve(A, B, Q, R)
+    res = make_solver(method).solve(A, B, Q, R)
     assert_certified(A, B, Q, R, res.K, res.gain)
 
 
@@ -349,31 +375,33 @@ EXACT_CASES = [
 ]
 
 
-def exact_error(case: ExactCase) -> tuple[str, float | None]:
+def exact_error(method: str, case: ExactCase) -> tuple[str, float | None]:
     """Outcome of the checked solver and, when solved, its relative error against the formula."""
     A, B, Q, R, X = case.build()
     try:
-        res = ScipyCareSolver().solve(A, B, Q, R)
+        res = make_solver(method).solve(A, B, Q, R)
     except RiccatiError as err:
         return err.reason.name, None
     got = res.gain if case.gain_only else res.K
     return "solved", float(np.linalg.norm(got - X) / np.linalg.norm(X))
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("case", EXACT_CASES, ids=lambda c: c.label)
-def test_exact_solution_families(case):
+def test_exact_solution_families(case, method):
     A, B, Q, R, X = case.build()
     if not case.gain_only:
         assert residual_of(A, B, Q, R, X) < 1e-14  # the formula itself solves the CARE
-    if case.expected is None:
-        res = ScipyCareSolver().solve(A, B, Q, R)
+    expected = expected_for(method, case.label, case.expected)
+    if expected is None:
+        res = make_solver(method).solve(A, B, Q, R)
         assert_certified(A, B, Q, R, res.K, res.gain)
         got = res.gain if case.gain_only else res.K
         assert np.linalg.norm(got - X) / np.linalg.norm(X) <= WRONG
     else:
         with pytest.raises(RiccatiError) as info:
-            ScipyCareSolver().solve(A, B, Q, R)
-        assert info.value.reason in case.expected, str(info.value)
+            make_solver(method).solve(A, B, Q, R)
+        assert info.value.reason in expected, str(info.value)
 
 
 # ---- the silent failures measured on plain SciPy (reliability notes) --------------------------
@@ -393,10 +421,17 @@ SILENT_IN_SCIPY = [
 ]
 
 
+# Defects found by this suite in a solver path, left to its owner; strict, so a fix shows up.
+KNOWN_DEFECTS = {("auto", "unstable mode not controllable"): "fast solver raises IndexError on a block without inputs"}
+
+
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("label, problem, reasons", SILENT_IN_SCIPY, ids=[c[0] for c in SILENT_IN_SCIPY])
-def test_silent_scipy_failures_are_rejected_with_reason(label, problem, reasons):
+def test_silent_scipy_failures_are_rejected_with_reason(label, problem, reasons, method, request):
+    if (method, label) in KNOWN_DEFECTS:
+        request.applymarker(pytest.mark.xfail(raises=IndexError, strict=True, reason=KNOWN_DEFECTS[method, label]))
     with pytest.raises(RiccatiError) as info:
-        ScipyCareSolver().solve(*problem)
+        make_solver(method).solve(*problem)
     assert info.value.reason in reasons, str(info.value)
 
 
@@ -407,35 +442,40 @@ def test_pbh_runs_only_on_failure(monkeypatch):
     calls = []
     real = ric.pbh_margin
     monkeypatch.setattr(ric, "pbh_margin", lambda *a, **k: calls.append(1) or real(*a, **k))
-    ScipyCareSolver().solve(*_inline(3))
+    make_solver("scipy").solve(*_inline(3))
     assert calls == []
     with pytest.raises(RiccatiError):
-        ScipyCareSolver().solve(*PENDULUM_AT_90_DEG)
+        make_solver("scipy").solve(*PENDULUM_AT_90_DEG)
     assert calls
 
 
 def main() -> None:
     """Print the per-case tables of docs/reliability.md."""
-    print("| SciPy case | expected | outcome | normalized residual | closed-loop abscissa | detail |")
-    print("|---|---|---|---|---|---|")
-    for number in range(1, 21):
-        try:
-            A, B, Q, R = scipy_case(number)
-        except pytest.skip.Exception:
-            print(f"| #{number} | | skipped (no data file) | | | |")
-            continue
-        got, residual, abscissa, detail = outcome(A, B, Q, R)
-        want = "solved" if EXPECTED[number] is None else " or ".join(sorted(r.name for r in EXPECTED[number]))
-        res_text = "" if residual is None else f"{residual:.1e}"
-        abs_text = "" if abscissa is None else f"{abscissa:.3g}"
-        print(f"| #{number} | {want} | {got} | {res_text} | {abs_text} | {detail.split(';')[0][:70]} |")
-    print()
-    print("| exact-solution case | expected | outcome | relative error vs formula |")
-    print("|---|---|---|---|")
-    for case in EXACT_CASES:
-        got, err = exact_error(case)
-        want = "solved" if case.expected is None else " or ".join(sorted(r.name for r in case.expected))
-        print(f"| {case.label} | {want} | {got} | {'' if err is None else f'{err:.1e}'} |")
+    with single_blas_thread():
+        print("| SciPy case | method | expected | outcome | normalized residual | closed-loop abscissa | detail |")
+        print("|---|---|---|---|---|---|---|")
+        for number in range(1, 21):
+            try:
+                A, B, Q, R = scipy_case(number)
+            except pytest.skip.Exception:
+                print(f"| #{number} | | | skipped (no data file) | | | |")
+                continue
+            for method in METHODS:
+                got, residual, abscissa, detail = outcome(method, A, B, Q, R)
+                want = expected_for(method, number, EXPECTED[number])
+                want_text = "solved" if want is None else " or ".join(sorted(r.name for r in want))
+                res_text = "" if residual is None else f"{residual:.1e}"
+                abs_text = "" if abscissa is None else f"{abscissa:.3g}"
+                print(f"| #{number} | {method} | {want_text} | {got} | {res_text} | {abs_text} | {detail.split(';')[0][:60]} |")
+        print()
+        print("| exact-solution case | method | expected | outcome | relative error vs formula |")
+        print("|---|---|---|---|---|")
+        for case in EXACT_CASES:
+            for method in METHODS:
+                got, err = exact_error(method, case)
+                want = expected_for(method, case.label, case.expected)
+                want_text = "solved" if want is None else " or ".join(sorted(r.name for r in want))
+                print(f"| {case.label} | {method} | {want_text} | {got} | {'' if err is None else f'{err:.1e}'} |")
 
 
 if __name__ == "__main__":

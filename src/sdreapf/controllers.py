@@ -128,6 +128,6 @@ class SDREController:
             return self.solver.solve(A, B, Q, self.R)
         except RiccatiError:
             raise
-        except (ArithmeticError, ValueError) as exc:  # a solver defect must end as a typed failure, never a traceback or a gain
+        except (ArithmeticError, ValueError, LookupError) as exc:  # a solver defect must end as a typed failure, never a traceback or a gain
             A_, B_, Q_, R_ = checked_problem(A, B, Q, self.R)
             raise diagnose(A_, B_, Q_, R_, self.solver.checks, f"{self.solver.name} raised {type(exc).__name__}: {exc}") from None
