@@ -130,6 +130,8 @@ def test_hold_policy_counts_every_held_gain():
     assert held > 0 and held == result.riccati.failures == result.riccati.failure_reasons[RiccatiFailure.NOT_STABILIZABLE.value]
     assert held == int(np.sum(np.isnan(result.agents[0].residual)))  # each held sample is marked
     assert held + result.riccati.solves == result.n_samples
+    first = int(np.argmax(np.isnan(result.agents[0].residual)))
+    assert [e for e in result.events if e.startswith(f"di: holding the last gain from t = {first * config.dt_s:.6g} s: (A, B) not stabilizable")]
 
 
 def test_divergence_is_reported_with_its_time_and_keeps_the_finite_samples():

@@ -213,6 +213,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
     first_collision: float | None = None
     events: list[str] = []
+    held_since: dict[str, float] = {}
     report_every = max(1, n_steps // 100)
     started = time.perf_counter()
     k = 0
@@ -263,6 +264,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                         assert step.failure is not None  # noqa: S101 - invariant of ControlStep
                         key = step.failure.reason.value
                         reasons[key] = reasons.get(key, 0) + 1
+                        if agent.name not in held_since:  # the first hold of each agent says where and why
+                            held_since[agent.name] = t_k
+                            events.append(f"{agent.name}: holding the last gain from t = {t_k:.6g} s: {step.failure.with_context(f'x = {states[i].tolist()}')}")
                 rec.filled = k + 1
                 if pairs and first_collision is None and dist[k].min() < config.collision_threshold_m:
                     first_collision = t_k
