@@ -66,20 +66,22 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
     arms = _arms(run)
     t = run.columns["t"]
     instants = np.unique(np.linspace(0, len(t) - 1, n_snapshots).round().astype(int))
+    poses = {name: [link_points(params, q) for q in _joints(run, name)[instants]] for name, params in arms}
+    extent = np.vstack([pts for pose in poses.values() for pts in pose])
+    width, height = np.ptp(extent, axis=0) + 0.1
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(6.0, 4.6))
-        for ai, (name, params) in enumerate(arms):
-            q = _joints(run, name)
+        # equal aspect: size the figure to the drawing instead of leaving empty bands
+        fig, ax = plt.subplots(figsize=(6.0, float(np.clip(5.2 * height / width + 1.4, 2.8, 7.0))))
+        for ai, (name, _) in enumerate(arms):
             c = COLORS[ai % len(COLORS)]
-            for j, k in enumerate(instants):
-                pts = link_points(params, q[k])
+            for j, pts in enumerate(poses[name]):
                 alpha = 0.25 + 0.75 * j / max(len(instants) - 1, 1)
                 ax.plot(pts[:, 0], pts[:, 1], "-o", color=c, alpha=alpha, lw=2.2, ms=3)
         _workspace_axes(ax, run, arms)
         stamps = ", ".join(f"{t[k]:.2g}" for k in instants)
         s = run.summary
         ax.set_title(f"{s['scenario']}: arms at t = {stamps} s\nmin distance {s['min_distance_m']:.3f} m at {s['t_min_distance_s']:.3f} s (o start, x goal)")
-        ax.legend(loc="best")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=len(arms))
         fig.tight_layout()
     return fig
 
