@@ -191,7 +191,8 @@ def test_cli_failed_run_writes_results_and_exits_1(tmp_path, agent_line, status)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_during_run_keeps_results(tmp_path, signum):
     out = tmp_path / "out"
-    proc = _sdreapf("run", "paper-uav", "--out", str(out), "--no-plot", "--set", "simulation.t_final_s=60")
+    # 2e5 control periods: minutes even for a fast solver, so the signal always lands mid-run.
+    proc = _sdreapf("run", "paper-uav", "--out", str(out), "--no-plot", "--set", "simulation.t_final_s=1000", "--set", "simulation.dt_s=0.005")
     deadline = time.monotonic() + 60
     while not out.is_dir():  # created just before the run starts
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
@@ -201,7 +202,7 @@ def test_signal_during_run_keeps_results(tmp_path, signum):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err, err
     summary = _assert_whole_folder(out, "interrupted")
-    assert 0 < summary["t_end_s"] < 60 and not summary["complete"]
+    assert 0 < summary["t_end_s"] < 1000 and not summary["complete"]
     assert f"interrupted after t = {summary['t_end_s']:.6g} s" in summary["message"]
 
 
