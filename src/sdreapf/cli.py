@@ -222,6 +222,35 @@ def sweep(
         out_console.print(f"figure: {out / 'fig_sweep.png'}", markup=False)
 
 
+@app.command()
+def bench(
+    out: Annotated[Path, typer.Option("--out", "-o", help="JSON report (written; folders created).")] = Path("results/bench.json"),
+    quick: Annotated[bool, typer.Option("--quick", help="Tiny sizes: checks the code path in seconds, the numbers mean nothing.")] = False,
+    steps: Annotated[int, typer.Option("--steps", min=2, help="Trajectory steps per per-solve problem set.")] = 400,
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Timed passes per method (the best counts).")] = 5,
+) -> None:
+    """Benchmark the fast path against single-thread SciPy (per solve, end to end, scaling); print tables, write JSON."""
+    import json
+
+    from .bench import format_tables, run_benchmark
+
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise _fail(f"cannot create {out.parent}: {err.strerror}") from None
+    if quick:
+        report = run_benchmark(steps=5, repeats=1, t_final_s=0.01, team_counts=(2, 4), team_t_final_s=0.005)
+    else:
+        report = run_benchmark(steps=steps, repeats=repeats)
+    for line in format_tables(report):
+        out_console.print(line, markup=False)
+    try:
+        out.write_text(json.dumps(report, indent=2, default=float) + "\n", encoding="utf-8")
+    except OSError as err:
+        raise _fail(f"cannot write {out}: {err.strerror}") from None
+    out_console.print(f"report: {out}", markup=False)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script; ``argv`` defaults to ``sys.argv[1:]``.
 

@@ -215,6 +215,8 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     events: list[str] = []
     held_since: dict[str, float] = {}
     report_every = max(1, n_steps // 100)
+    # A plant may offer a compiled RK4 period (same method, no per-stage Python calls).
+    compiled_rk4 = [getattr(a.plant, "compiled_rk4", None) if config.integrator is Integrator.RK4 else None for a in agents]
     started = time.perf_counter()
     k = 0
     # Overflow on the way to a divergence is detected below (finite-state check), not warned about.
@@ -280,6 +282,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                 why = "not finite"
                 for i, agent in enumerate(agents):
                     try:
+                        if compiled_rk4[i] is not None:
+                            states[i] = compiled_rk4[i](states[i], controls[i].u, config.dt_s, config.substeps)
+                            continue
                         states[i] = advance(
                             agent.plant.f,
                             states[i],

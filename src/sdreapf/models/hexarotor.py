@@ -37,12 +37,16 @@ Two plants, one design model:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import final
 
 import numpy as np
 
+from .. import accel
 from ..errors import InputError
+from . import hexarotor_kernels
 from .base import Array, StateGroup, christoffel_coriolis
 from .mechanical import InverseDynamicsBlocks, inverse_dynamics_blocks
 
@@ -163,10 +167,22 @@ class HexarotorHover:
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+    compiled: bool = True
+    """Use the compiled kernels of :mod:`.hexarotor_kernels` when numba is available (same
+    formulas; False forces this class's numpy reference code)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
         object.__setattr__(self, "_drag", np.array(self.params.drag_kg_per_s, dtype=float))
+        p = self.params
+        kernel_params = np.array([p.mass_kg, p.gravity_m_s2, *p.drag_kg_per_s, *p.inertia_kg_m2], dtype=float)
+        object.__setattr__(self, "_kernel_params", kernel_params)
+        object.__setattr__(self, "_kernels", hexarotor_kernels if (self.compiled and accel.AVAILABLE) else None)
+
+    @property
+    def uses_compiled_kernels(self) -> bool:
+        """Whether sdc, f and compiled_rk4 run the compiled kernels."""
+        return self._kernels is not None  # type: ignore[attr-defined]
 
     def _rotational(self, x: Array) -> tuple[Array, InverseDynamicsBlocks]:
         # J(eta) omega' + C omega = tau_B: the same M, C -> (M^-1, -M^-1 C) blocks as any mechanical model
@@ -181,6 +197,8 @@ class HexarotorHover:
 
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (12, 12) and (12, 6), evaluating the rotational terms once."""
+        if self._kernels is not None:  # type: ignore[attr-defined]
+            return self._kernels.hover_sdc(x, self._kernel_params)  # type: ignore[attr-defined, no-any-return]
         T, rot = self._rotational(x)
         R = rotation_zyx(x[3:6])
         A = np.zeros((12, 12))
@@ -203,16 +221,26 @@ class HexarotorHover:
 
     def feedforward(self, x: Array) -> Array:
         """Gravity compensation u_ff = [m g R' e3, 0], (6,)."""
-        u_ff = np.zeros(6)
-        u_ff[0:3] = self.params.mass_kg * self.params.gravity_m_s2 * rotation_zyx(x[3:6])[2, :]
-        return u_ff
+        # R' e3 is the last row of rotation_zyx: [-s_theta, c_theta s_phi, c_theta c_phi].
+        mg = self.params.mass_kg * self.params.gravity_m_s2
+        cth = math.cos(x[4])
+        return np.array([mg * -math.sin(x[4]), mg * (cth * math.sin(x[3])), mg * (cth * math.cos(x[3])), 0.0, 0.0, 0.0])
 
     def f(self, x: Array, u: Array) -> Array:
         """Hover-model dynamics, (12,)."""
+        if self._kernels is not None:  # type: ignore[attr-defined]
+            return self._kernels.hover_f(x, u, self._kernel_params)  # type: ignore[attr-defined, no-any-return]
         A, B = self.sdc(x)
         xdot = A @ x + B @ u
         xdot[8] -= self.params.gravity_m_s2
         return xdot
+
+    @property
+    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
+        """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
+        if self._kernels is None:  # type: ignore[attr-defined]
+            return None
+        return partial(self._kernels.hover_rk4, p=self._kernel_params)  # type: ignore[attr-defined]
 
     def collision_point(self, x: Array) -> Array:
         """Centre of mass, (3,), m."""

@@ -59,6 +59,9 @@ class Partition:
         object.__setattr__(self, "index", index)
         # Precomputed np.ix_ tuples (building them costs more than the indexing): ss, su, uu, us.
         object.__setattr__(self, "slices", tuple((np.ix_(s, s), np.ix_(s, u), np.ix_(u, u), np.ix_(u, s)) for s, u in index))
+        # Listing the blocks one after the other, block b spans offsets[b]:offsets[b + 1].
+        object.__setattr__(self, "offsets", np.cumsum([0] + [len(s) for s, _ in index]).astype(np.int64))
+        object.__setattr__(self, "input_offsets", np.cumsum([0] + [len(u) for _, u in index]).astype(np.int64))
 
     @property
     def trivial(self) -> bool:

@@ -26,13 +26,26 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .. import accel
 from ..errors import RiccatiError
 from ..riccati import Array, CareSolver, RiccatiChecks, RiccatiResult, accept, checked_problem, diagnose
 from . import blocks as blk
+from . import compiled
 from .kernels import Factored, NewtonOutcome, Residual, closed_loop_abscissa, hamiltonian_schur, is_psd, lyapunov_certificate, newton_kleinman
 
 METHOD_RANK = {"newton-kleinman": 0, "schur": 1, "scipy": 2}
 """A result made of blocks is named after the costliest method any block needed."""
+
+
+def _same_layout(A: object, B: object, Q: object, R: object, shape: tuple[int, int] | None) -> bool:
+    """True for float64 arrays of the shapes validated before (what the compiled kernel may index)."""
+    if shape is None:
+        return False
+    n, m = shape
+    for M, want in ((A, (n, n)), (B, (n, m)), (Q, (n, n)), (R, (m, m))):
+        if type(M) is not np.ndarray or M.dtype != np.float64 or M.shape != want:
+            return False
+    return True
 
 
 def _fro(M: Array) -> float:
@@ -48,6 +61,44 @@ class _BlockSolution:
     iterations: int
     gain: Array  # R_b^-1 B_b^T K_b, (m_b, n_b)
     norm_S: float  # ||B_b R_b^-1 B_b^T||_F
+
+
+class _CompiledState:
+    """Warm-start arrays of the compiled path, in block (permuted) order; K None = not seeded."""
+
+    def __init__(self) -> None:
+        self.K: Array | None = None
+
+    def seed(self, part: blk.Partition, K_full: Array | None, Rinv_parts: list[Array] | None, settings: tuple[float, ...], hints: list[float]) -> None:
+        """Start from an accepted full solution, without a factorization or an older K."""
+        if K_full is None or Rinv_parts is None:
+            self.K = None
+            return
+        n, m, nb = part.n, part.m, len(part.blocks)
+        index = part.index  # type: ignore[attr-defined]
+        self.perm = np.concatenate([s for s, _ in index]).astype(np.int64)
+        self.perm_u = np.concatenate([u for _, u in index]).astype(np.int64) if m else np.zeros(0, dtype=np.int64)
+        self.block_of_state = np.empty(n, dtype=np.int64)
+        self.block_of_input = np.full(m, -1, dtype=np.int64)
+        for b, (s, u) in enumerate(index):
+            self.block_of_state[s] = b
+            self.block_of_input[u] = b
+        self.K = np.ascontiguousarray(K_full[np.ix_(self.perm, self.perm)])
+        self.K_old = self.K.copy()
+        self.lam = np.zeros(n, dtype=np.complex128)
+        self.V = np.zeros((n, n), dtype=np.complex128)
+        self.Vinv = np.zeros((n, n), dtype=np.complex128)
+        self.states = np.zeros((nb, 3))
+        self.states[:, 2] = hints  # abscissa of each block's closed loop, for the certificate
+        self.Rinv = np.zeros((m, m))
+        offsets = part.input_offsets  # type: ignore[attr-defined]
+        for b, Rinv_b in enumerate(Rinv_parts):
+            self.Rinv[offsets[b] : offsets[b + 1], offsets[b] : offsets[b + 1]] = Rinv_b
+        self.settings = np.array(settings, dtype=np.float64)
+        self.offsets, self.input_offsets = part.offsets, part.input_offsets  # type: ignore[attr-defined]
+        self.K_out = np.zeros((n, n))
+        self.gain_out = np.zeros((m, n))
+        self.out = np.zeros((nb, 9))
 
 
 class FastCareSolver(CareSolver):
@@ -80,10 +131,11 @@ class FastCareSolver(CareSolver):
         blocks: Sequence[tuple[Sequence[int], Sequence[int]]] | None = None,
         use_blocks: bool = True,
         warm: bool = True,
-        tol: float = 1e-12,
+        tol: float = 1e-11,
         max_iter: int = 6,
-        contraction: float = 1e-3,
+        contraction: float = 0.05,
         extrapolate: bool = True,
+        compiled: bool = True,
     ) -> None:
         super().__init__(checks)
         self.declared_blocks = None if blocks is None else tuple((tuple(s), tuple(u)) for s, u in blocks)
@@ -93,6 +145,7 @@ class FastCareSolver(CareSolver):
         self.max_iter = int(max_iter)
         self.contraction = float(contraction)
         self.extrapolate = bool(extrapolate)
+        self.use_compiled = bool(compiled) and accel.AVAILABLE
         self.repartitions = 0
         """How often a verified partition failed and blocks were merged (diagnostic)."""
         self.reset()
@@ -108,6 +161,8 @@ class FastCareSolver(CareSolver):
         self._older: list[Array | None] = []
         self._abscissa: list[float] = []
         self._K_full: Array | None = None
+        self._compiled = _CompiledState() if self.use_compiled else None
+        self._pure_warm_stale = False
 
     # ---- input handling -------------------------------------------------------------------
     def _inputs(self, A: Array, B: Array, Q: Array, R: Array) -> tuple[Array, Array, Array, Array]:
@@ -160,16 +215,30 @@ class FastCareSolver(CareSolver):
         self._factored = [None] * len(part.blocks)
         self._older = [None] * len(part.blocks)
         self._abscissa = [0.0] * len(part.blocks)
+        if self._compiled is not None:
+            self._compiled.K = None
 
     # ---- solving --------------------------------------------------------------------------
     def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
         """Solve the CARE for (A, B, Q, R), warm-starting from the previous call, and certify it."""
+        c = self._compiled
+        if c is not None and c.K is not None and self.warm and _same_layout(A, B, Q, R, self._shape):
+            result = self._compiled_solve(A, B, Q, R)  # checks R, finiteness and the partition itself
+            if result is not None:
+                return result
+            self._pure_warm_stale = True
         A, B, Q, R = self._inputs(A, B, Q, R)
         part = self._current_partition(A, B, Q, R)
         index = part.index  # type: ignore[attr-defined]
         trivial = len(index) == 1
         if self._Rinv_parts is None:  # R is constant along a run; B is not
             self._Rinv_parts = [np.linalg.inv(R[np.ix_(u, u)]) for _, u in index]
+        if self._pure_warm_stale:  # the compiled path ran last: continue from its last accepted K
+            K = self._K_full
+            self._warm = [None if K is None else K[ss] for ss, _, _, _ in part.slices]  # type: ignore[attr-defined]
+            self._factored = [None] * len(index)
+            self._older = [None] * len(index)
+            self._pure_warm_stale = False
         results: list[_BlockSolution] = []
         for b, (s, _) in enumerate(index):
             if trivial:
@@ -187,7 +256,45 @@ class FastCareSolver(CareSolver):
             found.gain = RinvBt @ found.K
             found.norm_S = _fro(S_b)
             results.append(found)
-        return self._assemble(A, B, Q, R, part, results)
+        result = self._assemble(A, B, Q, R, part, results)
+        if self._compiled is not None:
+            self._compiled.seed(part, self._K_full, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin), self._abscissa)
+        return result
+
+    def _compiled_solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult | None:
+        """All blocks in one compiled call; None if any block needs the pure path."""
+        c = self._compiled
+        assert c is not None and c.K is not None  # noqa: S101 - checked by the caller
+        code, residual, abscissa, iterations = compiled.warm_solve(
+            A,
+            B,
+            Q,
+            R,
+            self._R,
+            c.perm,
+            c.perm_u,
+            c.offsets,
+            c.input_offsets,
+            c.block_of_state,
+            c.block_of_input,
+            c.Rinv,
+            c.K,
+            c.K_old,
+            c.lam,
+            c.V,
+            c.Vinv,
+            c.states,
+            c.settings,
+            c.K_out,
+            c.gain_out,
+            c.out,
+        )
+        if code != compiled.OK or not residual <= self.checks.residual_tol:
+            c.K = None
+            return None
+        K, gain = c.K_out.copy(), c.gain_out.copy()
+        self._K_full = K
+        return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method="newton-kleinman", iterations=iterations)
 
     def _solve_block(self, b: int, A: Array, B: Array, Q: Array, R: Array, S: Array) -> _BlockSolution | None:
         norms = {"norm_A": _fro(A), "norm_S": _fro(S), "norm_Q": _fro(Q)}
@@ -219,16 +326,16 @@ class FastCareSolver(CareSolver):
         hint = self._abscissa[b]
         if out.factored is not None:
             hint = out.factored.abscissa
-        abscissa = float("nan")
-        # The Lyapunov certificate proves Re(lambda) < -sigma; try a sigma near the last known abscissa first.
-        for sigma in (max(margin, -0.5 * hint) if hint < 0 else margin, margin):
-            if lyapunov_certificate(out.K, Q, out.residual, sigma):
-                abscissa = -sigma
-                break
+        # The Lyapunov certificate proves Re(lambda) < -sigma for a sigma near the last known
+        # abscissa; without a usable hint, or if it is inconclusive, compute the eigenvalues.
+        sigma = -0.5 * hint
+        if sigma > margin and lyapunov_certificate(out.K, Q, out.residual, sigma):
+            abscissa = -sigma
         else:
             abscissa = closed_loop_abscissa(A - out.residual.SK)
             if not (abscissa < -margin and is_psd(out.K, self.checks.psd_tol)):
                 return None
+            self._abscissa[b] = abscissa
         self._older[b] = self._warm[b] if method == "newton-kleinman" else None
         self._warm[b], self._factored[b] = out.K, out.factored
         if out.factored is not None:
@@ -276,3 +383,5 @@ class FastCareSolver(CareSolver):
         count = len(self._warm)
         self._warm, self._factored, self._older, self._abscissa = [None] * count, [None] * count, [None] * count, [0.0] * count
         self._K_full = None
+        if self._compiled is not None:
+            self._compiled.K = None

@@ -1,0 +1,292 @@
+r"""Benchmark of the Riccati-every-step loop: ratios against single-thread SciPy, all in one process.
+
+Three parts, each measured within the same run (absolute times on a shared machine are noisy;
+the ratios are the result):
+
+1. **Per solve**: the CARE problems an agent really meets along a trajectory (``n = 4``: the
+   responsible arm of ``paper-arms-2``; ``n = 12``: the responsible hexarotor of ``paper-uav``;
+   ``n = 24``: both hexarotors as one problem), solved in trajectory order by each method, against
+   ``scipy.linalg.solve_continuous_are`` with BLAS limited to one thread. The ``dense`` variants
+   apply a fixed random orthogonal change of state coordinates, :math:`A' = P A P^\top`,
+   :math:`B' = P B`, :math:`Q' = P Q P^\top` (so :math:`K' = P K P^\top`), which removes the block
+   structure and leaves the difficulty unchanged. Every result's normalized residual is recomputed
+   here with :func:`sdreapf.riccati.normalized_residual`, and its K compared with SciPy's.
+   Timing: the methods are interleaved, each pass over the sequence is timed, and the best pass
+   counts (background load only ever adds time).
+2. **End to end**: a scenario with the fast path (``solver.method = auto``, compiled model kernels
+   when available) against the straightforward loop (SciPy solver and accept checks at every step,
+   numpy model code), with the largest state difference between the two runs.
+3. **Scaling**: cost per step and per agent for 2 to 32 hexarotors on a circle swapping to the
+   antipodes (every agent responsible), plus the cost of the pairwise distances, the only
+   :math:`N^2` part.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import scipy
+import scipy.linalg as sla
+
+from . import accel
+from .controllers import SDREController
+from .riccati import Array, CareSolver, RiccatiResult, ScipyCareSolver, normalized_residual, single_blas_thread
+from .scenario import BuiltScenario, build, load_scenario
+from .simulation import Agent, _pairwise, simulate
+from .solvers import FastCareSolver
+
+Problem = tuple[Array, Array, Array, Array]
+
+
+class _Recorder(CareSolver):
+    """Solves with SciPy and keeps a copy of every problem it was given."""
+
+    name = "scipy"
+
+    def __init__(self, inner: CareSolver) -> None:
+        super().__init__(inner.checks)
+        self.inner = inner
+        self.problems: list[Problem] = []
+
+    def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        self.problems.append((A.copy(), B.copy(), Q.copy(), np.array(R, dtype=float)))
+        return self.inner.solve(A, B, Q, R)
+
+
+def _with_solvers(built: BuiltScenario, make: Callable[[SDREController], CareSolver], *, compiled: bool | None = None) -> list[Agent]:
+    """Rebuild the agents with new solvers (and, if asked, models with ``compiled`` set)."""
+    agents = []
+    for a in built.agents:
+        plant, design = a.plant, a.controller.model
+        if compiled is not None:
+            plant = dataclasses.replace(plant, compiled=compiled) if hasattr(plant, "compiled") else plant  # type: ignore[type-var]
+            design = dataclasses.replace(design, compiled=compiled) if hasattr(design, "compiled") else design  # type: ignore[type-var]
+        c = a.controller
+        controller = SDREController(design, c.goal, c.weight, c.R, solver=make(c), failure_policy=c.failure_policy)
+        agents.append(Agent(a.name, plant, controller, a.x0, a.outputs))
+    return agents
+
+
+def trajectory_problems(scenario: str, agent: str, steps: int, overrides: Sequence[str] = ()) -> list[Problem]:
+    """The CARE problems ``agent`` meets in the first ``steps`` control steps of ``scenario``."""
+    built = build(load_scenario(scenario, [f"simulation.t_final_s={steps}e-3", "simulation.dt_s=1e-3", *overrides]))
+    agents = _with_solvers(built, lambda c: _Recorder(ScipyCareSolver(c.solver.checks)))
+    simulate(agents, built.config)
+    for a in agents:
+        if a.name == agent:
+            return a.controller.solver.problems[:steps]  # type: ignore[attr-defined, no-any-return]
+    raise KeyError(agent)
+
+
+def stacked(first: list[Problem], second: list[Problem]) -> list[Problem]:
+    """Two agents' problems as one block-diagonal problem per step."""
+    out = []
+    for (A1, B1, Q1, R1), (A2, B2, Q2, R2) in zip(first, second, strict=False):
+        out.append((sla.block_diag(A1, A2), sla.block_diag(B1, B2), sla.block_diag(Q1, Q2), sla.block_diag(R1, R2)))
+    return out
+
+
+def densified(problems: list[Problem], seed: int = 7) -> list[Problem]:
+    """Apply one fixed random orthogonal change of state coordinates P to every problem."""
+    n = problems[0][0].shape[0]
+    P, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(n, n)))
+    return [(P @ A @ P.T, P @ B, P @ Q @ P.T, R) for A, B, Q, R in problems]
+
+
+def _scipy_raw(problems: list[Problem]) -> list[Array]:
+    return [sla.solve_continuous_are(A, B, Q, R) for A, B, Q, R in problems]
+
+
+def _solver_pass(factory: Callable[[], CareSolver]) -> Callable[[list[Problem]], list[Array]]:
+    def run(problems: list[Problem]) -> list[Array]:
+        solver = factory()
+        return [solver.solve(A, B, Q, R).K for A, B, Q, R in problems]
+
+    return run
+
+
+SOLVE_METHODS: dict[str, Callable[[list[Problem]], list[Array]]] = {
+    "scipy": _scipy_raw,
+    "scipy+checks": _solver_pass(ScipyCareSolver),
+    "schur (cold)": _solver_pass(lambda: FastCareSolver(warm=False, use_blocks=False, compiled=False)),
+    "auto (cold)": _solver_pass(lambda: FastCareSolver(warm=False)),
+    "nk warm, numpy": _solver_pass(lambda: FastCareSolver(use_blocks=False, compiled=False)),
+    "nk warm, compiled": _solver_pass(lambda: FastCareSolver(use_blocks=False)),
+    "auto (warm)": _solver_pass(FastCareSolver),
+}
+"""Methods of the per-solve table. 'cold' solvers forget everything between calls."""
+
+
+def time_solves(problems: list[Problem], repeats: int) -> dict[str, dict[str, float]]:
+    """Best per-solve time (us), max normalized residual and max relative K error vs SciPy, per method."""
+    best = dict.fromkeys(SOLVE_METHODS, np.inf)
+    results: dict[str, list[Array]] = {}
+    for method, run in SOLVE_METHODS.items():  # one untimed pass: compile, warm caches, keep results
+        results[method] = run(problems)
+    for _ in range(repeats):
+        for method, run in SOLVE_METHODS.items():
+            started = time.perf_counter()
+            run(problems)
+            best[method] = min(best[method], (time.perf_counter() - started) / len(problems))
+    reference = results["scipy"]
+    out = {}
+    for method in SOLVE_METHODS:
+        residual = max(normalized_residual(A, B, Q, R, 0.5 * (K + K.T)) for (A, B, Q, R), K in zip(problems, results[method], strict=True))
+        error = max(float(np.abs(K - K0).max() / np.abs(K0).max()) for K, K0 in zip(results[method], reference, strict=True))
+        out[method] = {"us_per_solve": best[method] * 1e6, "speedup_vs_scipy": best["scipy"] / best[method], "max_residual": residual, "max_rel_K_error": error}
+    return out
+
+
+def end_to_end(scenario: str, overrides: Sequence[str] = (), repeats: int = 1) -> dict[str, Any]:
+    """Fast path vs the straightforward SciPy-per-step loop of one scenario (best wall of ``repeats``)."""
+    document = load_scenario(scenario, list(overrides))
+    built = build(document)
+    runs = {}
+    for label, agents in (
+        ("scipy loop", lambda: _with_solvers(built, lambda c: ScipyCareSolver(c.solver.checks), compiled=False)),
+        ("fast", lambda: _with_solvers(built, lambda c: FastCareSolver(c.solver.checks, blocks=getattr(c.model, "sdc_blocks", None)))),
+    ):
+        best = None
+        for _ in range(repeats):
+            result = simulate(agents(), built.config)
+            if best is None or result.wall_time_s < best.wall_time_s:
+                best = result
+        runs[label] = best
+    base, fast = runs["scipy loop"], runs["fast"]
+    t_sim = built.config.n_steps * built.config.dt_s
+    diff = max(float(np.abs(a.states - b.states).max()) for a, b in zip(base.agents, fast.agents, strict=True))
+    return {
+        "scenario": scenario,
+        "agents": len(built.agents),
+        "simulated_s": t_sim,
+        "status": [base.status.value, fast.status.value],
+        "scipy_loop_wall_s": base.wall_time_s,
+        "fast_wall_s": fast.wall_time_s,
+        "speedup": base.wall_time_s / fast.wall_time_s,
+        "real_time_factor_scipy_loop": t_sim / base.wall_time_s,
+        "real_time_factor_fast": t_sim / fast.wall_time_s,
+        "max_state_difference": diff,
+        "fast_methods": fast.riccati.methods,
+        "fast_max_residual": fast.riccati.max_residual,
+    }
+
+
+def circle_team(n_agents: int, t_final_s: float) -> list[str]:
+    """``--set`` overrides turning ``paper-uav`` into n hexarotors swapping antipodal points on a circle."""
+    radius = max(2.0, n_agents * 1.2 / (2 * np.pi))
+    agents = []
+    for i in range(n_agents):
+        a = 2 * np.pi * i / n_agents
+        start = [radius * np.cos(a), radius * np.sin(a), 0.0]
+        goal = [-start[0], -start[1], 1.0]
+        agents.append(
+            "{"
+            + f'name = "uav{i + 1}", model = "hexarotor", plant = "hover", '
+            + f"initial_state = [{start[0]}, {start[1]}, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], "
+            + f"goal = [{goal[0]}, {goal[1]}, {goal[2]}, 0, 0, 0, 0, 0, 0, 0, 0, 0], "
+            + "q = [0, 0, 0, 0, 0, 0, 0.5, 0.5, 0.5, 0, 0, 0], avoidance_entries = [1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0], "
+            + "r = [0.01, 0.01, 0.01, 1, 1, 1]}"
+        )
+    responsible = ", ".join(f'"uav{i + 1}"' for i in range(n_agents))
+    return [f"simulation.t_final_s={t_final_s}", f"agents=[{', '.join(agents)}]", f"avoidance.responsible=[{responsible}]"]
+
+
+def scaling(counts: Sequence[int], t_final_s: float) -> list[dict[str, Any]]:
+    """Fast-path cost per step and per agent-step for teams of ``counts`` hexarotors."""
+    rows = []
+    for n in counts:
+        built = build(load_scenario("paper-uav", circle_team(n, t_final_s)))
+        result = simulate(built.agents, built.config)
+        steps = result.n_samples
+        points = np.random.default_rng(0).normal(size=(n, 3))
+        started = time.perf_counter()
+        for _ in range(200):
+            _pairwise(points)
+        pair_us = (time.perf_counter() - started) / 200 * 1e6
+        per_step = result.wall_time_s / steps * 1e6
+        rows.append({"agents": n, "status": result.status.value, "us_per_step": per_step, "us_per_agent_step": per_step / n, "pairwise_us_per_step": pair_us})
+    return rows
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    from threadpoolctl import threadpool_info
+
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as handle:
+            cpu = next((line.split(":", 1)[1].strip() for line in handle if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    blas = [f"{i.get('internal_api')} {i.get('version')} ({i.get('num_threads')} threads)" for i in threadpool_info() if i.get("user_api") == "blas"]
+    try:
+        import numba
+
+        numba_version: str | None = numba.__version__
+    except ImportError:
+        numba_version = None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "load_average": os.getloadavg(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba_version,
+        "compiled_kernels": accel.AVAILABLE,
+        "blas": blas,
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+    }
+
+
+def run_benchmark(
+    *, steps: int = 400, repeats: int = 5, t_final_s: float | None = None, team_counts: Sequence[int] = (2, 4, 8, 16, 32), team_t_final_s: float = 0.2
+) -> dict[str, Any]:
+    """Run the three parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own)."""
+    started = time.perf_counter()
+    report: dict[str, Any] = {"machine": machine()}
+    with single_blas_thread():
+        tiny = build(load_scenario("paper-uav", ["simulation.t_final_s=0.01"]))
+        report["warm_up_s"] = accel.warm_up("paper-uav fast path", lambda: simulate(tiny.agents, tiny.config))
+        uav = {name: trajectory_problems("paper-uav", name, steps) for name in ("uav1", "uav2")}
+        sets = {"n=4 (paper-arms-2 right arm)": trajectory_problems("paper-arms-2", "right", steps)}
+        sets["n=12 (paper-uav uav2)"] = uav["uav2"]
+        sets["n=12 dense"] = densified(uav["uav2"])
+        sets["n=24 dense (both UAVs)"] = densified(stacked(uav["uav1"], uav["uav2"]))
+        report["per_solve"] = {label: time_solves(problems, repeats) for label, problems in sets.items()}
+        shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
+        report["end_to_end"] = [end_to_end(name, shorten) for name in ("paper-uav", "paper-arms-2")]
+        report["scaling"] = scaling(team_counts, team_t_final_s)
+    report["compile_or_load_s"] = accel.warm_up_seconds()
+    report["bench_wall_s"] = time.perf_counter() - started
+    return report
+
+
+def format_tables(report: dict[str, Any]) -> list[str]:
+    """Markdown tables of a report (what ``sdreapf bench`` prints and docs/performance.md shows)."""
+    lines = ["| problem | method | us/solve | x vs scipy | max residual | max rel. K error |", "|---|---|---|---|---|---|"]
+    for label, methods in report["per_solve"].items():
+        for method, r in methods.items():
+            lines.append(
+                f"| {label} | {method} | {r['us_per_solve']:.1f} | {r['speedup_vs_scipy']:.1f} | {r['max_residual']:.1e} | {r['max_rel_K_error']:.1e} |"
+            )
+    lines += [
+        "",
+        "| scenario | agents | simulated s | scipy loop wall s | fast wall s | x | RTF scipy | RTF fast | max state diff |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["end_to_end"]:
+        lines.append(
+            f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['scipy_loop_wall_s']:.2f} | {r['fast_wall_s']:.2f} | {r['speedup']:.1f} "
+            f"| {r['real_time_factor_scipy_loop']:.2f} | {r['real_time_factor_fast']:.2f} | {r['max_state_difference']:.1e} |"
+        )
+    lines += ["", "| agents | us/step | us/agent-step | pairwise us/step |", "|---|---|---|---|"]
+    for r in report["scaling"]:
+        lines.append(f"| {r['agents']} | {r['us_per_step']:.0f} | {r['us_per_agent_step']:.0f} | {r['pairwise_us_per_step']:.1f} |")
+    return lines

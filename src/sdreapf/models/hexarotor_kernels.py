@@ -1,0 +1,114 @@
+r"""Compiled kernels of the hexarotor hover model: SDC matrices, dynamics and one RK4 period.
+
+The same formulas as :class:`sdreapf.models.hexarotor.HexarotorHover` (the reference, written
+with the shared mechanical blocks), written as scalar loops that numba compiles
+(:mod:`sdreapf.accel`); tests compare the two. Parameter vector ``p`` (8,):
+``[mass_kg, gravity_m_s2, drag_x, drag_y, drag_z, I_xx, I_yy, I_zz]`` (SI units).
+
+Rotational terms at :math:`\eta = (\phi, \theta, \psi)`, body rates :math:`\omega`:
+:math:`J = W^\top I W`, :math:`\partial J/\partial\eta_k = \partial W_k^\top I W + (\cdot)^\top`
+(zero for :math:`\psi`), :math:`\dot\eta = T\omega`, Christoffel
+:math:`C_{ij} = \tfrac12\sum_k(\partial_k J_{ij} + \partial_j J_{ik} - \partial_i J_{jk})\dot\eta_k`,
+then :math:`M^{-1} = J^{-1}` and :math:`-J^{-1}C`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..accel import njit
+from .base import Array
+
+
+@njit
+def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
+    """Return R (body to world), T (Euler-rate map), J^-1 and -J^-1 C, each (3, 3)."""
+    cph, sph = math.cos(x[3]), math.sin(x[3])
+    cth, sth = math.cos(x[4]), math.sin(x[4])
+    cps, sps = math.cos(x[5]), math.sin(x[5])
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph
+    R[1, 0], R[1, 1], R[1, 2] = sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph
+    R[2, 0], R[2, 1], R[2, 2] = -sth, cth * sph, cth * cph
+    W = np.zeros((3, 3))
+    W[0, 0], W[0, 2] = 1.0, -sth
+    W[1, 1], W[1, 2] = cph, cth * sph
+    W[2, 1], W[2, 2] = -sph, cth * cph
+    T = np.zeros((3, 3))
+    T[0, 0], T[0, 1], T[0, 2] = 1.0, sph * sth / cth, cph * sth / cth
+    T[1, 1], T[1, 2] = cph, -sph
+    T[2, 1], T[2, 2] = sph / cth, cph / cth
+    dW = np.zeros((3, 3, 3))
+    dW[0, 1, 1], dW[0, 1, 2], dW[0, 2, 1], dW[0, 2, 2] = -sph, cth * cph, -cph, -cth * sph
+    dW[1, 0, 2], dW[1, 1, 2], dW[1, 2, 2] = -cth, -sth * sph, -sth * cph
+    IW = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            IW[i, j] = p[5 + i] * W[i, j]
+    J = W.T @ IW
+    dJ = np.zeros((3, 3, 3))
+    for k in range(2):
+        half = dW[k].T @ IW
+        dJ[k] = half + half.T
+    qd = T @ x[9:12]
+    C = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += dJ[k, i, j] * qd[k] + dJ[j, i, k] * qd[k] - dJ[i, j, k] * qd[k]
+            C[i, j] = 0.5 * acc
+    J_inv = np.linalg.inv(J)
+    return R, T, J_inv, -(J_inv @ C)
+
+
+@njit
+def hover_sdc(x: Array, p: Array) -> tuple[Array, Array]:
+    """A(x) (12, 12) and B(x) (12, 6) of the hover model."""
+    R, T, J_inv, minus_Jinv_C = _rotational(x, p)
+    A = np.zeros((12, 12))
+    B = np.zeros((12, 6))
+    for i in range(3):
+        A[6 + i, 6 + i] = -p[2 + i] / p[0]
+        for j in range(3):
+            A[i, 6 + j] = R[i, j]
+            A[3 + i, 9 + j] = T[i, j]
+            A[9 + i, 9 + j] = minus_Jinv_C[i, j]
+            B[6 + i, j] = R[i, j] / p[0]
+            B[9 + i, 3 + j] = J_inv[i, j]
+    return A, B
+
+
+@njit
+def hover_f(x: Array, u: Array, p: Array) -> Array:
+    """Hover-model dynamics f(x, u), (12,): A(x) x + B(x) u - g e_z on the vertical velocity."""
+    R, T, J_inv, minus_Jinv_C = _rotational(x, p)
+    xdot = np.empty(12)
+    for i in range(3):
+        pos = 0.0
+        att = 0.0
+        vel = -p[2 + i] / p[0] * x[6 + i]
+        rate = 0.0
+        for j in range(3):
+            pos += R[i, j] * x[6 + j]
+            att += T[i, j] * x[9 + j]
+            vel += R[i, j] / p[0] * u[j]
+            rate += minus_Jinv_C[i, j] * x[9 + j] + J_inv[i, j] * u[3 + j]
+        xdot[i], xdot[3 + i], xdot[6 + i], xdot[9 + i] = pos, att, vel, rate
+    xdot[8] -= p[1]
+    return xdot
+
+
+@njit
+def hover_rk4(x: Array, u: Array, dt: float, substeps: int, p: Array) -> Array:
+    """Advance x over dt (s) with u held: ``substeps`` classical RK4 steps (as :func:`sdreapf.integrators.rk4_step`)."""
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = hover_f(x, u, p)
+        k2 = hover_f(x + 0.5 * h * k1, u, p)
+        k3 = hover_f(x + 0.5 * h * k2, u, p)
+        k4 = hover_f(x + h * k3, u, p)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
