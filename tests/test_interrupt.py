@@ -25,6 +25,7 @@ import pytest
 
 from sdreapf.controllers import FailurePolicy, SDREController
 from sdreapf.errors import RiccatiFailure
+from sdreapf.integrators import Integrator
 from sdreapf.models.base import StateGroup
 from sdreapf.modelspecs import ModelBundle
 from sdreapf.results import atomic_write_text, load_results, write_results
@@ -134,8 +135,11 @@ def test_hold_policy_counts_every_held_gain():
     assert [e for e in result.events if e.startswith(f"di: holding the last gain from t = {first * config.dt_s:.6g} s: (A, B) not stabilizable")]
 
 
-def test_divergence_is_reported_with_its_time_and_keeps_the_finite_samples():
-    config = SimulationConfig(t_final_s=5.0, dt_s=0.01)
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("integrator", list(Integrator), ids=lambda i: i.value)
+def test_divergence_is_reported_with_its_time_and_keeps_the_finite_samples(integrator):
+    # A finite escape time: RK4 overflows, the adaptive reference gives up; neither hangs nor warns.
+    config = SimulationConfig(t_final_s=5.0, dt_s=0.01, integrator=integrator)
     result = simulate([_agent(ExplosivePlant(), CutoffDoubleIntegrator())], config)
     assert result.status is RunStatus.DIVERGED and "after t = " in result.message
     _assert_prefix_is_clean(result, config)
