@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from sdreapf.cli import main
 from sdreapf.controllers import FailurePolicy, SDREController
 from sdreapf.errors import RiccatiFailure
 from sdreapf.integrators import Integrator
@@ -262,3 +263,19 @@ def test_result_files_are_readable_like_any_other_file(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+@pytest.mark.timeout(120)
+def test_failure_at_the_first_sample_still_writes_a_loadable_folder(tmp_path, capsys):
+    # No sample at all: the summary has no numbers to give (None, not NaN that JSON cannot hold).
+    out = tmp_path / "out"
+    proc = _sdreapf("run", str(_scenario_file(tmp_path, "params = { cutoff_m = -1.0 }")), "--out", str(out), "--no-plot")
+    _, err = proc.communicate(timeout=100)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    run = load_results(out)
+    assert run.summary["status"] == "riccati_failure" and run.summary["samples"] == 0 and "t = 0 s" in run.summary["message"]
+    assert run.summary["agents"]["di"]["final_error"] is None and run.columns["t"].shape == (0,)
+    with pytest.raises(SystemExit) as info:  # nothing to draw: one line, exit 2
+        main(["plot", str(out)])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.strip().count("\n") == 0 and "0 sample" in err

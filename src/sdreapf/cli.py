@@ -8,6 +8,7 @@ Riccati failure, 130 interrupted (SIGINT or SIGTERM).
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 from pathlib import Path
@@ -126,6 +127,9 @@ def _print_summary(summary: dict[str, object], out: Path) -> None:
         verdict = "COLLISION" if s["collision"] else "no collision"
         lines.append(f"  min distance {s['min_distance_m']:.4f} m at t = {s['t_min_distance_s']:.3f} s; threshold {s['collision_threshold_m']:g} m: {verdict}")
     for name, a in s["agents"].items():  # type: ignore[attr-defined]
+        if a["final_error"] is None:  # the run ended before its first sample
+            lines.append(f"  {name}: no sample recorded")
+            continue
         settle = "never" if a["settling_time_s"] is None else f"{a['settling_time_s']:.3f} s"
         lines.append(f"  {name}: final error {a['final_error']:.3g}, position error {a['final_position_error_m']:.3g} m, settling {settle}, effort {a['control_effort']:.4g}")
     r = s["riccati"]
@@ -150,8 +154,11 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
     if missing:
         raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
     try:
+        samples = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["samples"]
+        if samples < 2:  # a run that failed at once: there is no curve to draw
+            raise _fail(f"cannot plot {folder}: the run recorded {samples} sample(s)")
         written = _plot_folder(folder)
-    except (OSError, ValueError, KeyError) as err:
+    except (OSError, ValueError, KeyError, TypeError) as err:
         raise _fail(f"cannot plot {folder}: {err}") from None
     for path in written:
         if path.suffix == ".png":

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -53,6 +54,20 @@ def atomic_write_text(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _json_safe(value: Any) -> Any:
+    """Return ``value`` with NaN and inf replaced by None: JSON has no such numbers.
+
+    They occur e.g. as the final error of a run that ended before its first sample.
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def summary_document(result: SimulationResult, scenario_name: str) -> dict[str, Any]:
@@ -142,7 +157,7 @@ def write_results(out_dir: Path, result: SimulationResult, scenario_document: di
     np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
     atomic_write_text(out_dir / "timeseries.csv", buf.getvalue())
     atomic_write_text(out_dir / "scenario.toml", tomli_w.dumps(scenario_document))
-    summary = summary_document(result, scenario_name)
+    summary = _json_safe(summary_document(result, scenario_name))
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, allow_nan=False, default=float) + "\n")
     return summary
 
@@ -173,6 +188,8 @@ def load_results(out_dir: Path) -> LoadedRun:
     scenario = tomllib.loads((out_dir / "scenario.toml").read_text(encoding="utf-8"))
     with (out_dir / "timeseries.csv").open(encoding="utf-8") as fh:
         header = fh.readline().strip().split(",")
-        data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        body = fh.read()
+    # A run that failed before its first sample has a header only (loadtxt would warn).
+    data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2) if body.strip() else np.zeros((0, len(header)))
     columns = {name: data[:, i] for i, name in enumerate(header)} if data.size else {name: np.zeros(0) for name in header}
     return LoadedRun(summary, columns, scenario)
