@@ -211,6 +211,9 @@ CLI_CASES = [
     ("plot: missing folder", ["plot", "{tmp}/nothing"], "not a results folder"),
     ("unknown option", ["run", "paper-uav", "--frobnicate"], "--frobnicate"),
     ("unknown command", ["fly"], "fly"),
+    ("sweep: grid without values", ["sweep", "paper-uav", "--grid", "avoidance.power", "--out", "{tmp}/sweep"], "--grid"),
+    ("sweep: invalid value in grid", ["sweep", "paper-uav", "--grid", "simulation.dt_s=[0.001, -1]", "--out", "{tmp}/sweep"], "simulation.dt_s"),
+    ("animate: not a results folder", ["animate", "{tmp}/nothing"], "not a results folder"),
 ]
 
 
