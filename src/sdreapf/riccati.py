@@ -23,7 +23,10 @@ One validation sequence serves every solver path: :func:`checked_problem` (float
 finiteness, shapes, R symmetric positive definite and not numerically singular) before the solve,
 :func:`accept` after it, and :func:`diagnose` when either the solver or :func:`accept` fails.
 User weights (Q PSD, R well conditioned) are checked once, when a scenario or controller is
-built, by :func:`check_weights`; benchmark data with an indefinite Q can still be solved.
+built, by :func:`check_weights`; benchmark data with an indefinite Q can still be solved. The
+fast solvers of :mod:`sdreapf.solvers` certify with the same :class:`RiccatiChecks` and defer to
+:func:`accept` when their cheap tests are inconclusive; ``tests/test_carex.py`` runs the CAREX
+benchmark on every path.
 
 The stabilizability (PBH) test is a diagnosis, not a gate: a solution that passes the residual
 and closed-loop checks proves that :math:`(A, B)` is stabilizable (:math:`A - B G_K` is
