@@ -11,7 +11,7 @@ from sdreapf.scenario import build, load_scenario
 from sdreapf.simulation import simulate
 from sdreapf.solvers import FastCareSolver, make_solver
 from sdreapf.solvers import blocks as blk
-from sdreapf.solvers.kernels import closed_loop_abscissa, hamiltonian_schur, lyapunov_certificate, newton_kleinman, residual
+from sdreapf.solvers.kernels import closed_loop_abscissa, hamiltonian_schur, lyapunov_bound, newton_kleinman, residual
 
 VARIANTS = {
     "auto": {},
@@ -57,11 +57,12 @@ def test_trajectory_solutions_match_scipy_and_pass_the_reference_checks(variant)
         assert result.method == "newton-kleinman"
 
 
-def test_cold_solver_never_uses_a_warm_start():
+@pytest.mark.parametrize("compiled", [False, True] if accel.AVAILABLE else [False])
+def test_cold_solver_never_uses_a_warm_start(compiled):
     model = HexarotorHover(compiled=False)
-    solver = FastCareSolver(warm=False, use_blocks=False)
+    solver = FastCareSolver(warm=False, use_blocks=False, compiled=compiled)
     methods = {solver.solve(*model.sdc(x), Q_HEX, R_HEX).method for x in hexarotor_path(5)}
-    assert methods == {"schur"}
+    assert methods == {"hamiltonian-sign" if compiled else "schur"}
 
 
 def test_declared_and_detected_hexarotor_blocks_agree():
@@ -144,22 +145,17 @@ def test_scalar_integrator_closed_form():
     assert out is not None and out.K[0, 0] == pytest.approx(2.0, rel=1e-13)
 
 
-def test_lyapunov_certificate_is_sound():
-    rng = np.random.default_rng(5)
+def test_lyapunov_bound_is_an_upper_bound_on_the_abscissa():
     model = HexarotorHover(compiled=False)
-    A, B = model.sdc(hexarotor_path(2)[1])
-    S = B @ np.linalg.solve(R_HEX, B.T)
-    K = ScipyCareSolver().solve(A, B, Q_HEX, R_HEX).K
-    r = residual(A, S, Q_HEX, K, *(float(np.linalg.norm(M)) for M in (A, S, Q_HEX)))
-    abscissa = closed_loop_abscissa(A - S @ K)
-    assert lyapunov_certificate(K, Q_HEX, r, 1e-6)
-    for sigma in (1e-3, 0.1, 1.0, 10.0):  # whenever it certifies sigma, the true abscissa is below -sigma
-        if lyapunov_certificate(K, Q_HEX, r, sigma):
-            assert abscissa < -sigma
-    # a K that is not the stabilizing solution is not certified
-    K_bad = K + 50.0 * np.diag(rng.uniform(size=12))
-    r_bad = residual(A, S, Q_HEX, K_bad, *(float(np.linalg.norm(M)) for M in (A, S, Q_HEX)))
-    assert not lyapunov_certificate(K_bad, Q_HEX, r_bad, 1e-6) or closed_loop_abscissa(A - S @ K_bad) < -1e-6
+    for x in hexarotor_path(6)[1:]:
+        A, B = model.sdc(x)
+        S = B @ np.linalg.solve(R_HEX, B.T)
+        norms = [float(np.linalg.norm(M)) for M in (A, S, Q_HEX)]
+        K = ScipyCareSolver().solve(A, B, Q_HEX, R_HEX).K
+        bound = lyapunov_bound(K, Q_HEX, residual(A, S, Q_HEX, K, *norms))
+        assert closed_loop_abscissa(A - S @ K) <= bound < -1e-6
+        # a K that is not positive definite proves nothing
+        assert lyapunov_bound(-K, Q_HEX, residual(A, S, Q_HEX, -K, *norms)) == np.inf
 
 
 @pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
@@ -205,7 +201,7 @@ def test_paper_uav_fast_path_tracks_the_scipy_path():
         built = build(load_scenario("paper-uav", [f"solver.method={method}", "simulation.t_final_s=0.3"]))
         runs[method] = simulate(built.agents, built.config)
     assert runs["auto"].status.value == "completed"
-    assert set(runs["auto"].riccati.methods) <= {"newton-kleinman", "schur", "scipy"}
+    assert set(runs["auto"].riccati.methods) <= {"newton-kleinman", "hamiltonian-sign", "schur", "scipy"}
     assert runs["auto"].riccati.methods.get("newton-kleinman", 0) > 0.9 * runs["auto"].riccati.solves
     diff = max(float(np.abs(a.states - b.states).max()) for a, b in zip(runs["scipy"].agents, runs["auto"].agents, strict=True))
     assert diff <= 1e-6

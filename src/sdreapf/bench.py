@@ -194,7 +194,7 @@ def circle_team(n_agents: int, t_final_s: float) -> list[str]:
             + "r = [0.01, 0.01, 0.01, 1, 1, 1]}"
         )
     responsible = ", ".join(f'"uav{i + 1}"' for i in range(n_agents))
-    return [f"simulation.t_final_s={t_final_s}", f"agents=[{', '.join(agents)}]", f"avoidance.responsible=[{responsible}]"]
+    return [f"simulation.t_final_s={t_final_s}", "solver.method=auto", f"agents=[{', '.join(agents)}]", f"avoidance.responsible=[{responsible}]"]
 
 
 def scaling(counts: Sequence[int], t_final_s: float) -> list[dict[str, Any]]:

@@ -28,27 +28,6 @@ OK, UNCERTIFIED, FAILED = 0, 1, 2
 
 
 @njit
-def _is_positive_definite(M: Array) -> bool:
-    """Cholesky without storing more than the factor; False at the first non-positive pivot."""
-    n = M.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            t = M[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
-    return True
-
-
-@njit
 def _residual(A: Array, S: Array, Q: Array, K: Array) -> tuple[Array, Array, Array]:
     SK = S @ K
     KA = K @ A
@@ -57,10 +36,51 @@ def _residual(A: Array, S: Array, Q: Array, K: Array) -> tuple[Array, Array, Arr
 
 
 @njit
+def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
+    r"""Cold start from the matrix sign function of the Hamiltonian; NaN if the iteration does not converge.
+
+    Newton's iteration with determinant scaling on :math:`H = [[A, -S], [-Q, -A^\top]]`,
+    :math:`Z \leftarrow \tfrac12 (c Z + (c Z)^{-1})`, :math:`c = |\det Z|^{-1/2n}`, converges to
+    :math:`W = \mathrm{sign}(H)` (real arithmetic, one LU per step). The stabilizing K solves
+    :math:`[W_{12}; W_{22} + I]\,K = -[W_{11} + I; W_{21}]` (least squares). The Newton-Kleinman
+    polish and the certificate of :func:`_block` follow, so an inaccurate start costs iterations,
+    not accuracy.
+    """
+    n = A.shape[0]
+    Z = np.empty((2 * n, 2 * n))
+    Z[:n, :n] = A
+    Z[:n, n:] = -S
+    Z[n:, :n] = -Q
+    Z[n:, n:] = -A.T
+    converged = False
+    for _ in range(60):
+        sign, logdet = np.linalg.slogdet(Z)
+        if sign == 0.0 or not math.isfinite(logdet):
+            break
+        c = math.exp(-logdet / (2 * n))
+        Z_next = 0.5 * (c * Z + np.linalg.inv(Z) / c)
+        change = np.sum(np.abs(Z_next - Z))
+        Z = Z_next
+        if change <= 1e-11 * np.sum(np.abs(Z)):
+            converged = True
+            break
+    if not converged:
+        return np.full((n, n), np.nan)
+    M = np.empty((2 * n, n))
+    rhs = np.empty((2 * n, n))
+    M[:n] = Z[:n, n:]
+    M[n:] = Z[n:, n:] + np.eye(n)
+    rhs[:n] = -(Z[:n, :n] + np.eye(n))
+    rhs[n:] = -Z[n:, :n]
+    K = np.linalg.lstsq(M, rhs)[0]
+    return np.ascontiguousarray(0.5 * (K + K.T))
+
+
+@njit
 def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contraction, margin, out):
     """Warm Newton-Kleinman on one block; K, lam, V, Vinv, state updated in place.
 
-    ``state``: [has factorization, has K_old, abscissa hint]. ``out`` receives
+    ``state``: [has factorization, has K_old]. ``out`` receives
     [status, iterations, factorizations, ||R||^2, ||A||^2, ||S||^2, ||Q||^2, ||K||^2, abscissa bound].
     """
     n = A.shape[0]
@@ -87,7 +107,6 @@ def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contract
             V[:, :] = vectors
             Vinv[:, :] = np.linalg.inv(vectors)
             state[0] = 1.0
-            state[2] = np.max(values.real)
             factorizations += 1
         M = V.T @ res.astype(np.complex128) @ V
         for i in range(n):
@@ -99,17 +118,13 @@ def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contract
         iterations += 1
         res, SK, KSK = _residual(A, S, Q, X)
     bound = np.nan
-    if status == UNCERTIFIED and _is_positive_definite(X):
-        # Lyapunov certificate (see kernels.lyapunov_certificate): W - 2 sigma ||K||_F I > 0 proves Re(lambda) < -sigma.
-        W = Q + KSK - res
-        norm_X = math.sqrt(np.sum(X * X))
-        sigma = -0.5 * state[2]  # half the abscissa of the last factorized closed loop
-        if sigma > margin:
-            for i in range(n):
-                W[i, i] -= 2.0 * sigma * norm_X
-            if _is_positive_definite(W):
+    if status == UNCERTIFIED:
+        # Lyapunov bound (kernels.lyapunov_bound): K > 0 and -lambda_min(W) / (2 lambda_max(K)) < -margin.
+        k_eigs = np.linalg.eigvalsh(X)
+        if k_eigs[0] > 0.0:
+            bound = -np.linalg.eigvalsh(Q + KSK - res)[0] / (2.0 * k_eigs[-1])
+            if bound < -margin:
                 status = OK
-                bound = -sigma
     if status != FAILED:
         K_old[:, :] = K
         K[:, :] = X
@@ -152,7 +167,8 @@ def warm_solve(
     """Verify the partition, solve every block warm, and scatter K (n, n) and the gain (m, n) in the original order.
 
     ``perm``/``perm_u`` list the states/inputs block by block; the warm-start arrays (K, K_old,
-    lam, V, Vinv) are in that block order. ``settings`` = [tol, max_iter, contraction, margin].
+    lam, V, Vinv) are in that block order. ``settings`` = [tol, max_iter, contraction, margin, cold];
+    cold > 0 ignores the warm start and starts every block from :func:`_hamiltonian_sign`.
     Returns ``(code, normalized residual of the whole problem, abscissa bound, iterations)`` with
     code OK, FAILED (some block needs the pure path), PARTITION_BROKEN or INPUT_CHANGED.
     """
@@ -176,6 +192,7 @@ def warm_solve(
             if block_of_state[i] != block_of_input[j] and B[i, j] != 0.0:
                 return PARTITION_BROKEN, np.inf, np.nan, 0
     tol, max_iter, contraction, margin = settings[0], int(settings[1]), settings[2], settings[3]
+    cold = settings[4] > 0.0
     K_out[:, :] = 0.0
     gain_out[:, :] = 0.0
     iterations = 0
@@ -198,6 +215,13 @@ def warm_solve(
         Vinv_b = np.ascontiguousarray(Vinv[s0:s1, s0:s1])
         lam_b = lam[s0:s1].copy()
         Rinv_b = np.ascontiguousarray(Rinv[u0:u1, u0:u1])
+        if cold:
+            K_b = _hamiltonian_sign(A_b, B_b @ (Rinv_b @ B_b.T), Q_b)
+            states[b, 0] = 0.0
+            states[b, 1] = 0.0
+            if not np.all(np.isfinite(K_b)):
+                out[b, 0] = FAILED
+                return FAILED, np.inf, np.nan, iterations
         _block(A_b, B_b, Q_b, Rinv_b, K_b, K_old_b, lam_b, V_b, Vinv_b, states[b], tol, max_iter, contraction, margin, out[b])
         if out[b, 0] != OK:
             return FAILED, np.inf, np.nan, iterations

@@ -5,7 +5,9 @@ Per call, for each independent block (see :mod:`sdreapf.solvers.blocks`) of
 
 1. **newton-kleinman** from the block's previous solution (the previous control step's), stopping
    at normalized residual ``<= tol`` within ``max_iter`` iterations;
-2. **schur**: the Hamiltonian Schur solve (first step, or when the warm start fails), polished by
+2. **hamiltonian-sign** (compiled path only, no warm start): K from the matrix sign function of
+   the Hamiltonian matrix, polished and certified like a warm solve; then
+   **schur**: the Hamiltonian Schur solve (first step, or when the warm start fails), polished by
    up to two Newton steps;
 3. **scipy**: ``scipy.linalg.solve_continuous_are`` on the block, polished the same way.
 
@@ -31,9 +33,9 @@ from ..errors import RiccatiError
 from ..riccati import Array, CareSolver, RiccatiChecks, RiccatiResult, accept, checked_problem, diagnose
 from . import blocks as blk
 from . import compiled
-from .kernels import Factored, NewtonOutcome, Residual, closed_loop_abscissa, hamiltonian_schur, is_psd, lyapunov_certificate, newton_kleinman
+from .kernels import Factored, NewtonOutcome, Residual, closed_loop_abscissa, hamiltonian_schur, is_psd, lyapunov_bound, newton_kleinman
 
-METHOD_RANK = {"newton-kleinman": 0, "schur": 1, "scipy": 2}
+METHOD_RANK = {"newton-kleinman": 0, "hamiltonian-sign": 1, "schur": 2, "scipy": 3}
 """A result made of blocks is named after the costliest method any block needed."""
 
 
@@ -68,37 +70,50 @@ class _CompiledState:
 
     def __init__(self) -> None:
         self.K: Array | None = None
+        self._layout: tuple[object, object] | None = None
 
-    def seed(self, part: blk.Partition, K_full: Array | None, Rinv_parts: list[Array] | None, settings: tuple[float, ...], hints: list[float]) -> None:
-        """Start from an accepted full solution, without a factorization or an older K."""
-        if K_full is None or Rinv_parts is None:
+    def seed(self, part: blk.Partition, K_full: Array | None, Rinv_parts: list[Array] | None, settings: tuple[float, ...]) -> None:
+        """Start from an accepted full solution (zeros for a cold start), without a factorization or an older K."""
+        if Rinv_parts is None:
             self.K = None
             return
+        if self._layout is None or self._layout[0] is not part or self._layout[1] is not Rinv_parts:
+            self._allocate(part, Rinv_parts)
+        self.settings[:4] = settings
+        self.states[:] = 0.0
+        if K_full is None:
+            self.K = self.K_old
+            self.K[:] = 0.0
+        else:
+            self.K = np.ascontiguousarray(K_full[self._ix])
+            self.K_old = self.K.copy()
+
+    def _allocate(self, part: blk.Partition, Rinv_parts: list[Array]) -> None:
         n, m, nb = part.n, part.m, len(part.blocks)
         index = part.index  # type: ignore[attr-defined]
         self.perm = np.concatenate([s for s, _ in index]).astype(np.int64)
         self.perm_u = np.concatenate([u for _, u in index]).astype(np.int64) if m else np.zeros(0, dtype=np.int64)
+        self._ix = np.ix_(self.perm, self.perm)
         self.block_of_state = np.empty(n, dtype=np.int64)
         self.block_of_input = np.full(m, -1, dtype=np.int64)
         for b, (s, u) in enumerate(index):
             self.block_of_state[s] = b
             self.block_of_input[u] = b
-        self.K = np.ascontiguousarray(K_full[np.ix_(self.perm, self.perm)])
-        self.K_old = self.K.copy()
+        self.K_old = np.zeros((n, n))
         self.lam = np.zeros(n, dtype=np.complex128)
         self.V = np.zeros((n, n), dtype=np.complex128)
         self.Vinv = np.zeros((n, n), dtype=np.complex128)
-        self.states = np.zeros((nb, 3))
-        self.states[:, 2] = hints  # abscissa of each block's closed loop, for the certificate
+        self.states = np.zeros((nb, 2))
         self.Rinv = np.zeros((m, m))
         offsets = part.input_offsets  # type: ignore[attr-defined]
         for b, Rinv_b in enumerate(Rinv_parts):
             self.Rinv[offsets[b] : offsets[b + 1], offsets[b] : offsets[b + 1]] = Rinv_b
-        self.settings = np.array(settings, dtype=np.float64)
+        self.settings = np.zeros(5)  # tol, max_iter, contraction, margin, cold start
         self.offsets, self.input_offsets = part.offsets, part.input_offsets  # type: ignore[attr-defined]
         self.K_out = np.zeros((n, n))
         self.gain_out = np.zeros((m, n))
         self.out = np.zeros((nb, 9))
+        self._layout = (part, Rinv_parts)
 
 
 class FastCareSolver(CareSolver):
@@ -159,7 +174,6 @@ class FastCareSolver(CareSolver):
         self._warm: list[Array | None] = []
         self._factored: list[Factored | None] = []
         self._older: list[Array | None] = []
-        self._abscissa: list[float] = []
         self._K_full: Array | None = None
         self._compiled = _CompiledState() if self.use_compiled else None
         self._pure_warm_stale = False
@@ -214,7 +228,6 @@ class FastCareSolver(CareSolver):
         self._warm = [None if K is None else K[np.ix_(s, s)] for s, _ in part.index]  # type: ignore[attr-defined]
         self._factored = [None] * len(part.blocks)
         self._older = [None] * len(part.blocks)
-        self._abscissa = [0.0] * len(part.blocks)
         if self._compiled is not None:
             self._compiled.K = None
 
@@ -222,17 +235,28 @@ class FastCareSolver(CareSolver):
     def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
         """Solve the CARE for (A, B, Q, R), warm-starting from the previous call, and certify it."""
         c = self._compiled
+        tried_compiled = False
         if c is not None and c.K is not None and self.warm and _same_layout(A, B, Q, R, self._shape):
             result = self._compiled_solve(A, B, Q, R)  # checks R, finiteness and the partition itself
             if result is not None:
                 return result
-            self._pure_warm_stale = True
+            self._pure_warm_stale = tried_compiled = True
         A, B, Q, R = self._inputs(A, B, Q, R)
         part = self._current_partition(A, B, Q, R)
         index = part.index  # type: ignore[attr-defined]
         trivial = len(index) == 1
         if self._Rinv_parts is None:  # R is constant along a run; B is not
             self._Rinv_parts = [np.linalg.inv(R[np.ix_(u, u)]) for _, u in index]
+        if c is not None and not tried_compiled:  # no warm start: compiled cold start, then the pure path
+            c.seed(part, None, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin))
+            c.settings[4] = 1.0
+            result = self._compiled_solve(A, B, Q, R, "hamiltonian-sign")
+            c.settings[4] = 0.0
+            if result is not None:
+                if not self.warm:
+                    c.K = None
+                return result
+            self._pure_warm_stale = True
         if self._pure_warm_stale:  # the compiled path ran last: continue from its last accepted K
             K = self._K_full
             self._warm = [None if K is None else K[ss] for ss, _, _, _ in part.slices]  # type: ignore[attr-defined]
@@ -258,10 +282,10 @@ class FastCareSolver(CareSolver):
             results.append(found)
         result = self._assemble(A, B, Q, R, part, results)
         if self._compiled is not None:
-            self._compiled.seed(part, self._K_full, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin), self._abscissa)
+            self._compiled.seed(part, self._K_full, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin))
         return result
 
-    def _compiled_solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult | None:
+    def _compiled_solve(self, A: Array, B: Array, Q: Array, R: Array, method: str = "newton-kleinman") -> RiccatiResult | None:
         """All blocks in one compiled call; None if any block needs the pure path."""
         c = self._compiled
         assert c is not None and c.K is not None  # noqa: S101 - checked by the caller
@@ -294,7 +318,7 @@ class FastCareSolver(CareSolver):
             return None
         K, gain = c.K_out.copy(), c.gain_out.copy()
         self._K_full = K
-        return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method="newton-kleinman", iterations=iterations)
+        return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations)
 
     def _solve_block(self, b: int, A: Array, B: Array, Q: Array, R: Array, S: Array) -> _BlockSolution | None:
         norms = {"norm_A": _fro(A), "norm_S": _fro(S), "norm_Q": _fro(Q)}
@@ -323,23 +347,14 @@ class FastCareSolver(CareSolver):
         if out is None:
             return None
         margin = self.checks.stability_margin
-        hint = self._abscissa[b]
-        if out.factored is not None:
-            hint = out.factored.abscissa
-        # The Lyapunov certificate proves Re(lambda) < -sigma for a sigma near the last known
-        # abscissa; without a usable hint, or if it is inconclusive, compute the eigenvalues.
-        sigma = -0.5 * hint
-        if sigma > margin and lyapunov_certificate(out.K, Q, out.residual, sigma):
-            abscissa = -sigma
-        else:
+        # K > 0 and the Lyapunov bound below -margin prove both checks; otherwise use eigenvalues.
+        abscissa = lyapunov_bound(out.K, Q, out.residual)
+        if not abscissa < -margin:
             abscissa = closed_loop_abscissa(A - out.residual.SK)
             if not (abscissa < -margin and is_psd(out.K, self.checks.psd_tol)):
                 return None
-            self._abscissa[b] = abscissa
         self._older[b] = self._warm[b] if method == "newton-kleinman" else None
         self._warm[b], self._factored[b] = out.K, out.factored
-        if out.factored is not None:
-            self._abscissa[b] = out.factored.abscissa
         return _BlockSolution(out.K, out.residual, abscissa, method, out.iterations, out.K, 0.0)
 
     @staticmethod
@@ -381,7 +396,7 @@ class FastCareSolver(CareSolver):
     def reset_warm_start(self) -> None:
         """Forget the blocks' previous solutions and factorizations (keeps the partition)."""
         count = len(self._warm)
-        self._warm, self._factored, self._older, self._abscissa = [None] * count, [None] * count, [None] * count, [0.0] * count
+        self._warm, self._factored, self._older = [None] * count, [None] * count, [None] * count
         self._K_full = None
         if self._compiled is not None:
             self._compiled.K = None

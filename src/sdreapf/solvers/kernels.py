@@ -74,25 +74,27 @@ def closed_loop_abscissa(A_cl: Array) -> float:
     return float(wr.max()) if info == 0 else float("nan")
 
 
-def lyapunov_certificate(K: Array, Q: Array, r: Residual, margin: float) -> bool:
-    r"""Prove :math:`K \succ 0` and :math:`\max \mathrm{Re}\,\lambda(A - SK) < -\text{margin}` by two Cholesky factorizations.
+def lyapunov_bound(K: Array, Q: Array, r: Residual) -> float:
+    r"""Upper bound on the spectral abscissa of :math:`A - SK` from the Riccati identity; ``inf`` if K is not PD.
 
-    With :math:`A_{cl} = A - SK`, the Riccati identity gives
-    :math:`A_{cl}^\top K + K A_{cl} = -W`, :math:`W = Q + KSK - \mathcal{R}(K)`. For an eigenpair
-    :math:`A_{cl} v = \lambda v`: :math:`2\,\mathrm{Re}\lambda\; v^*Kv = -v^*Wv`, so
-    :math:`\mathrm{Re}\lambda \le -\lambda_{min}(W) / (2\lambda_{max}(K))`. Cholesky of K and
-    of :math:`W - 2\,\text{margin}\,\|K\|_F I` (:math:`\|K\|_F \ge \lambda_{max}`) both
-    succeeding proves both claims. Sufficient, not necessary: False means "use eigenvalues".
+    With :math:`A_{cl} = A - SK`, :math:`A_{cl}^\top K + K A_{cl} = -W`,
+    :math:`W = Q + KSK - \mathcal{R}(K)`. For an eigenpair :math:`A_{cl} v = \lambda v`,
+    :math:`2\,\mathrm{Re}\lambda\; v^*Kv = -v^*Wv`, so for :math:`K \succ 0`
+
+    .. math::
+
+        \max \mathrm{Re}\,\lambda(A_{cl}) \le -\lambda_{min}(W) / (2\lambda_{max}(K)) .
+
+    Two symmetric eigenvalue problems instead of a nonsymmetric one; the bound is loose when K is
+    ill conditioned, and a bound that is not below ``-stability_margin`` proves nothing (callers
+    then compute the eigenvalues of :math:`A_{cl}`).
     """
-    _, info = _dpotrf(K, lower=1, clean=0)
-    if info != 0:
-        return False
+    k_eigs = np.linalg.eigvalsh(K)
+    if not k_eigs[0] > 0:
+        return float("inf")
     W = r.KSK - r.res
     W += Q
-    shift = 2.0 * margin * float(np.sqrt(np.einsum("ij,ij->", K, K)))
-    W.flat[:: W.shape[0] + 1] -= shift
-    _, info = _dpotrf(W, lower=1, clean=0, overwrite_a=1)
-    return info == 0
+    return float(-np.linalg.eigvalsh(W)[0] / (2.0 * k_eigs[-1]))
 
 
 def lyapunov_from_schur(T: Array, U: Array, M: Array) -> Array | None:
@@ -117,13 +119,12 @@ class Factored:
 
     T: Array
     U: Array
-    abscissa: float
 
 
 def factor(A_cl: Array) -> Factored | None:
     """Real Schur form of a closed loop (``dgees``), or None if LAPACK fails."""
-    T, _, wr, _, U, _, info = _dgees(_no_select, A_cl, compute_v=1)
-    return Factored(T, U, float(wr.max())) if info == 0 else None
+    T, _, _, _, U, _, info = _dgees(_no_select, A_cl, compute_v=1)
+    return Factored(T, U) if info == 0 else None
 
 
 @dataclass(slots=True)
