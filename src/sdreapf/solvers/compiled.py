@@ -22,6 +22,7 @@ import numpy as np
 
 from ..accel import njit
 from ..riccati import Array
+from .kernels import hamiltonian
 
 OK, UNCERTIFIED, FAILED = 0, 1, 2
 """Per-block status: converged and certified; converged, certificate inconclusive; failed."""
@@ -47,11 +48,7 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     not accuracy.
     """
     n = A.shape[0]
-    Z = np.empty((2 * n, 2 * n))
-    Z[:n, :n] = A
-    Z[:n, n:] = -S
-    Z[n:, :n] = -Q
-    Z[n:, n:] = -A.T
+    Z = hamiltonian(A, S, Q)
     converged = False
     for _ in range(60):
         sign, logdet = np.linalg.slogdet(Z)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from ..accel import njit
 from ..riccati import Array
 
 _dgees = lapack.dgees
@@ -187,6 +188,18 @@ def newton_kleinman(
     return None
 
 
+@njit
+def hamiltonian(A: Array, S: Array, Q: Array) -> Array:
+    r"""The Hamiltonian matrix :math:`H = [[A, -S], [-Q, -A^\top]]`, (2n, 2n)."""
+    n = A.shape[0]
+    H = np.empty((2 * n, 2 * n))
+    H[:n, :n] = A
+    H[:n, n:] = -S
+    H[n:, :n] = -Q
+    H[n:, n:] = -A.T
+    return H
+
+
 def hamiltonian_schur(A: Array, S: Array, Q: Array) -> Array | None:
     r"""Stabilizing K from the ordered real Schur form of :math:`H = [[A, -S], [-Q, -A^\top]]`.
 
@@ -196,12 +209,7 @@ def hamiltonian_schur(A: Array, S: Array, Q: Array) -> Array | None:
     balancing: a badly scaled problem shows up in the residual and goes to the next method.
     """
     n = A.shape[0]
-    H = np.empty((2 * n, 2 * n))
-    H[:n, :n] = A
-    H[:n, n:] = -S
-    H[n:, :n] = -Q
-    H[n:, n:] = -A.T
-    T, _, wr, _, U, _, info = _dgees(_no_select, H, compute_v=1, overwrite_a=1)
+    T, _, wr, _, U, _, info = _dgees(_no_select, hamiltonian(A, S, Q), compute_v=1, overwrite_a=1)
     if info != 0:
         return None
     select = (wr < 0.0).astype(np.int32)
