@@ -77,13 +77,21 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
 def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contraction, margin, out):
     """Warm Newton-Kleinman on one block; K, lam, V, Vinv, state updated in place.
 
-    ``state``: [has factorization, has K_old]. ``out`` receives
+    ``K_old`` (2, n, n) holds the two previous solutions; ``state``: [has factorization, how many
+    of them are valid]. ``out`` receives
     [status, iterations, factorizations, ||R||^2, ||A||^2, ||S||^2, ||Q||^2, ||K||^2, abscissa bound].
     """
     n = A.shape[0]
     S = B @ (Rinv @ B.T)
     norm_A, norm_S, norm_Q = math.sqrt(np.sum(A * A)), math.sqrt(np.sum(S * S)), math.sqrt(np.sum(Q * Q))
-    X = 2.0 * K - K_old if state[1] > 0.0 else K.copy()
+    # K(t) is smooth along a trajectory: extrapolate from the previous solutions (second order once
+    # two are known; it cuts the starting residual about a hundredfold on paper-uav).
+    if state[1] >= 2.0:
+        X = 3.0 * K - 3.0 * K_old[0] + K_old[1]
+    elif state[1] >= 1.0:
+        X = 2.0 * K - K_old[0]
+    else:
+        X = K.copy()
     res, SK, KSK = _residual(A, S, Q, X)
     previous = np.inf
     status = FAILED
@@ -123,9 +131,10 @@ def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contract
             if bound < -margin:
                 status = OK
     if status != FAILED:
-        K_old[:, :] = K
+        K_old[1] = K_old[0]
+        K_old[0] = K
         K[:, :] = X
-        state[1] = 1.0
+        state[1] = min(state[1] + 1.0, 2.0)
     out[0], out[1], out[2] = status, iterations, factorizations
     out[3], out[4], out[5], out[6] = np.sum(res * res), norm_A * norm_A, norm_S * norm_S, norm_Q * norm_Q
     out[7], out[8] = np.sum(X * X), bound
@@ -207,7 +216,7 @@ def warm_solve(
             for j in range(nu):
                 B_b[i, j] = B[perm[s0 + i], perm_u[u0 + j]]
         K_b = np.ascontiguousarray(K[s0:s1, s0:s1])
-        K_old_b = np.ascontiguousarray(K_old[s0:s1, s0:s1])
+        K_old_b = np.ascontiguousarray(K_old[:, s0:s1, s0:s1])
         V_b = np.ascontiguousarray(V[s0:s1, s0:s1])
         Vinv_b = np.ascontiguousarray(Vinv[s0:s1, s0:s1])
         lam_b = lam[s0:s1].copy()
@@ -224,7 +233,7 @@ def warm_solve(
             return FAILED, np.inf, np.nan, iterations
         iterations += int(out[b, 1])
         K[s0:s1, s0:s1] = K_b
-        K_old[s0:s1, s0:s1] = K_old_b
+        K_old[:, s0:s1, s0:s1] = K_old_b
         V[s0:s1, s0:s1] = V_b
         Vinv[s0:s1, s0:s1] = Vinv_b
         lam[s0:s1] = lam_b

@@ -81,12 +81,7 @@ class _CompiledState:
             self._allocate(part, Rinv_parts)
         self.settings[:4] = settings
         self.states[:] = 0.0
-        if K_full is None:
-            self.K = self.K_old
-            self.K[:] = 0.0
-        else:
-            self.K = np.ascontiguousarray(K_full[self._ix])
-            self.K_old = self.K.copy()
+        self.K = np.zeros((part.n, part.n)) if K_full is None else np.ascontiguousarray(K_full[self._ix])
 
     def _allocate(self, part: blk.Partition, Rinv_parts: list[Array]) -> None:
         n, m, nb = part.n, part.m, len(part.blocks)
@@ -99,7 +94,7 @@ class _CompiledState:
         for b, (s, u) in enumerate(index):
             self.block_of_state[s] = b
             self.block_of_input[u] = b
-        self.K_old = np.zeros((n, n))
+        self.K_old = np.zeros((2, n, n))  # the two previous solutions, for extrapolation
         self.lam = np.zeros(n, dtype=np.complex128)
         self.V = np.zeros((n, n), dtype=np.complex128)
         self.Vinv = np.zeros((n, n), dtype=np.complex128)
