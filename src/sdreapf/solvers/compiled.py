@@ -29,6 +29,27 @@ OK, UNCERTIFIED, FAILED = 0, 1, 2
 
 
 @njit
+def _is_positive_definite(M: Array) -> bool:
+    """Cholesky factorization succeeds (every pivot positive); no exception, no factor kept."""
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = M[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return True
+
+
+@njit
 def _residual(A: Array, S: Array, Q: Array, K: Array) -> tuple[Array, Array, Array]:
     SK = S @ K
     KA = K @ A
@@ -78,7 +99,7 @@ def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contract
     """Warm Newton-Kleinman on one block; K, lam, V, Vinv, state updated in place.
 
     ``K_old`` (2, n, n) holds the two previous solutions; ``state``: [has factorization, how many
-    of them are valid]. ``out`` receives
+    of them are valid, last exact lambda_min(W) of the certificate]. ``out`` receives
     [status, iterations, factorizations, ||R||^2, ||A||^2, ||S||^2, ||Q||^2, ||K||^2, abscissa bound].
     """
     n = A.shape[0]
@@ -124,12 +145,27 @@ def _block(A, B, Q, Rinv, K, K_old, lam, V, Vinv, state, tol, max_iter, contract
         res, SK, KSK = _residual(A, S, Q, X)
     bound = np.nan
     if status == UNCERTIFIED:
-        # Lyapunov bound (kernels.lyapunov_bound): K > 0 and -lambda_min(W) / (2 lambda_max(K)) < -margin.
-        k_eigs = np.linalg.eigvalsh(X)
-        if k_eigs[0] > 0.0:
-            bound = -np.linalg.eigvalsh(Q + KSK - res)[0] / (2.0 * k_eigs[-1])
-            if bound < -margin:
-                status = OK
+        # Lyapunov bound (kernels.lyapunov_bound): with K > 0, Re(lambda) <= -lambda_min(W) / (2 lambda_max(K)).
+        # Cheap form first: Cholesky proves K > 0 and lambda_min(W) > tau for tau = half the last exact
+        # lambda_min(W); with lambda_max(K) <= ||K||_F that bounds the abscissa by -tau / (2 ||K||_F).
+        W = Q + KSK - res
+        tau = 0.5 * state[2]
+        if tau > 0.0 and _is_positive_definite(X):
+            shifted = W.copy()
+            for i in range(n):
+                shifted[i, i] -= tau
+            if _is_positive_definite(shifted):
+                bound = -tau / (2.0 * math.sqrt(np.sum(X * X)))
+                if bound < -margin:
+                    status = OK
+        if status != OK:
+            k_eigs = np.linalg.eigvalsh(X)
+            if k_eigs[0] > 0.0:
+                w_min = np.linalg.eigvalsh(W)[0]
+                state[2] = w_min
+                bound = -w_min / (2.0 * k_eigs[-1])
+                if bound < -margin:
+                    status = OK
     if status != FAILED:
         K_old[1] = K_old[0]
         K_old[0] = K

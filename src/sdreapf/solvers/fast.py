@@ -98,7 +98,7 @@ class _CompiledState:
         self.lam = np.zeros(n, dtype=np.complex128)
         self.V = np.zeros((n, n), dtype=np.complex128)
         self.Vinv = np.zeros((n, n), dtype=np.complex128)
-        self.states = np.zeros((nb, 2))
+        self.states = np.zeros((nb, 3))
         self.Rinv = np.zeros((m, m))
         offsets = part.input_offsets  # type: ignore[attr-defined]
         for b, Rinv_b in enumerate(Rinv_parts):
