@@ -165,7 +165,8 @@ def _scenario_file(tmp_path: Path, agent_line: str) -> Path:
 
 
 def _sdreapf(*args: str) -> subprocess.Popen[str]:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")]))}
+    # Without compiled kernels: a first-use JIT compile (tens of seconds) would decide where the signal lands.
+    env = {**os.environ, "SDREAPF_NUMBA": "0", "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")]))}
     return subprocess.Popen([sys.executable, "-m", "sdreapf", *args], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
