@@ -422,7 +422,7 @@ SILENT_IN_SCIPY = [
 
 
 # Defects found by this suite in a solver path, left to its owner; strict, so a fix shows up.
-KNOWN_DEFECTS = {("auto", "unstable mode not controllable"): "fast solver raises a plain IndexError or LinAlgError, not RiccatiError"}
+KNOWN_DEFECTS: dict[tuple[str, str], str] = {}
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -205,3 +205,14 @@ def test_paper_uav_fast_path_tracks_the_scipy_path():
     assert runs["auto"].riccati.methods.get("newton-kleinman", 0) > 0.9 * runs["auto"].riccati.solves
     diff = max(float(np.abs(a.states - b.states).max()) for a, b in zip(runs["scipy"].agents, runs["auto"].agents, strict=True))
     assert diff <= 1e-6
+
+
+@pytest.mark.parametrize("variant", ["auto", "pure"])
+def test_a_block_without_inputs(variant):
+    # x1' = u, x2' = a x2: the x2 block has no input; solvable only if it is stable.
+    B, Q, R = np.array([[1.0], [0.0]]), np.eye(2), np.eye(1)
+    result = FastCareSolver(**VARIANTS[variant]).solve(np.diag([0.0, -1.0]), B, Q, R)
+    np.testing.assert_allclose(result.K, [[1.0, 0.0], [0.0, 0.5]], atol=1e-12)
+    with pytest.raises(RiccatiError) as info:
+        FastCareSolver(**VARIANTS[variant]).solve(np.diag([0.0, 1.0]), B, Q, R)
+    assert info.value.reason is RiccatiFailure.NOT_STABILIZABLE

@@ -354,6 +354,8 @@ class FastCareSolver(CareSolver):
 
     @staticmethod
     def _scipy(A: Array, B: Array, Q: Array, R: Array) -> Array | None:
+        if B.shape[1] == 0:  # SciPy cannot take a block without inputs (Schur handles it: S = 0)
+            return None
         try:
             K = sla.solve_continuous_are(A, B, Q, R)
         except (np.linalg.LinAlgError, ValueError):
