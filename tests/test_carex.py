@@ -452,7 +452,7 @@ def test_pbh_runs_only_on_failure(monkeypatch):
 def main() -> None:
     """Print the per-case tables of docs/reliability.md."""
     with single_blas_thread():
-        print("| SciPy case | method | expected | outcome | normalized residual | closed-loop abscissa | detail |")
+        print("| SciPy case | method | expected | outcome | normalized residual | reported spectral abscissa | detail |")
         print("|---|---|---|---|---|---|---|")
         for number in range(1, 21):
             try:

@@ -109,7 +109,9 @@ class RiccatiResult:
     residual
         Normalized residual (dimensionless).
     spectral_abscissa
-        Largest real part of the eigenvalues of :math:`A - B G_K` (1/s), negative.
+        Largest real part of the eigenvalues of :math:`A - B G_K` (1/s), negative; a path that
+        proves stability with a Lyapunov certificate reports the certified bound instead
+        (``-sigma`` with every eigenvalue below it), never a value below the true abscissa.
     method
         Name of the algorithm that produced it.
     iterations
