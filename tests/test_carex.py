@@ -159,7 +159,7 @@ EXPECTED[11] = frozenset({AXIS})  # CAREX 2.5 at eps = 0: Hamiltonian eigenvalue
 EXPECTED[12] = frozenset({RiccatiFailure.RESIDUAL_TOO_LARGE})  # CAREX 2.6 at eps = 1e6: SciPy's K is off by 2.5e-4
 EXPECTED[14] = frozenset({AXIS, RiccatiFailure.CLOSED_LOOP_UNSTABLE})  # Hamiltonian eigenvalues at +-5e-13 +- i
 BY_METHOD: dict[tuple[str, int | str], frozenset[RiccatiFailure] | None] = {
-    # Newton polishing makes the badly scaled case accurate (6.7e-13 from the exact solution).
+    # Newton polishing makes the badly scaled case accurate (measured 9e-15 to 7e-13 from the exact solution).
     ("auto", 12): None,
     ("auto", "CAREX 2.6 eps=1e6"): None,
     # The fast path discards non-PSD candidates and tries its next method; it reports that all
