@@ -31,8 +31,8 @@ def hexarotor_path(steps: int, seed: int = 3) -> list[np.ndarray]:
 
 
 def assert_matches_scipy(result, A, B, Q, R, rel=1e-6):
-    # Newton-Kleinman stops at normalized residual 1e-11; K's relative error is that times a
-    # condition number of about 1e4 on these problems (1e-8 measured), hence 1e-6.
+    # Newton-Kleinman stops at normalized residual 1e-12; K's relative error is that times a
+    # condition number of up to 1e5 on these problems (1e-8 measured), hence 1e-6.
     reference = ScipyCareSolver().solve(A, B, Q, R)
     assert np.abs(result.K - reference.K).max() <= rel * np.abs(reference.K).max()
     assert np.abs(result.gain - reference.gain).max() <= rel * max(np.abs(reference.gain).max(), 1.0)
@@ -165,7 +165,7 @@ def test_compiled_and_pure_paths_agree_along_a_trajectory():
     for x in hexarotor_path(40):
         A, B = model.sdc(x)
         a, b = compiled.solve(A, B, Q_HEX, R_HEX), pure.solve(A, B, Q_HEX, R_HEX)
-        # both stop at residual 1e-11 on different iterates: K agrees to about 1e-9 (see assert_matches_scipy)
+        # both stop at residual 1e-12 on different iterates: K agrees to about 1e-9 (see assert_matches_scipy)
         assert np.abs(a.K - b.K).max() <= 1e-7 * np.abs(b.K).max()
         assert normalized_residual(A, B, Q_HEX, R_HEX, a.K) <= 1e-9
     assert compiled._compiled.K is not None  # the compiled path really ran

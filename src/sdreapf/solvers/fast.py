@@ -141,7 +141,7 @@ class FastCareSolver(CareSolver):
         blocks: Sequence[tuple[Sequence[int], Sequence[int]]] | None = None,
         use_blocks: bool = True,
         warm: bool = True,
-        tol: float = 1e-11,
+        tol: float = 1e-12,
         max_iter: int = 6,
         contraction: float = 0.05,
         extrapolate: bool = True,
