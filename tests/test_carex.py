@@ -421,15 +421,9 @@ SILENT_IN_SCIPY = [
 ]
 
 
-# Defects found by this suite in a solver path, left to its owner; strict, so a fix shows up.
-KNOWN_DEFECTS: dict[tuple[str, str], str] = {}
-
-
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("label, problem, reasons", SILENT_IN_SCIPY, ids=[c[0] for c in SILENT_IN_SCIPY])
-def test_silent_scipy_failures_are_rejected_with_reason(label, problem, reasons, method, request):
-    if (method, label) in KNOWN_DEFECTS:
-        request.applymarker(pytest.mark.xfail(raises=(IndexError, ValueError), strict=True, reason=KNOWN_DEFECTS[method, label]))
+def test_silent_scipy_failures_are_rejected_with_reason(label, problem, reasons, method):
     with pytest.raises(RiccatiError) as info:
         make_solver(method).solve(*problem)
     assert info.value.reason in reasons, str(info.value)
