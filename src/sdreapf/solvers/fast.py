@@ -41,13 +41,12 @@ METHOD_RANK = {"newton-kleinman": 0, "hamiltonian-sign": 1, "schur": 2, "scipy":
 
 def _same_layout(A: object, B: object, Q: object, R: object, shape: tuple[int, int] | None) -> bool:
     """True for float64 arrays of the shapes validated before (what the compiled kernel may index)."""
-    if shape is None:
+    if shape is None or type(A) is not np.ndarray or type(B) is not np.ndarray or type(Q) is not np.ndarray or type(R) is not np.ndarray:
         return False
     n, m = shape
-    for M, want in ((A, (n, n)), (B, (n, m)), (Q, (n, n)), (R, (m, m))):
-        if type(M) is not np.ndarray or M.dtype != np.float64 or M.shape != want:
-            return False
-    return True
+    f8 = np.float64
+    dtypes = A.dtype == f8 and B.dtype == f8 and Q.dtype == f8 and R.dtype == f8
+    return dtypes and A.shape == (n, n) and B.shape == shape and Q.shape == (n, n) and R.shape == (m, m)
 
 
 def _fro(M: Array) -> float:
