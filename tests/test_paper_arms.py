@@ -2,7 +2,7 @@
 
 Reference numbers come from real runs (docs/reproduction.md, Case A). Tolerances: halving the
 control period moves the minimum distances below 0.05 mm in simulation 1 and 0.4 mm in
-simulation 2 and the both-responsible contact time by 0.1 ms, so 0.5 mm, 1 mm and 2 ms leave room
+simulation 2 and the both-responsible contact time by 0.13 ms, so 0.5 mm, 1 mm and 2 ms leave room
 for solver round-off without hiding a change of outcome (every margin to the 0.05 m collision
 radius is at least 0.026 m).
 """
@@ -27,7 +27,11 @@ THRESHOLD_M = 0.05
 def run(name: str, *overrides: str) -> SimulationResult:
     built = build(load_scenario(name, list(overrides)))
     assert built.config.collision_threshold_m == THRESHOLD_M
-    return simulate(built.agents, built.config)
+    result = simulate(built.agents, built.config)
+    if not overrides or all("dt_s" not in o for o in overrides):
+        # every shipped arm scenario resolves its closed loop at its own control period
+        assert result.undersampled_samples == 0 and result.max_sampling_ratio < 1.0
+    return result
 
 
 def arrival_s(result: SimulationResult, agent: int, tol_m: float) -> float | None:
@@ -81,9 +85,16 @@ def test_simulation_2_without_the_term_is_exactly_mirror_symmetric_and_collides(
 def test_simulation_2_with_the_term_on_both_arms_collides():
     result = run("paper-arms-2-both")
     assert result.status is RunStatus.COLLIDED and result.riccati.failures == 0
-    assert result.first_collision_s == pytest.approx(1.9735, abs=2e-3)
+    assert result.first_collision_s == pytest.approx(1.9736, abs=2e-3)
     left, right = result.agents[0].points[-1], result.agents[1].points[-1]
     assert left[0] == pytest.approx(-right[0], abs=1e-9) and left[1] == pytest.approx(right[1], abs=1e-9)
+
+
+def test_a_control_period_too_long_for_the_stiff_approach_is_reported():
+    # At 1 ms the both-responsible approach (q = 1/d^5 -> 3e6) outruns the sampled loop.
+    result = run("paper-arms-2-both", "simulation.dt_s=0.001")
+    assert result.undersampled_samples > 0 and result.max_sampling_ratio > 2
+    assert any("control period too long" in e for e in result.events)
 
 
 @pytest.mark.slow

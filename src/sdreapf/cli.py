@@ -134,6 +134,9 @@ def _print_summary(summary: dict[str, object], out: Path) -> None:
         lines.append(f"  {name}: final error {a['final_error']:.3g}, position error {a['final_position_error_m']:.3g} m, settling {settle}, effort {a['control_effort']:.4g}")
     r = s["riccati"]
     lines.append(f"  Riccati: {r['solves']} solves, {r['failures']} failures, max residual {r['max_residual']:.2g}")  # type: ignore[index]
+    sampling = s.get("sampling") or {}
+    if sampling.get("undersampled_samples"):
+        lines.append(f"  WARNING: control period too long in {sampling['undersampled_samples']} agent-samples (max ||G_K B|| dt = {sampling['max_ratio']:.3g} > 1): reduce simulation.dt_s")
     lines.append(f"  {s['samples']} samples in {s['wall_time_s']:.2f} s wall (real-time factor {s['real_time_factor'] or 0:.2f}); results in {out}")
     for line in lines:
         out_console.print(line, markup=False)

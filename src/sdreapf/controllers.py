@@ -46,6 +46,10 @@ class ControlStep:
     """The accepted solve, or None when the last good gain was held."""
     failure: RiccatiError | None
     """The rejected solve behind a held gain, else None."""
+    feedback_rate_per_s: float = 0.0
+    """``||G_K B||_F`` (1/s) of the applied gain: an estimate (from above, tight at high gain) of
+    the fastest closed-loop pole the feedback sets; times the control period it says whether the
+    zero-order-hold loop resolves it (see :func:`sdreapf.simulation.simulate`)."""
 
 
 class SDREController:
@@ -116,11 +120,13 @@ class SDREController:
         except RiccatiError as err:
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
                 u = self.model.feedforward(x) - self._last_gain @ e
-                return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, None, err)
+                rate = float(np.linalg.norm(self._last_gain @ B))
+                return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, None, err, rate)
             raise
         self._last_gain = result.gain
         u = self.model.feedforward(x) - result.gain @ e
-        return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, result, None)
+        rate = float(np.linalg.norm(result.gain @ B))
+        return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, result, None, rate)
 
     def _solve(self, A: Array, B: Array, Q: Array) -> RiccatiResult:
         """The solver's checked result; any other exception from it becomes a diagnosed RiccatiError."""

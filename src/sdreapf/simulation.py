@@ -150,6 +150,10 @@ class SimulationResult:
     wall_time_s: float
     config: SimulationConfig
     events: tuple[str, ...] = field(default=())
+    max_sampling_ratio: float = 0.0
+    """Largest ``||G_K B||_F dt`` over agents and samples (see :data:`SAMPLING_RATIO_LIMIT`)."""
+    undersampled_samples: int = 0
+    """Agent-samples whose sampling ratio exceeded :data:`SAMPLING_RATIO_LIMIT`."""
 
     @property
     def n_samples(self) -> int:
@@ -158,6 +162,13 @@ class SimulationResult:
 
 
 ProgressCallback = Callable[[float], None]
+
+SAMPLING_RATIO_LIMIT = 1.0
+"""The input is held over each control period dt, so a closed-loop pole lambda acts like
+1 + lambda dt per sample: accurate for |lambda| dt << 1, unstable beyond about 2. Samples whose
+``||G_K B||_F dt`` (an estimate of the fastest pole set by the feedback, see
+:class:`sdreapf.controllers.ControlStep`) exceeds this limit are counted, and the first one is
+reported as an event: the run is then not a faithful picture of the continuous design."""
 
 
 class _Recorder:
@@ -214,6 +225,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     first_collision: float | None = None
     events: list[str] = []
     held_since: dict[str, float] = {}
+    max_ratio, undersampled = 0.0, 0
     report_every = max(1, n_steps // 100)
     # A plant may offer a compiled RK4 period (same method, no per-stage Python calls).
     compiled_rk4 = [getattr(a.plant, "compiled_rk4", None) if config.integrator is Integrator.RK4 else None for a in agents]
@@ -253,6 +265,13 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                     rec.q[i][k] = step.q
                     stats["floor"] += step.floor_active
                     stats["cap"] += step.cap_active
+                    ratio = step.feedback_rate_per_s * config.dt_s
+                    max_ratio = max(max_ratio, ratio)
+                    if ratio > SAMPLING_RATIO_LIMIT:
+                        if not undersampled:
+                            why_long = f"||G_K B|| dt = {ratio:.3g} > {SAMPLING_RATIO_LIMIT:g}; reduce simulation.dt_s"
+                            events.append(f"{agent.name}: control period too long at t = {t_k:.6g} s: {why_long}")
+                        undersampled += 1
                     if agent.outputs is not None:
                         rec.outputs[i][k] = agent.outputs(states[i], step.u)  # type: ignore[index]
                     if step.riccati is not None:
@@ -350,4 +369,6 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
         wall_time_s=wall,
         config=config,
         events=tuple(events),
+        max_sampling_ratio=max_ratio,
+        undersampled_samples=undersampled,
     )
