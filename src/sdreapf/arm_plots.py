@@ -81,8 +81,8 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
         stamps = ", ".join(f"{t[k]:.2g}" for k in instants)
         s = run.summary
         ax.set_title(f"{s['scenario']}: arms at t = {stamps} s\nmin distance {s['min_distance_m']:.3f} m at {s['t_min_distance_s']:.3f} s (o start, x goal)")
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=len(arms))
-        fig.tight_layout()
+        fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncols=len(arms))
+        fig.tight_layout(rect=(0, 0.07, 1, 1))
     return fig
 
 
