@@ -136,10 +136,18 @@ def _print_summary(summary: dict[str, object], out: Path) -> None:
     lines.append(f"  Riccati: {r['solves']} solves, {r['failures']} failures, max residual {r['max_residual']:.2g}")  # type: ignore[index]
     sampling = s.get("sampling") or {}
     if sampling.get("undersampled_samples"):
-        lines.append(f"  WARNING: control period too long in {sampling['undersampled_samples']} agent-samples (max ||G_K B|| dt = {sampling['max_ratio']:.3g} > 1): reduce simulation.dt_s")
+        worst = f"max ||G_K B|| dt = {sampling['max_ratio']:.3g} > 1"
+        lines.append(f"  WARNING: control period too long in {sampling['undersampled_samples']} agent-samples ({worst}): reduce simulation.dt_s")
     lines.append(f"  {s['samples']} samples in {s['wall_time_s']:.2f} s wall (real-time factor {s['real_time_factor'] or 0:.2f}); results in {out}")
     for line in lines:
         out_console.print(line, markup=False)
+
+
+def _require_results_folder(folder: Path) -> None:
+    needed = [folder / n for n in ("summary.json", "timeseries.csv", "scenario.toml")]
+    missing = [p.name for p in needed if not p.is_file()]
+    if missing:
+        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
 
 
 def _plot_folder(folder: Path) -> list[Path]:
@@ -152,10 +160,7 @@ def _plot_folder(folder: Path) -> list[Path]:
 @app.command()
 def plot(folder: Annotated[Path, typer.Argument(help="A results folder written by `sdreapf run`.")]) -> None:
     """Draw the figures of a results folder (PNG and PDF next to the data)."""
-    needed = [folder / n for n in ("summary.json", "timeseries.csv", "scenario.toml")]
-    missing = [p.name for p in needed if not p.is_file()]
-    if missing:
-        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
+    _require_results_folder(folder)
     try:
         samples = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["samples"]
         if samples < 2:  # a run that failed at once: there is no curve to draw
@@ -179,10 +184,7 @@ def animate(
     from .arm_plots import animate as write_animation
     from .results import load_results
 
-    needed = [folder / n for n in ("summary.json", "timeseries.csv", "scenario.toml")]
-    missing = [p.name for p in needed if not p.is_file()]
-    if missing:
-        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
+    _require_results_folder(folder)
     if duration is not None and not duration > 0:
         raise _fail(f"--duration = {duration}: must be > 0")
     try:
