@@ -63,8 +63,8 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
 
     Newton's iteration with determinant scaling on :math:`H = [[A, -S], [-Q, -A^\top]]`,
     :math:`Z \leftarrow \tfrac12 (c Z + (c Z)^{-1})`, :math:`c = |\det Z|^{-1/2n}`, converges to
-    :math:`W = \mathrm{sign}(H)` (real arithmetic, one LU per step). The stabilizing K solves
-    :math:`[W_{12}; W_{22} + I]\,K = -[W_{11} + I; W_{21}]` (least squares). The Newton-Kleinman
+    :math:`W = \mathrm{sign}(H)` (real arithmetic, two LU per step). The stable invariant subspace
+    :math:`[I; K]` is the null space of :math:`W + I`, so :math:`(W_{22} + I) K = -W_{21}`. The Newton-Kleinman
     polish and the certificate of :func:`_block` follow, so an inaccurate start costs iterations,
     not accuracy.
     """
@@ -79,18 +79,17 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
         Z_next = 0.5 * (c * Z + np.linalg.inv(Z) / c)
         change = np.sum(np.abs(Z_next - Z))
         Z = Z_next
-        if change <= 1e-11 * np.sum(np.abs(Z)):
+        # Quadratic convergence: once a step changes Z by 1e-7, Z is accurate to about 1e-14.
+        if change <= 1e-7 * np.sum(np.abs(Z)):
             converged = True
             break
     if not converged:
         return np.full((n, n), np.nan)
-    M = np.empty((2 * n, n))
-    rhs = np.empty((2 * n, n))
-    M[:n] = Z[:n, n:]
-    M[n:] = Z[n:, n:] + np.eye(n)
-    rhs[:n] = -(Z[:n, :n] + np.eye(n))
-    rhs[n:] = -Z[n:, :n]
-    K = np.linalg.lstsq(M, rhs)[0]
+    # (W + I) [I; K] = 0, second block row: (W22 + I) K = -W21.
+    W22 = np.ascontiguousarray(Z[n:, n:]) + np.eye(n)
+    if np.linalg.slogdet(W22)[0] == 0.0:  # exactly singular: numba's solve would raise
+        return np.full((n, n), np.nan)
+    K = np.linalg.solve(W22, -np.ascontiguousarray(Z[n:, :n]))
     return np.ascontiguousarray(0.5 * (K + K.T))
 
 

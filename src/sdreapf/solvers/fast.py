@@ -229,12 +229,19 @@ class FastCareSolver(CareSolver):
     def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
         """Solve the CARE for (A, B, Q, R), warm-starting from the previous call, and certify it."""
         c = self._compiled
-        tried_compiled = False
-        if c is not None and c.K is not None and self.warm and _same_layout(A, B, Q, R, self._shape):
-            result = self._compiled_solve(A, B, Q, R)  # checks R, finiteness and the partition itself
+        if c is not None and _same_layout(A, B, Q, R, self._shape):
+            # The kernel checks R, finiteness and the partition itself; None means "use the pure path".
+            if c.K is not None and self.warm:
+                result = self._compiled_solve(A, B, Q, R)
+            elif self._partition is not None and self._Rinv_parts is not None:
+                result = self._compiled_cold(A, B, Q, R, self._partition)
+            else:
+                result = None
             if result is not None:
                 return result
-            self._pure_warm_stale = tried_compiled = True
+            tried_compiled = self._pure_warm_stale = self._partition is not None
+        else:
+            tried_compiled = False
         A, B, Q, R = self._inputs(A, B, Q, R)
         part = self._current_partition(A, B, Q, R)
         index = part.index  # type: ignore[attr-defined]
@@ -242,13 +249,8 @@ class FastCareSolver(CareSolver):
         if self._Rinv_parts is None:  # R is constant along a run; B is not
             self._Rinv_parts = [np.linalg.inv(R[np.ix_(u, u)]) for _, u in index]
         if c is not None and not tried_compiled:  # no warm start: compiled cold start, then the pure path
-            c.seed(part, None, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin))
-            c.settings[4] = 1.0
-            result = self._compiled_solve(A, B, Q, R, "hamiltonian-sign")
-            c.settings[4] = 0.0
+            result = self._compiled_cold(A, B, Q, R, part)
             if result is not None:
-                if not self.warm:
-                    c.K = None
                 return result
             self._pure_warm_stale = True
         if self._pure_warm_stale:  # the compiled path ran last: continue from its last accepted K
@@ -277,6 +279,18 @@ class FastCareSolver(CareSolver):
         result = self._assemble(A, B, Q, R, part, results)
         if self._compiled is not None:
             self._compiled.seed(part, self._K_full, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin))
+        return result
+
+    def _compiled_cold(self, A: Array, B: Array, Q: Array, R: Array, part: blk.Partition) -> RiccatiResult | None:
+        """Compiled solve from the Hamiltonian sign function (no warm start); None if the pure path must take over."""
+        c = self._compiled
+        assert c is not None  # noqa: S101 - checked by the caller
+        c.seed(part, None, self._Rinv_parts, (self.tol, self.max_iter, self.contraction, self.checks.stability_margin))
+        c.settings[4] = 1.0
+        result = self._compiled_solve(A, B, Q, R, "hamiltonian-sign")
+        c.settings[4] = 0.0
+        if result is not None and not self.warm:
+            c.K = None
         return result
 
     def _compiled_solve(self, A: Array, B: Array, Q: Array, R: Array, method: str = "newton-kleinman") -> RiccatiResult | None:
