@@ -117,6 +117,13 @@ def test_arm_runs_get_workspace_and_joint_figures_and_an_animation(tmp_path):
         assert im.n_frames == 3  # 0.05 s at 40 fps: frames at 0, 0.025, 0.05 s
     with pytest.raises(InputError, match=r"\.gif or \.mp4"):
         animate(loaded, tmp_path / "arms.avi")
+    try:
+        import imageio_ffmpeg  # noqa: F401 - the optional 'video' extra
+    except ImportError:
+        with pytest.raises(InputError, match=r"sdreapf\[video\]"):
+            animate(loaded, tmp_path / "arms.mp4")
+    else:
+        assert animate(loaded, tmp_path / "arms.mp4", fps=40).stat().st_size > 1000
 
 
 def test_animation_refuses_runs_that_are_not_arms(tmp_path):
