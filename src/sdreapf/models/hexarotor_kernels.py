@@ -24,7 +24,11 @@ from .base import Array
 
 @njit
 def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
-    """Return R (body to world), T (Euler-rate map), J^-1 and -J^-1 C, each (3, 3)."""
+    """Return R (body to world), T (Euler-rate map), J^-1 and -J^-1 C, each (3, 3).
+
+    Explicit 3 x 3 loops and the cofactor inverse: on these sizes BLAS and LAPACK calls cost more
+    than the arithmetic.
+    """
     cph, sph = math.cos(x[3]), math.sin(x[3])
     cth, sth = math.cos(x[4]), math.sin(x[4])
     cps, sps = math.cos(x[5]), math.sin(x[5])
@@ -40,28 +44,56 @@ def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     T[0, 0], T[0, 1], T[0, 2] = 1.0, sph * sth / cth, cph * sth / cth
     T[1, 1], T[1, 2] = cph, -sph
     T[2, 1], T[2, 2] = sph / cth, cph / cth
-    dW = np.zeros((3, 3, 3))
+    dW = np.zeros((2, 3, 3))  # d/dphi, d/dtheta (W does not depend on psi)
     dW[0, 1, 1], dW[0, 1, 2], dW[0, 2, 1], dW[0, 2, 2] = -sph, cth * cph, -cph, -cth * sph
     dW[1, 0, 2], dW[1, 1, 2], dW[1, 2, 2] = -cth, -sth * sph, -sth * cph
-    IW = np.empty((3, 3))
+    J = np.zeros((3, 3))
+    dJ = np.zeros((3, 3, 3))
     for i in range(3):
         for j in range(3):
-            IW[i, j] = p[5 + i] * W[i, j]
-    J = W.T @ IW
-    dJ = np.zeros((3, 3, 3))
-    for k in range(2):
-        half = dW[k].T @ IW
-        dJ[k] = half + half.T
-    qd = T @ x[9:12]
-    C = np.zeros((3, 3))
+            acc = 0.0
+            for m in range(3):
+                acc += p[5 + m] * W[m, i] * W[m, j]
+            J[i, j] = acc
+            for k in range(2):
+                acc = 0.0
+                for m in range(3):
+                    acc += p[5 + m] * (dW[k, m, i] * W[m, j] + W[m, i] * dW[k, m, j])
+                dJ[k, i, j] = acc
+    qd = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            qd[i] += T[i, j] * x[9 + j]
+    C = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             acc = 0.0
             for k in range(3):
                 acc += dJ[k, i, j] * qd[k] + dJ[j, i, k] * qd[k] - dJ[i, j, k] * qd[k]
             C[i, j] = 0.5 * acc
-    J_inv = np.linalg.inv(J)
-    return R, T, J_inv, -(J_inv @ C)
+    # cofactor inverse of the symmetric positive definite J (det > 0 away from theta = +-90 deg)
+    J_inv = np.empty((3, 3))
+    J_inv[0, 0] = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
+    J_inv[0, 1] = J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]
+    J_inv[0, 2] = J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]
+    J_inv[1, 0] = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
+    J_inv[1, 1] = J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]
+    J_inv[1, 2] = J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]
+    J_inv[2, 0] = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
+    J_inv[2, 1] = J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]
+    J_inv[2, 2] = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    det = J[0, 0] * J_inv[0, 0] + J[0, 1] * J_inv[1, 0] + J[0, 2] * J_inv[2, 0]
+    minus_Jinv_C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            J_inv[i, j] /= det
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += J_inv[i, k] * C[k, j]
+            minus_Jinv_C[i, j] = -acc
+    return R, T, J_inv, minus_Jinv_C
 
 
 @njit
@@ -105,10 +137,19 @@ def hover_f(x: Array, u: Array, p: Array) -> Array:
 def hover_rk4(x: Array, u: Array, dt: float, substeps: int, p: Array) -> Array:
     """Advance x over dt (s) with u held: ``substeps`` classical RK4 steps (as :func:`sdreapf.integrators.rk4_step`)."""
     h = dt / substeps
+    stage = np.empty(12)
+    x = x.copy()
     for _ in range(substeps):
         k1 = hover_f(x, u, p)
-        k2 = hover_f(x + 0.5 * h * k1, u, p)
-        k3 = hover_f(x + 0.5 * h * k2, u, p)
-        k4 = hover_f(x + h * k3, u, p)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        for i in range(12):
+            stage[i] = x[i] + 0.5 * h * k1[i]
+        k2 = hover_f(stage, u, p)
+        for i in range(12):
+            stage[i] = x[i] + 0.5 * h * k2[i]
+        k3 = hover_f(stage, u, p)
+        for i in range(12):
+            stage[i] = x[i] + h * k3[i]
+        k4 = hover_f(stage, u, p)
+        for i in range(12):
+            x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x
