@@ -77,8 +77,11 @@ def run(avoidance: bool) -> float:
     ]
     result = simulate(agents, SimulationConfig(t_final_s=8.0, dt_s=0.01, collision_threshold_m=0.2))
     sep = separation(result)
-    print(f"avoidance={'on ' if avoidance else 'off'}  status={result.status.value}  min distance {sep.min_distance_m:.3f} m at t = {sep.t_min_distance_s:.2f} s"
-          f"  final errors {[round(float(np.linalg.norm(tr.states[-1] - tr.goal)), 4) for tr in result.agents]}")
+    errors = [round(float(np.linalg.norm(tr.states[-1] - tr.goal)), 4) for tr in result.agents]
+    print(
+        f"avoidance={'on ' if avoidance else 'off'}  status={result.status.value}  "
+        f"min distance {sep.min_distance_m:.3f} m at t = {sep.t_min_distance_s:.2f} s  final errors {errors}"
+    )
     return sep.min_distance_m
 
 

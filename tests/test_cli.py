@@ -30,7 +30,9 @@ def test_short_run_writes_results(tmp_path, capsys):
     assert code == 0
     assert "min distance" in out
     summary = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("scenario", "status", "min_distance_m", "t_min_distance_s", "collision", "collision_threshold_m", "agents", "riccati", "wall_time_s", "dt_s", "t_final_s"):
+    required = ("scenario", "status", "min_distance_m", "t_min_distance_s", "collision", "collision_threshold_m")
+    required += ("agents", "riccati", "wall_time_s", "dt_s", "t_final_s")
+    for key in required:
         assert key in summary
     assert summary["status"] == "completed" and summary["riccati"]["solves"] == 2 * 21
     for agent in ("uav1", "uav2"):

@@ -98,7 +98,8 @@ def test_t_final_must_be_whole_steps():
 
 
 def test_overrides_by_index_name_and_type():
-    doc = apply_overrides(paper_doc(), ["avoidance.power=5", "agents.uav2.plant=rigid-body", "agents.0.goal=[0,0,1,0,0,0,0,0,0,0,0,0]", "simulation.stop_on_collision=true"])
+    overrides = ["avoidance.power=5", "agents.uav2.plant=rigid-body", "agents.0.goal=[0,0,1,0,0,0,0,0,0,0,0,0]"]
+    doc = apply_overrides(paper_doc(), [*overrides, "simulation.stop_on_collision=true"])
     sc = validate_document(doc)
     assert sc.avoidance.power == 5.0
     assert sc.agents[1].plant == "rigid-body"
