@@ -89,7 +89,7 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     W22 = np.ascontiguousarray(Z[n:, n:]) + np.eye(n)
     if np.linalg.slogdet(W22)[0] == 0.0:  # exactly singular: numba's solve would raise
         return np.full((n, n), np.nan)
-    K = np.linalg.solve(W22, -np.ascontiguousarray(Z[n:, :n]))
+    K = -(np.linalg.inv(W22) @ np.ascontiguousarray(Z[n:, :n]))  # inv, not solve: it is already compiled for the iteration
     return np.ascontiguousarray(0.5 * (K + K.T))
 
 
