@@ -93,7 +93,7 @@ class _CompiledState:
         for b, (s, u) in enumerate(index):
             self.block_of_state[s] = b
             self.block_of_input[u] = b
-        self.K_old = np.zeros((2, n, n))  # the two previous solutions, for extrapolation
+        self.K_old = np.zeros((3, n, n))  # the three previous solutions, for extrapolation
         self.lam = np.zeros(n, dtype=np.complex128)
         self.V = np.zeros((n, n), dtype=np.complex128)
         self.Vinv = np.zeros((n, n), dtype=np.complex128)
