@@ -13,11 +13,15 @@ Per call, for each independent block (see :mod:`sdreapf.solvers.blocks`) of
 
 Every result is certified before it is returned, with the thresholds of
 :class:`~sdreapf.riccati.RiccatiChecks`: the normalized residual of the whole problem (assembled
-exactly from the blocks' parts), K positive semidefinite, and the spectral abscissa of
-:math:`A - B G_K` (computed for the returned K, block by block) below ``-stability_margin``. The
-cheap PSD test is sufficient, not necessary; when it or the residual test fails the decision is
-left to :func:`sdreapf.riccati.accept` on the full matrices, so the fast path is never weaker and
-never stricter than the reference checks.
+exactly from the blocks' parts) at most ``residual_tol``; K positive definite; and the spectral
+abscissa of :math:`A - B G_K` below ``-stability_margin``, proved for the returned K by the
+Lyapunov bound :func:`~sdreapf.solvers.kernels.lyapunov_bound` (``spectral_abscissa`` of a fast
+result is that certified upper bound) or, when the bound is inconclusive, by the closed-loop
+eigenvalues. The cheap tests are sufficient, not necessary: a candidate that fails them goes to
+the next method, and a whole-problem residual above ``residual_tol`` is decided by
+:func:`sdreapf.riccati.accept`, so the fast path is never weaker than the reference checks (in a
+borderline case it may spend a Schur or SciPy solve where ``accept`` would have taken the
+Newton-Kleinman iterate).
 """
 
 from __future__ import annotations
