@@ -216,3 +216,11 @@ def test_a_block_without_inputs(variant):
     with pytest.raises(RiccatiError) as info:
         FastCareSolver(**VARIANTS[variant]).solve(np.diag([0.0, 1.0]), B, Q, R)
     assert info.value.reason is RiccatiFailure.NOT_STABILIZABLE
+
+
+def test_transposed_views_give_the_same_solution():
+    # Fortran-ordered inputs take the checked path (no new compiled specialization) and agree.
+    solver, A, B = warmed_up(3)
+    reference = ScipyCareSolver().solve(A, B, Q_HEX, R_HEX)
+    result = solver.solve(np.asfortranarray(A), np.asfortranarray(B), np.asfortranarray(Q_HEX), np.asfortranarray(R_HEX))
+    assert np.abs(result.K - reference.K).max() <= 1e-6 * np.abs(reference.K).max()

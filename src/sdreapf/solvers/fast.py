@@ -50,7 +50,9 @@ def _same_layout(A: object, B: object, Q: object, R: object, shape: tuple[int, i
     n, m = shape
     f8 = np.float64
     dtypes = A.dtype == f8 and B.dtype == f8 and Q.dtype == f8 and R.dtype == f8
-    return dtypes and A.shape == (n, n) and B.shape == shape and Q.shape == (n, n) and R.shape == (m, m)
+    # C order too: another memory layout would make numba compile a new specialization mid-run
+    layout = A.flags.c_contiguous and B.flags.c_contiguous and Q.flags.c_contiguous and R.flags.c_contiguous
+    return dtypes and layout and A.shape == (n, n) and B.shape == shape and Q.shape == (n, n) and R.shape == (m, m)
 
 
 def _fro(M: Array) -> float:
@@ -199,7 +201,7 @@ class FastCareSolver(CareSolver):
         if self._shape != B.shape or not np.array_equal(R, self._R):  # type: ignore[arg-type]
             if self._shape != B.shape:
                 self._partition, self._warm, self._K_full = None, [], None
-            self._shape, self._R, self._Rinv_parts = B.shape, R, None
+            self._shape, self._R, self._Rinv_parts = B.shape, np.ascontiguousarray(R), None
         return A, B, Q, R
 
     def _current_partition(self, A: Array, B: Array, Q: Array, R: Array) -> blk.Partition:
@@ -253,7 +255,8 @@ class FastCareSolver(CareSolver):
         if self._Rinv_parts is None:  # R is constant along a run; B is not
             self._Rinv_parts = [np.linalg.inv(R[np.ix_(u, u)]) for _, u in index]
         if c is not None and not tried_compiled:  # no warm start: compiled cold start, then the pure path
-            result = self._compiled_cold(A, B, Q, R, part)
+            contiguous = np.ascontiguousarray
+            result = self._compiled_cold(contiguous(A), contiguous(B), contiguous(Q), contiguous(R), part)
             if result is not None:
                 return result
             self._pure_warm_stale = True
