@@ -15,6 +15,7 @@ solve is rejected is the :class:`FailurePolicy`.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,10 +47,18 @@ class ControlStep:
     """The accepted solve, or None when the last good gain was held."""
     failure: RiccatiError | None
     """The rejected solve behind a held gain, else None."""
+    u_ff: Array
+    """The feed-forward part of ``u`` (e.g. gravity compensation), (m,)."""
     feedback_rate_per_s: float = 0.0
     """``||G_K B||_F`` (1/s) of the applied gain: an estimate (from above, tight at high gain) of
     the fastest closed-loop pole the feedback sets; times the control period it says whether the
     zero-order-hold loop resolves it (see :func:`sdreapf.simulation.simulate`)."""
+
+
+def _frobenius(M: Array) -> float:
+    # np.linalg.norm costs several microseconds of dispatch; this is on the per-step path.
+    flat = M.ravel()
+    return math.sqrt(float(flat @ flat))
 
 
 class SDREController:
@@ -119,14 +128,12 @@ class SDREController:
             result = self._solve(A, B, sample.Q)
         except RiccatiError as err:
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
-                u = self.model.feedforward(x) - self._last_gain @ e
-                rate = float(np.linalg.norm(self._last_gain @ B))
-                return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, None, err, rate)
+                u_ff = self.model.feedforward(x)
+                return ControlStep(u_ff - self._last_gain @ e, sample.q, sample.floor_active, sample.cap_active, None, err, u_ff, _frobenius(self._last_gain @ B))
             raise
         self._last_gain = result.gain
-        u = self.model.feedforward(x) - result.gain @ e
-        rate = float(np.linalg.norm(result.gain @ B))
-        return ControlStep(u, sample.q, sample.floor_active, sample.cap_active, result, None, rate)
+        u_ff = self.model.feedforward(x)
+        return ControlStep(u_ff - result.gain @ e, sample.q, sample.floor_active, sample.cap_active, result, None, u_ff, _frobenius(result.gain @ B))
 
     def _solve(self, A: Array, B: Array, Q: Array) -> RiccatiResult:
         """The solver's checked result; any other exception from it becomes a diagnosed RiccatiError."""

@@ -260,7 +260,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                 for i, (agent, step) in enumerate(zip(agents, controls, strict=True)):
                     rec.x[i][k] = states[i]
                     rec.u[i][k] = step.u
-                    rec.uff[i][k] = agent.controller.model.feedforward(states[i])
+                    rec.uff[i][k] = step.u_ff
                     rec.points[i][k] = points[i]
                     rec.q[i][k] = step.q
                     stats["floor"] += step.floor_active
