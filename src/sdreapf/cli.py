@@ -89,9 +89,25 @@ def run(
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         show = progress and err_console.is_terminal
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, disable=not show, transient=True) as bar:
-            task = bar.add_task(f"{spec.name}", total=1.0)
-            outcome = run_scenario(spec, out, progress=lambda f: bar.update(task, completed=f))
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.percentage:>3.0f}%"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=err_console,
+            disable=not show,
+            transient=True,
+        ) as bar:
+            task = bar.add_task(f"{spec.name}: loading", total=1.0)
+
+            def advance(fraction: float) -> None:
+                bar.update(task, completed=fraction, description=spec.name)
+
+            def warming() -> None:
+                bar.update(task, description=f"{spec.name}: loading compiled kernels (the first run on a machine compiles them, about 30 s)")
+
+            outcome = run_scenario(spec, out, progress=advance, on_warm_up=warming)
     except SdreapfError as err:
         raise _fail(str(err)) from None
     finally:
@@ -131,7 +147,8 @@ def _print_summary(summary: dict[str, object], out: Path) -> None:
             lines.append(f"  {name}: no sample recorded")
             continue
         settle = "never" if a["settling_time_s"] is None else f"{a['settling_time_s']:.3f} s"
-        lines.append(f"  {name}: final error {a['final_error']:.3g}, position error {a['final_position_error_m']:.3g} m, settling {settle}, effort {a['control_effort']:.4g}")
+        errors = f"final error {a['final_error']:.3g}, position error {a['final_position_error_m']:.3g} m"
+        lines.append(f"  {name}: {errors}, settling {settle}, effort {a['control_effort']:.4g}")
     r = s["riccati"]
     lines.append(f"  Riccati: {r['solves']} solves, {r['failures']} failures, max residual {r['max_residual']:.2g}")  # type: ignore[index]
     sampling = s.get("sampling") or {}
@@ -139,6 +156,9 @@ def _print_summary(summary: dict[str, object], out: Path) -> None:
         worst = f"max ||G_K B|| dt = {sampling['max_ratio']:.3g} > 1"
         lines.append(f"  WARNING: control period too long in {sampling['undersampled_samples']} agent-samples ({worst}): reduce simulation.dt_s")
     lines.append(f"  {s['samples']} samples in {s['wall_time_s']:.2f} s wall (real-time factor {s['real_time_factor'] or 0:.2f}); results in {out}")
+    warm = s.get("kernel_warm_up_s")
+    if warm is not None and warm > 2.0:
+        lines.append(f"  compiled kernels took {warm:.1f} s to prepare (a first run on this machine compiles them; later runs load them from the cache)")
     for line in lines:
         out_console.print(line, markup=False)
 
@@ -211,7 +231,9 @@ def sweep(
         axes = [parse_grid(g) for g in grid]
         _prepare_out(out)
         show = err_console.is_terminal
-        with Progress(TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=err_console, disable=not show) as bar:
+        with Progress(
+            TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=err_console, disable=not show
+        ) as bar:
             task = bar.add_task("sweep", total=None)
             rows = run_sweep(scenario, axes, out, fixed=set_ or [], jobs=jobs, progress=lambda done, total: bar.update(task, completed=done, total=total))
     except SdreapfError as err:
@@ -220,7 +242,9 @@ def sweep(
     for row in rows:
         values = ", ".join(f"{k}={row[k]}" for k in keys)
         d = row["min_distance_m"]
-        out_console.print(f"{row['run']}  {values}  status={row['status']}  min distance {d if d is None else f'{d:.4f}'} m  collision={row['collision']}", markup=False)
+        out_console.print(
+            f"{row['run']}  {values}  status={row['status']}  min distance {d if d is None else f'{d:.4f}'} m  collision={row['collision']}", markup=False
+        )
     out_console.print(f"table: {out / 'sweep.csv'}", markup=False)
     numeric = len(axes) == 1 and all(isinstance(v, int | float) and not isinstance(v, bool) for v in axes[0].values)
     if numeric and rows:

@@ -129,7 +129,9 @@ class SDREController:
         except RiccatiError as err:
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
                 u_ff = self.model.feedforward(x)
-                return ControlStep(u_ff - self._last_gain @ e, sample.q, sample.floor_active, sample.cap_active, None, err, u_ff, _frobenius(self._last_gain @ B))
+                return ControlStep(
+                    u_ff - self._last_gain @ e, sample.q, sample.floor_active, sample.cap_active, None, err, u_ff, _frobenius(self._last_gain @ B)
+                )
             raise
         self._last_gain = result.gain
         u_ff = self.model.feedforward(x)

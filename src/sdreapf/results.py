@@ -145,8 +145,10 @@ def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]
     return names, np.hstack(blocks) if result.n_samples else np.zeros((0, len(names)))
 
 
-def write_results(out_dir: Path, result: SimulationResult, scenario_document: dict[str, Any], scenario_name: str) -> dict[str, Any]:
-    """Write the three result files into ``out_dir``; return the summary.
+def write_results(
+    out_dir: Path, result: SimulationResult, scenario_document: dict[str, Any], scenario_name: str, *, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Write the three result files into ``out_dir``; return the summary (``extra`` keys added to it).
 
     ``summary.json`` is the commit marker: a stale one is removed first and the new one is
     written last, so a folder interrupted while writing never pairs old and new files.
@@ -158,7 +160,7 @@ def write_results(out_dir: Path, result: SimulationResult, scenario_document: di
     np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
     atomic_write_text(out_dir / "timeseries.csv", buf.getvalue())
     atomic_write_text(out_dir / "scenario.toml", tomli_w.dumps(scenario_document))
-    summary = _json_safe(summary_document(result, scenario_name))
+    summary = _json_safe({**summary_document(result, scenario_name), **(extra or {})})
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, allow_nan=False, default=float) + "\n")
     return summary
 

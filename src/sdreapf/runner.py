@@ -5,11 +5,13 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import accel
 from .results import write_results
 from .scenario import Scenario, build
 from .simulation import ProgressCallback, SimulationResult, simulate
@@ -47,10 +49,37 @@ def signals_deferred() -> Iterator[None]:
             signal.raise_signal(caught[0])
 
 
-def run_scenario(scenario: Scenario, out_dir: Path, *, progress: ProgressCallback | None = None) -> RunOutcome:
-    """Build and simulate ``scenario``, write ``out_dir``; results are written whatever the status."""
+def warm_up_kernels(scenario: Scenario) -> float | None:
+    """Load (or, the first time on a machine, compile) the compiled kernels the scenario uses.
+
+    Runs a copy of the scenario for a few control periods and returns the seconds it took, or
+    None without compiled kernels. Keeps a one-time compile out of the run's own wall time and
+    real-time factor.
+    """
+    if not accel.AVAILABLE:
+        return None
+    sim = scenario.simulation
+    short = scenario.model_copy(update={"simulation": sim.model_copy(update={"t_final_s": 5 * sim.dt_s, "stop_on_collision": False})})
+    built = build(short)
+    started = time.perf_counter()
+    simulate(built.agents, built.config)
+    return time.perf_counter() - started
+
+
+def run_scenario(
+    scenario: Scenario, out_dir: Path, *, progress: ProgressCallback | None = None, on_warm_up: Callable[[], None] | None = None
+) -> RunOutcome:
+    """Build and simulate ``scenario``, write ``out_dir``; results are written whatever the status.
+
+    ``on_warm_up`` is called before the compiled kernels are loaded (a message hook for the CLI);
+    the seconds spent are reported as ``kernel_warm_up_s`` in the summary.
+    """
     built = build(scenario)
+    if on_warm_up is not None and accel.AVAILABLE:
+        on_warm_up()
+    warm_up_s = warm_up_kernels(scenario)
     result = simulate(built.agents, built.config, progress=progress)
     with signals_deferred():
-        summary = write_results(out_dir, result, scenario.model_dump(mode="json", exclude_none=True), scenario.name)
+        document = scenario.model_dump(mode="json", exclude_none=True)
+        summary = write_results(out_dir, result, document, scenario.name, extra={"kernel_warm_up_s": warm_up_s})
     return RunOutcome(result, summary, out_dir)
