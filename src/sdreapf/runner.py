@@ -52,14 +52,14 @@ def signals_deferred() -> Iterator[None]:
 def warm_up_kernels(scenario: Scenario) -> float | None:
     """Load (or, the first time on a machine, compile) the compiled kernels the scenario uses.
 
-    Runs a copy of the scenario for a few control periods and returns the seconds it took, or
+    Runs a copy of the scenario for 20 control periods (every warm-start order is reached) and returns the seconds it took, or
     None without compiled kernels. Keeps a one-time compile out of the run's own wall time and
     real-time factor.
     """
     if not accel.AVAILABLE:
         return None
     sim = scenario.simulation
-    short = scenario.model_copy(update={"simulation": sim.model_copy(update={"t_final_s": 5 * sim.dt_s, "stop_on_collision": False})})
+    short = scenario.model_copy(update={"simulation": sim.model_copy(update={"t_final_s": 20 * sim.dt_s, "stop_on_collision": False})})
     built = build(short)
     started = time.perf_counter()
     simulate(built.agents, built.config)

@@ -10,6 +10,7 @@ ends the run. Whatever ends the run, the samples computed so far are returned.
 from __future__ import annotations
 
 import enum
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -187,8 +188,11 @@ class _Recorder:
 
 
 def _pairwise(points: Array) -> Array:
+    """Distance matrix of the rows of ``points`` with inf on the diagonal (no self-distance)."""
     diff = points[:, None, :] - points[None, :, :]
-    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    D = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    np.fill_diagonal(D, np.inf)
+    return D
 
 
 def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: ProgressCallback | None = None) -> SimulationResult:
@@ -217,6 +221,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     rec = _Recorder(agents, n_steps + 1, dim)
     dist = np.full((n_steps + 1, len(pairs)), np.nan)
     states = [a.x0.copy() for a in agents]
+    points = np.empty((n_agents, dim))
     stats = {"solves": 0, "failures": 0, "held": 0, "floor": 0, "cap": 0}
     methods: dict[str, int] = {}
     reasons: dict[str, int] = {}
@@ -236,9 +241,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
         try:
             for k in range(n_steps + 1):
                 t_k = k * config.dt_s
-                points = np.array([a.plant.collision_point(x) for a, x in zip(agents, states, strict=True)])
+                for i, agent in enumerate(agents):
+                    points[i] = agent.plant.collision_point(states[i])
                 D = _pairwise(points)
-                np.fill_diagonal(D, np.inf)
                 nearest = D.min(axis=1)
                 controls = []
                 try:
@@ -317,7 +322,8 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                     except (ArithmeticError, ValueError) as exc:  # e.g. math.cos(inf) inside f on the way to a blow-up
                         states[i] = np.full_like(states[i], np.nan)
                         why = f"not computable ({type(exc).__name__}: {exc})"
-                bad = [agents[i].name for i in range(n_agents) if not np.all(np.isfinite(states[i]))]
+                # the sum is NaN or inf exactly when an entry is (or the state is beyond 1e308: diverged too)
+                bad = [agents[i].name for i in range(n_agents) if not math.isfinite(states[i].sum())]
                 if bad:
                     status = RunStatus.DIVERGED
                     message = f"state of {', '.join(bad)} {why} after t = {t_k:.6g} s"
