@@ -158,15 +158,25 @@ def euler_inertia(eta: Array, inertia: Array) -> tuple[Array, Array]:
     return J, dJ
 
 
-@final
 @dataclass(frozen=True)
-class HexarotorHover:
-    """The paper's hover model: SDC design model and, in the paper's simulations, the plant."""
+class _HexarotorLayout:
+    """What both hexarotor models share: parameters, the state and input layout, the CoM point."""
 
     params: HexarotorParams = field(default_factory=HexarotorParams)
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+
+    def collision_point(self, x: Array) -> Array:
+        """Centre of mass, (3,), m."""
+        return x[0:3]
+
+
+@final
+@dataclass(frozen=True)
+class HexarotorHover(_HexarotorLayout):
+    """The paper's hover model: SDC design model and, in the paper's simulations, the plant."""
+
     compiled: bool = True
     """Use the compiled kernels of :mod:`.hexarotor_kernels` when numba is available (same
     formulas; False forces this class's numpy reference code)."""
@@ -242,20 +252,11 @@ class HexarotorHover:
             return None
         return partial(self._kernels.hover_rk4, p=self._kernel_params)  # type: ignore[attr-defined]
 
-    def collision_point(self, x: Array) -> Array:
-        """Centre of mass, (3,), m."""
-        return x[0:3]
-
 
 @final
 @dataclass(frozen=True)
-class HexarotorRigidBody:
+class HexarotorRigidBody(_HexarotorLayout):
     """Newton-Euler rigid-body plant with body-frame velocity and body rates."""
-
-    params: HexarotorParams = field(default_factory=HexarotorParams)
-    state_names: tuple[str, ...] = STATE_NAMES
-    input_names: tuple[str, ...] = INPUT_NAMES
-    state_groups: tuple[StateGroup, ...] = STATE_GROUPS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
@@ -274,10 +275,6 @@ class HexarotorRigidBody:
         xdot[6:9] = u[0:3] / m - g * R[2, :] - np.cross(omega, v) - R.T @ self._drag @ R @ v / m  # type: ignore[attr-defined]
         xdot[9:12] = (u[3:6] - np.cross(omega, inertia * omega)) / inertia
         return xdot
-
-    def collision_point(self, x: Array) -> Array:
-        """Centre of mass, (3,), m."""
-        return x[0:3]
 
 
 @final
