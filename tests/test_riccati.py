@@ -100,3 +100,49 @@ def test_solve_care_doctest():
     import sdreapf.riccati
 
     assert doctest.testmod(sdreapf.riccati).failed == 0
+
+
+def test_blas_limit_is_one_inside_and_restored_outside():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from sdreapf.riccati import single_blas_thread
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    if not blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    with threadpool_limits(limits=2, user_api="blas"):  # the caller's own setting
+        before = blas_threads()
+        with single_blas_thread():
+            assert set(blas_threads()) == {1}
+        assert blas_threads() == before
+
+
+def test_simulate_runs_with_one_blas_thread_and_restores():
+    from threadpoolctl import threadpool_info
+
+    from sdreapf import build, load_scenario, simulate
+
+    seen = []
+    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.002"]))
+    plant_f = built.agents[0].plant.f
+    before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    class Spy:
+        def __getattr__(self, name):
+            return getattr(built.agents[0].plant, name)
+
+        def f(self, x, u):
+            seen.append({p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"})
+            return plant_f(x, u)
+
+        compiled_rk4 = None
+
+    from sdreapf.simulation import Agent
+
+    spy_agent = Agent("uav1", Spy(), built.agents[0].controller, built.agents[0].x0)
+    simulate([spy_agent, built.agents[1]], built.config)
+    if before:
+        assert seen and all(s == {1} for s in seen)
+        assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before
