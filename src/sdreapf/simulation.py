@@ -234,6 +234,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     report_every = max(1, n_steps // 100)
     # A plant may offer a compiled RK4 period (same method, no per-stage Python calls).
     compiled_rk4 = [getattr(a.plant, "compiled_rk4", None) if config.integrator is Integrator.RK4 else None for a in agents]
+    # per-agent row buffers, unpacked once: the loop below runs at every sample
+    sinks = list(zip(rec.x, rec.u, rec.uff, rec.points, rec.q, rec.residual, strict=True))
+    dt = config.dt_s
     started = time.perf_counter()
     k = 0
     # Overflow on the way to a divergence is detected below (finite-state check), not warned about.
@@ -262,15 +265,16 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                 rec.t[k] = t_k
                 if pairs:
                     dist[k] = D[pair_i, pair_j]
-                for i, (agent, step) in enumerate(zip(agents, controls, strict=True)):
-                    rec.x[i][k] = states[i]
-                    rec.u[i][k] = step.u
-                    rec.uff[i][k] = step.u_ff
-                    rec.points[i][k] = points[i]
-                    rec.q[i][k] = step.q
+                for i, (agent, step, sink) in enumerate(zip(agents, controls, sinks, strict=True)):
+                    x_rows, u_rows, uff_rows, point_rows, q_rows, residual_rows = sink
+                    x_rows[k] = states[i]
+                    u_rows[k] = step.u
+                    uff_rows[k] = step.u_ff
+                    point_rows[k] = points[i]
+                    q_rows[k] = step.q
                     stats["floor"] += step.floor_active
                     stats["cap"] += step.cap_active
-                    ratio = step.feedback_rate_per_s * config.dt_s
+                    ratio = step.feedback_rate_per_s * dt
                     max_ratio = max(max_ratio, ratio)
                     if ratio > SAMPLING_RATIO_LIMIT:
                         if not undersampled:
@@ -282,7 +286,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                     if step.riccati is not None:
                         stats["solves"] += 1
                         methods[step.riccati.method] = methods.get(step.riccati.method, 0) + 1
-                        rec.residual[i][k] = step.riccati.residual
+                        residual_rows[k] = step.riccati.residual
                         max_residual = max(max_residual, step.riccati.residual)
                     else:
                         stats["failures"] += 1

@@ -119,8 +119,9 @@ class StateWeight:
             w = np.asarray(entry_weights, dtype=np.float64)
             if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0):
                 raise InputError("entry_weights", w.tolist(), f"must be {n} finite numbers >= 0")
-            self._diag_index = np.flatnonzero(w)
-            self._w = w[self._diag_index]
+            entries = np.flatnonzero(w)
+            self._flat_diagonal = entries * (n + 1)  # positions of Q[i, i] in Q.ravel()
+            self._w = w[entries]
         self.Q0 = Q0
         self.law = law
         self.n = n
@@ -136,6 +137,5 @@ class StateWeight:
             return WeightSample(self.Q0, 1.0, False, False)
         q, floor_active, cap_active = self.law.q(nearest_distance_m)
         Q = self.Q0.copy()
-        idx = self._diag_index
-        Q[idx, idx] += self.law.gain * q * self._w
+        Q.flat[self._flat_diagonal] += (self.law.gain * q) * self._w
         return WeightSample(Q, q, floor_active, cap_active)
