@@ -9,10 +9,12 @@ ends the run. Whatever ends the run, the samples computed so far are returned.
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import gc
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -187,6 +189,22 @@ class _Recorder:
         self.filled = 0
 
 
+@contextlib.contextmanager
+def _cyclic_gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector inside the loop, restoring the caller's setting.
+
+    The loop allocates many small acyclic objects (freed by reference counting); collection passes
+    over a large heap (a sweep, a benchmark, a notebook) otherwise cost several percent of it.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def _pairwise(points: Array) -> Array:
     """Distance matrix of the rows of ``points`` with inf on the diagonal (no self-distance)."""
     diff = points[:, None, :] - points[None, :, :]
@@ -240,7 +258,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     started = time.perf_counter()
     k = 0
     # Overflow on the way to a divergence is detected below (finite-state check), not warned about.
-    with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
+    with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"), _cyclic_gc_paused():
         try:
             for k in range(n_steps + 1):
                 t_k = k * config.dt_s
