@@ -146,3 +146,18 @@ def test_simulate_runs_with_one_blas_thread_and_restores():
     if before:
         assert seen and all(s == {1} for s in seen)
         assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_simulate_restores_the_callers_gc_setting(enabled):
+    import gc
+
+    from sdreapf import build, load_scenario, simulate
+
+    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.002"]))
+    (gc.enable if enabled else gc.disable)()
+    try:
+        simulate(built.agents, built.config)
+        assert gc.isenabled() is enabled
+    finally:
+        gc.enable()
