@@ -24,3 +24,29 @@ def test_user_model_from_a_scenario_file(tmp_path):
     assert summary["status"] == "completed"
     assert summary["min_distance_m"] > summary["collision_threshold_m"]
     assert all(a["final_position_error_m"] < 1e-2 for a in summary["agents"].values())
+
+
+def test_non_finite_collision_point_ends_the_run_as_diverged():
+    import numpy as np
+
+    from sdreapf import Agent, SDREController, SimulationConfig, StateWeight, simulate
+
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        from double_integrators import PointMass
+    finally:
+        sys.path.remove(str(EXAMPLES))
+
+    class BadPoint(PointMass):
+        def collision_point(self, x):
+            return np.array([np.nan, 0.0]) if x[0] > -0.5 else x[0:2]
+
+    model, bad = PointMass(), BadPoint()
+    R, Q0 = np.diag([0.1, 0.1]), np.diag([1.0, 1.0, 0.1, 0.1])
+    agents = [
+        Agent("a", bad, SDREController(model, np.array([1.0, 0, 0, 0]), StateWeight(Q0), R), np.array([-1.0, 0, 0, 0])),
+        Agent("b", model, SDREController(model, np.array([0, 1.0, 0, 0]), StateWeight(Q0), R), np.array([0, -1.0, 0, 0])),
+    ]
+    result = simulate(agents, SimulationConfig(t_final_s=4.0, dt_s=0.01))
+    assert result.status.value == "diverged" and "collision point of a" in result.message
+    assert 1 < result.n_samples < 401 and np.all(np.isfinite(result.distances))

@@ -264,6 +264,12 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                 t_k = k * config.dt_s
                 for i, agent in enumerate(agents):
                     points[i] = agent.plant.collision_point(states[i])
+                if not math.isfinite(points.sum()):
+                    bad = [agents[i].name for i in range(n_agents) if not np.all(np.isfinite(points[i]))]
+                    status = RunStatus.DIVERGED
+                    message = f"collision point of {', '.join(bad)} not finite at t = {t_k:.6g} s"
+                    events.append(message)
+                    break
                 D = _pairwise(points)
                 nearest = D.min(axis=1)
                 controls = []
