@@ -37,6 +37,7 @@ import scipy.linalg as sla
 from . import accel
 from .controllers import SDREController
 from .riccati import Array, CareSolver, RiccatiResult, ScipyCareSolver, normalized_residual, single_blas_thread
+from .runner import warm_up_kernels
 from .scenario import BuiltScenario, build, load_scenario
 from .simulation import Agent, _pairwise, simulate
 from .solvers import FastCareSolver
@@ -252,8 +253,7 @@ def run_benchmark(
     started = time.perf_counter()
     report: dict[str, Any] = {"machine": machine()}
     with single_blas_thread():
-        tiny = build(load_scenario("paper-uav", ["simulation.t_final_s=0.01"]))
-        report["warm_up_s"] = accel.warm_up("paper-uav fast path", lambda: simulate(tiny.agents, tiny.config))
+        report["warm_up_s"] = warm_up_kernels(load_scenario("paper-uav"))
         uav = {name: trajectory_problems("paper-uav", name, steps) for name in ("uav1", "uav2")}
         sets = {"n=4 (paper-arms-2 right arm)": trajectory_problems("paper-arms-2", "right", steps)}
         sets["n=12 (paper-uav uav2)"] = uav["uav2"]
@@ -263,7 +263,6 @@ def run_benchmark(
         shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
         report["end_to_end"] = [end_to_end(name, shorten, repeats=3 if t_final_s is None else 1) for name in ("paper-uav", "paper-arms-2")]
         report["scaling"] = scaling(team_counts, team_t_final_s)
-    report["compile_or_load_s"] = accel.warm_up_seconds()
     report["bench_wall_s"] = time.perf_counter() - started
     return report
 
