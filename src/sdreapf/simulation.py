@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .controllers import SDREController
+from .controllers import ControlStep, SDREController
 from .errors import InputError, RiccatiError
 from .integrators import Integrator, advance
 from .models.base import Array, Plant, StateGroup, dimensions
@@ -189,6 +189,51 @@ class _Recorder:
         self.filled = 0
 
 
+class _Tally:
+    """Counts and events of a run: Riccati solves and failures, guards, sampling, held gains."""
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.solves = self.failures = self.held = self.floor = self.cap = self.undersampled = 0
+        self.max_residual = self.max_ratio = 0.0
+        self.methods: dict[str, int] = {}
+        self.reasons: dict[str, int] = {}
+        self.events: list[str] = []
+        self._holding: set[str] = set()
+
+    def failure(self, err: RiccatiError) -> None:
+        """Count a rejected solve."""
+        self.failures += 1
+        self.reasons[err.reason.value] = self.reasons.get(err.reason.value, 0) + 1
+
+    def sample(self, name: str, step: ControlStep, t_k: float, x: Array) -> None:
+        """Count what one agent's control step did; the first of each kind of trouble is an event."""
+        self.floor += step.floor_active
+        self.cap += step.cap_active
+        ratio = step.feedback_rate_per_s * self.dt
+        self.max_ratio = max(self.max_ratio, ratio)
+        if ratio > SAMPLING_RATIO_LIMIT:
+            if not self.undersampled:
+                why_long = f"||G_K B|| dt = {ratio:.3g} > {SAMPLING_RATIO_LIMIT:g}; reduce simulation.dt_s"
+                self.events.append(f"{name}: control period too long at t = {t_k:.6g} s: {why_long}")
+            self.undersampled += 1
+        if step.riccati is not None:
+            self.solves += 1
+            self.methods[step.riccati.method] = self.methods.get(step.riccati.method, 0) + 1
+            self.max_residual = max(self.max_residual, step.riccati.residual)
+            return
+        assert step.failure is not None  # noqa: S101 - invariant of ControlStep
+        self.failure(step.failure)
+        self.held += 1
+        if name not in self._holding:  # the first hold of each agent says where and why
+            self._holding.add(name)
+            self.events.append(f"{name}: holding the last gain from t = {t_k:.6g} s: {step.failure.with_context(f'x = {x.tolist()}')}")
+
+    def riccati_stats(self) -> RiccatiStats:
+        """The Riccati counts as a result object."""
+        return RiccatiStats(self.solves, self.failures, self.held, self.max_residual, self.methods, self.reasons)
+
+
 @contextlib.contextmanager
 def _cyclic_gc_paused() -> Iterator[None]:
     """Pause Python's cyclic garbage collector inside the loop, restoring the caller's setting.
@@ -240,21 +285,15 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     dist = np.full((n_steps + 1, len(pairs)), np.nan)
     states = [a.x0.copy() for a in agents]
     points = np.empty((n_agents, dim))
-    stats = {"solves": 0, "failures": 0, "held": 0, "floor": 0, "cap": 0}
-    methods: dict[str, int] = {}
-    reasons: dict[str, int] = {}
-    max_residual = 0.0
+    tally = _Tally(config.dt_s)
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
     first_collision: float | None = None
-    events: list[str] = []
-    held_since: dict[str, float] = {}
-    max_ratio, undersampled = 0.0, 0
+    events = tally.events
     report_every = max(1, n_steps // 100)
     # A plant may offer a compiled RK4 period (same method, no per-stage Python calls).
     compiled_rk4 = [getattr(a.plant, "compiled_rk4", None) if config.integrator is Integrator.RK4 else None for a in agents]
     # per-agent row buffers, unpacked once: the loop below runs at every sample
     sinks = list(zip(rec.x, rec.u, rec.uff, rec.points, rec.q, rec.residual, strict=True))
-    dt = config.dt_s
     started = time.perf_counter()
     k = 0
     # Overflow on the way to a divergence is detected below (finite-state check), not warned about.
@@ -278,8 +317,7 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                         step = agent.controller.step(states[i], float(nearest[i]))
                         controls.append(step)
                 except RiccatiError as err:
-                    stats["failures"] += 1
-                    reasons[err.reason.value] = reasons.get(err.reason.value, 0) + 1
+                    tally.failure(err)
                     status = RunStatus.RICCATI_FAILURE
                     err = err.with_context(f"agent {agents[i].name}, t = {t_k:.6g} s, x = {np.array2string(states[i], precision=4, max_line_width=10**4)}")
                     message = f"Riccati failure at t = {t_k:.6g} s: {err}"
@@ -296,31 +334,11 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                     uff_rows[k] = step.u_ff
                     point_rows[k] = points[i]
                     q_rows[k] = step.q
-                    stats["floor"] += step.floor_active
-                    stats["cap"] += step.cap_active
-                    ratio = step.feedback_rate_per_s * dt
-                    max_ratio = max(max_ratio, ratio)
-                    if ratio > SAMPLING_RATIO_LIMIT:
-                        if not undersampled:
-                            why_long = f"||G_K B|| dt = {ratio:.3g} > {SAMPLING_RATIO_LIMIT:g}; reduce simulation.dt_s"
-                            events.append(f"{agent.name}: control period too long at t = {t_k:.6g} s: {why_long}")
-                        undersampled += 1
+                    if step.riccati is not None:
+                        residual_rows[k] = step.riccati.residual
                     if agent.outputs is not None:
                         rec.outputs[i][k] = agent.outputs(states[i], step.u)  # type: ignore[index]
-                    if step.riccati is not None:
-                        stats["solves"] += 1
-                        methods[step.riccati.method] = methods.get(step.riccati.method, 0) + 1
-                        residual_rows[k] = step.riccati.residual
-                        max_residual = max(max_residual, step.riccati.residual)
-                    else:
-                        stats["failures"] += 1
-                        stats["held"] += 1
-                        assert step.failure is not None  # noqa: S101 - invariant of ControlStep
-                        key = step.failure.reason.value
-                        reasons[key] = reasons.get(key, 0) + 1
-                        if agent.name not in held_since:  # the first hold of each agent says where and why
-                            held_since[agent.name] = t_k
-                            events.append(f"{agent.name}: holding the last gain from t = {t_k:.6g} s: {step.failure.with_context(f'x = {states[i].tolist()}')}")
+                    tally.sample(agent.name, step, t_k, states[i])
                 rec.filled = k + 1
                 if pairs and first_collision is None and dist[k].min() < config.collision_threshold_m:
                     first_collision = t_k
@@ -386,9 +404,6 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
         )
         for i, a in enumerate(agents)
     )
-    riccati = RiccatiStats(
-        solves=stats["solves"], failures=stats["failures"], held_gains=stats["held"], max_residual=max_residual, methods=methods, failure_reasons=reasons
-    )
     return SimulationResult(
         status=status,
         message=message,
@@ -396,13 +411,13 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
         agents=traces,
         pairs=pairs,
         distances=dist[:n],
-        riccati=riccati,
-        floor_activations=stats["floor"],
-        cap_activations=stats["cap"],
+        riccati=tally.riccati_stats(),
+        floor_activations=tally.floor,
+        cap_activations=tally.cap,
         first_collision_s=first_collision,
         wall_time_s=wall,
         config=config,
         events=tuple(events),
-        max_sampling_ratio=max_ratio,
-        undersampled_samples=undersampled,
+        max_sampling_ratio=tally.max_ratio,
+        undersampled_samples=tally.undersampled,
     )
