@@ -49,3 +49,19 @@ def advance(f: Dynamics, x: Array, u: Array, dt: float, *, integrator: Integrato
     if not sol.success:
         return np.full_like(x, np.nan)
     return np.asarray(sol.y[:, -1], dtype=np.float64)
+
+
+PeriodStepper = Callable[[Array, Array], Array]
+
+
+def period_stepper(plant: object, dt: float, *, integrator: Integrator, substeps: int = 1, rtol: float = 1e-10, atol: float = 1e-12) -> PeriodStepper:
+    """Return ``(x, u) -> x(t + dt)`` for one control period of ``plant`` with u held.
+
+    Chosen once per run: a plant's compiled RK4 period (``plant.compiled_rk4``, same method
+    without per-stage Python calls) when it has one and RK4 is asked for, else :func:`advance`.
+    """
+    compiled = getattr(plant, "compiled_rk4", None) if integrator is Integrator.RK4 else None
+    if compiled is not None:
+        return lambda x, u: compiled(x, u, dt, substeps)  # type: ignore[no-any-return]
+    f = plant.f  # type: ignore[attr-defined]
+    return lambda x, u: advance(f, x, u, dt, integrator=integrator, substeps=substeps, rtol=rtol, atol=atol)

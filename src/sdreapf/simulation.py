@@ -22,7 +22,7 @@ import numpy as np
 
 from .controllers import ControlStep, SDREController
 from .errors import InputError, RiccatiError
-from .integrators import Integrator, advance
+from .integrators import Integrator, period_stepper
 from .models.base import Array, Plant, StateGroup, dimensions
 from .riccati import single_blas_thread
 
@@ -290,8 +290,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
     first_collision: float | None = None
     events = tally.events
     report_every = max(1, n_steps // 100)
-    # A plant may offer a compiled RK4 period (same method, no per-stage Python calls).
-    compiled_rk4 = [getattr(a.plant, "compiled_rk4", None) if config.integrator is Integrator.RK4 else None for a in agents]
+    steppers = [
+        period_stepper(a.plant, config.dt_s, integrator=config.integrator, substeps=config.substeps, rtol=config.ivp_rtol, atol=config.ivp_atol) for a in agents
+    ]
     # per-agent row buffers, unpacked once: the loop below runs at every sample
     sinks = list(zip(rec.x, rec.u, rec.uff, rec.points, rec.q, rec.residual, strict=True))
     started = time.perf_counter()
@@ -350,21 +351,9 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, progress: Pro
                 if k == n_steps:
                     break
                 why = "not finite"
-                for i, agent in enumerate(agents):
+                for i in range(n_agents):
                     try:
-                        if compiled_rk4[i] is not None:
-                            states[i] = compiled_rk4[i](states[i], controls[i].u, config.dt_s, config.substeps)
-                            continue
-                        states[i] = advance(
-                            agent.plant.f,
-                            states[i],
-                            controls[i].u,
-                            config.dt_s,
-                            integrator=config.integrator,
-                            substeps=config.substeps,
-                            rtol=config.ivp_rtol,
-                            atol=config.ivp_atol,
-                        )
+                        states[i] = steppers[i](states[i], controls[i].u)
                     except (ArithmeticError, ValueError) as exc:  # e.g. math.cos(inf) inside f on the way to a blow-up
                         states[i] = np.full_like(states[i], np.nan)
                         why = f"not computable ({type(exc).__name__}: {exc})"
