@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError, RiccatiError
 from .models.base import Array, SDCModel, dimensions
 from .riccati import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
-from .weights import StateWeight
+from .weights import StateWeight, weight_matrix
 
 
 class FailurePolicy(enum.Enum):
@@ -94,9 +94,7 @@ class SDREController:
         goal = np.asarray(goal, dtype=np.float64)
         if goal.shape != (n,) or not np.all(np.isfinite(goal)):
             raise InputError("goal", goal.tolist(), f"must be {n} finite numbers")
-        R = np.asarray(R, dtype=np.float64)
-        if R.ndim == 1:
-            R = np.diag(R)
+        R = weight_matrix(R)
         if R.shape != (m, m):
             raise InputError("R", R.tolist(), f"must be ({m}, {m}) or {m} diagonal entries")
         check_weights(weight.Q0, R, field="weights")

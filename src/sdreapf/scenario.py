@@ -28,7 +28,7 @@ from .modelspecs import build_bundle
 from .riccati import RiccatiChecks, check_weights
 from .simulation import Agent, SimulationConfig
 from .solvers import make_solver
-from .weights import AvoidanceLaw, StateWeight
+from .weights import AvoidanceLaw, StateWeight, weight_matrix
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -219,10 +219,9 @@ def load_scenario(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Sc
 def _matrix(value: list[float] | list[list[float]]) -> np.ndarray | None:
     """Diagonal entries or rows as a matrix; None for rows of different lengths."""
     try:
-        M = np.asarray(value, dtype=np.float64)
+        return weight_matrix(value)
     except ValueError:
         return None
-    return np.diag(M) if M.ndim == 1 else M
 
 
 def _state(agent: AgentSection, which: str, bundle_point: Any, n: int, where: str, issues: list[ConfigIssue]) -> np.ndarray | None:

@@ -94,6 +94,15 @@ class WeightSample:
     cap_active: bool
 
 
+def weight_matrix(value: object) -> Array:
+    """A weight as a float64 matrix: ``(n,)`` diagonal entries become ``diag``, ``(n, n)`` stays.
+
+    Raises ValueError for rows of different lengths.
+    """
+    M = np.asarray(value, dtype=np.float64)
+    return np.diag(M) if M.ndim == 1 else M
+
+
 class StateWeight:
     """Q(x) = Q0 + L q(d) diag(w) for a responsible agent, Q0 for the others.
 
@@ -108,9 +117,7 @@ class StateWeight:
     """
 
     def __init__(self, Q0: Array, law: AvoidanceLaw | None = None, entry_weights: Array | None = None) -> None:
-        Q0 = np.asarray(Q0, dtype=np.float64)
-        if Q0.ndim == 1:
-            Q0 = np.diag(Q0)
+        Q0 = weight_matrix(Q0)
         n = Q0.shape[0]
         check_weights(Q0, np.eye(1), field="weights")
         if law is not None:
