@@ -2,6 +2,8 @@ r"""The scene: what every controller may read about the world at one sample.
 
 At sample :math:`k` the loop measures, in preallocated buffers (filled in place every sample):
 
+* ``states``: each robot's full state :math:`x_i` (the loop's arrays, read-only; for controllers
+  that need exact velocities or a team-wide decision, such as a centralized safety filter);
 * ``points`` (N, dim): each robot's reference point :math:`h_i(x_i)` (m), ``goal_points`` (N, dim);
 * ``velocities`` (N, dim): their backward-difference velocities :math:`(h_i^k - h_i^{k-1})/\Delta t`
   (m/s; zero at the first sample);
@@ -62,6 +64,8 @@ class Scene:
         self.points_finite = True
         """All reference points finite at this sample (else nothing else was measured)."""
         self.shapes: list[Shapes] = []
+        self.states: Sequence[Array] = ()
+        """Every robot's state at this sample (the loop's own arrays: read, never write)."""
         self.points = np.zeros((n, dim))
         self.centre = np.full((n, n), np.inf)
         self.surface = np.full((n, n), np.inf)
@@ -217,6 +221,7 @@ class SceneBuilder:
         sc = self.scene
         sc._advance_buffers()
         sc.k, sc.t = k, t
+        sc.states = states
         points = sc.points
         for i, plant in enumerate(self.plants):
             points[i] = plant.collision_point(states[i])
