@@ -18,9 +18,20 @@ from types import FrameType
 from typing import TYPE_CHECKING, Annotated, Protocol, cast
 
 import typer
-from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from .commands import register as _register_commands
+from .commands.common import (
+    EXIT_FAILED_RUN,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    OVERWRITE_HELP,
+    TOLERANCE_HELP,
+    err_console,
+    out_console,
+)
+from .commands.common import fail as _fail
+from .commands.common import require_results_folder as _require_results_folder
 from .errors import SdreapfError
 
 if TYPE_CHECKING:
@@ -33,10 +44,6 @@ app = typer.Typer(
     rich_markup_mode=None,
     help="SDRE control of robot teams with APF collision avoidance.",
 )
-err_console = Console(stderr=True, highlight=False)
-out_console = Console(highlight=False, soft_wrap=True)
-
-EXIT_USAGE = 2
 
 
 class _UsageError(Protocol):
@@ -58,8 +65,6 @@ def _usage_error_types() -> tuple[type[Exception], ...]:
 
 
 _USAGE_ERRORS = _usage_error_types()
-EXIT_FAILED_RUN = 1
-EXIT_INTERRUPTED = 130
 
 
 def _version(value: bool) -> None:
@@ -75,15 +80,6 @@ def _main_options(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")] = False,
 ) -> None:
     """SDRE control of robot teams with APF collision avoidance."""
-
-
-OVERWRITE_HELP = "Write into OUT even if it holds files of something else (only sdreapf's own result files are replaced)."
-TOLERANCE_HELP = "Arrival tolerance of the collision point in m (default per model: hexarotor 0.05, planar-arm 0.02, others 0.05)."
-
-
-def _fail(message: str) -> typer.Exit:
-    err_console.print(f"error: {message}", markup=False, soft_wrap=True)
-    return typer.Exit(EXIT_USAGE)
 
 
 @app.command("list")
@@ -180,14 +176,6 @@ def _print_summary(summary: RunSummary, out: Path) -> None:
     out_console.print(f"  results in {out}", markup=False)
 
 
-def _require_results_folder(folder: Path) -> None:
-    from .experiments.results import is_results_folder
-
-    missing = is_results_folder(folder)
-    if missing:
-        raise _fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
-
-
 def _plot_folder(folder: Path) -> list[Path]:
     from .experiments.results import load_results
     from .viz.figures import save_figures
@@ -209,29 +197,6 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
     for path in written:
         if path.suffix == ".png":
             out_console.print(str(path), markup=False)
-
-
-@app.command()
-def animate(
-    folder: Annotated[Path, typer.Argument(help="A results folder of a planar-arm run.")],
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="Output .gif, or .mp4 with the 'video' extra (default FOLDER/arms.gif).")] = None,
-    fps: Annotated[int, typer.Option("--fps", help="Frames per second.")] = 25,
-    duration: Annotated[float | None, typer.Option("--duration", help="Length of the clip in seconds (default: real time).")] = None,
-) -> None:
-    """Animate the arms of a results folder (GIF via Pillow; MP4 via the optional imageio-ffmpeg)."""
-    from .experiments.results import load_results
-    from .viz.arm import animate as write_animation
-
-    _require_results_folder(folder)
-    if duration is not None and not duration > 0:
-        raise _fail(f"--duration = {duration}: must be > 0")
-    try:
-        path = write_animation(load_results(folder), out if out is not None else folder / "arms.gif", fps=fps, duration_s=duration)
-    except SdreapfError as err:
-        raise _fail(str(err)) from None
-    except (OSError, ValueError, KeyError) as err:
-        raise _fail(f"cannot animate {folder}: {err}") from None
-    out_console.print(str(path), markup=False)
 
 
 @app.command()
@@ -367,6 +332,9 @@ def bench(
     except OSError as err:
         raise _fail(f"cannot write {out}: {err.strerror}") from None
     out_console.print(f"report: {out}", markup=False)
+
+
+_register_commands(app)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,33 @@
+"""What every ``sdreapf`` command shares: the consoles, the exit codes, the one-line failure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+err_console = Console(stderr=True, highlight=False)
+out_console = Console(highlight=False, soft_wrap=True)
+
+EXIT_USAGE = 2
+EXIT_FAILED_RUN = 1
+EXIT_INTERRUPTED = 130
+
+OVERWRITE_HELP = "Write into OUT even if it holds files of something else (only sdreapf's own result files are replaced)."
+TOLERANCE_HELP = "Arrival tolerance of the collision point in m (default per model: hexarotor 0.05, planar-arm 0.02, others 0.05)."
+
+
+def fail(message: str) -> typer.Exit:
+    """Print ``error: message`` on stderr; return the exit (code 2) for the caller to raise."""
+    err_console.print(f"error: {message}", markup=False, soft_wrap=True)
+    return typer.Exit(EXIT_USAGE)
+
+
+def require_results_folder(folder: Path) -> None:
+    """Exit with code 2 unless ``folder`` is a results folder of ``sdreapf run``."""
+    from ..experiments.results import is_results_folder
+
+    missing = is_results_folder(folder)
+    if missing:
+        raise fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
