@@ -1,0 +1,348 @@
+"""ORCA in 3-D (sdreapf.control.orca, orca_lp): parity with RVO2-3D (``rvo23d``), the LP, the team on the hexarotor.
+
+* one step on identical float32 inputs (200 dense random states, 24 agents in a 5 m cube): the
+  float32 path reproduces ``rvo23d``; the float64 kernel's distance to it is reported;
+* the LP's answer is the closest velocity to the preferred one in the ball and the half-spaces
+  (checked against SLSQP), the compiled kernel equals the Python reference;
+* an exactly head-on pair: ``rvo23d`` ignores it (as ``head_on="reference"``), ``"right"`` turns both right;
+* closed loop, 16 hexarotors on the circle swap (ring 4 m): exact symmetry deadlocks (every speed
+  < 1e-3 m/s while every robot is metres from its goal), a 1 cm jitter arrives.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sdreapf.control import orca_lp
+from sdreapf.control.limits import InputLimits
+from sdreapf.control.orca import ORCAParams, hexarotor_point_velocities, orca_team, preferred_velocities
+from sdreapf.errors import InputError
+from sdreapf.models.geometry import SphereAtPoint, SphereObstacle
+from sdreapf.models.hexarotor import HexarotorHover
+from sdreapf.models.planar_arm import PlanarArm
+from sdreapf.sim.config import Agent, SimulationConfig, World
+from sdreapf.sim.simulate import simulate
+
+RADIUS = 0.325
+OPTIONS = {"neighbor_dist": 5.0, "max_neighbors": 10, "time_horizon": 2.0, "time_step": 0.05}
+
+
+def _dense_states(rng: np.random.Generator, n: int = 24) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """float32 positions in a 5 m cube, velocities and preferred velocities up to about 2 m/s."""
+    pos = rng.uniform(0.0, 5.0, (n, 3)).astype(np.float32)
+    vel = rng.uniform(-1.2, 1.2, (n, 3)).astype(np.float32)
+    pref = rng.uniform(-1.5, 1.5, (n, 3)).astype(np.float32)
+    return pos, vel, pref
+
+
+def _rvo23d(pos: np.ndarray, vel: np.ndarray, pref: np.ndarray, radius: float = RADIUS, max_speed: float = 2.0) -> np.ndarray:
+    rvo23d = pytest.importorskip("rvo23d")
+    o = OPTIONS
+    sim = rvo23d.PyRVOSimulator(o["time_step"], o["neighbor_dist"], o["max_neighbors"], o["time_horizon"], radius, max_speed)
+    for i in range(pos.shape[0]):
+        sim.addAgent(tuple(map(float, pos[i])), o["neighbor_dist"], o["max_neighbors"], o["time_horizon"], radius, max_speed, tuple(map(float, vel[i])))
+        sim.setAgentPrefVelocity(i, tuple(map(float, pref[i])))
+    sim.doStep()
+    return np.array([sim.getAgentVelocity(i) for i in range(pos.shape[0])], dtype=np.float64)
+
+
+def _team_args(pos, vel, pref, dtype=np.float64):
+    n = pos.shape[0]
+    resp = np.full((n, n), 0.5)
+    np.fill_diagonal(resp, 0.0)
+    return [np.asarray(a, dtype=dtype) for a in (pos, vel, pref, np.full(n, RADIUS), np.full(n, 2.0), resp)]
+
+
+def test_one_step_matches_rvo23d_on_dense_random_states():
+    pytest.importorskip("rvo23d")
+    rng = np.random.default_rng(20261219)
+    err32, err64, fallbacks, overlaps = [], [], 0, 0
+    for _ in range(200):
+        pos, vel, pref = _dense_states(rng)
+        reference = _rvo23d(pos, vel, pref)
+        v32, _ = orca_lp.team_velocities_reference(*_team_args(pos, vel, pref, np.float32), head_on=0, **OPTIONS)
+        v64, status = orca_lp.team_velocities(*_team_args(pos, vel, pref), head_on=0, **OPTIONS)
+        err32 += list(np.linalg.norm(v32.astype(np.float64) - reference, axis=1))
+        err64 += list(np.linalg.norm(v64 - reference, axis=1))
+        fallbacks += int(status.sum())
+        d = np.linalg.norm(pos[:, None, :].astype(float) - pos[None, :, :], axis=2)
+        overlaps += int(np.sum(np.triu(d < 2 * RADIUS, 1)))
+    e32, e64 = np.array(err32), np.array(err64)
+    print(f"\nfloat32 path vs rvo23d: median {np.median(e32):.3g}, p99 {np.percentile(e32, 99):.3g}, max {e32.max():.3g} m/s")
+    within = np.mean(e64 <= 1e-5)
+    print(f"float64 kernel vs rvo23d: median {np.median(e64):.3g}, p99 {np.percentile(e64, 99):.3g}, max {e64.max():.3g} m/s, {within:.2%} <= 1e-5")
+    print(f"{e32.size} agent-steps, {fallbacks} LP fallbacks, {overlaps} overlapping pairs")
+    # the cases that matter are exercised: the 4-D fallback and the overlap half-space
+    assert fallbacks > 50 and overlaps > 50
+    assert np.mean(e32 <= 1e-5) >= 0.99
+    # float64 differs from the float32 reference by its rounding, amplified where the LP switches planes
+    assert np.median(e64) < 1e-6
+
+
+def test_compiled_kernel_equals_python_reference():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        pos, vel, pref = _dense_states(rng)
+        args = _team_args(pos, vel, pref)
+        for head_on in (0, 1):
+            fast, s_fast = orca_lp.team_velocities(*args, head_on=head_on, **OPTIONS)
+            slow, s_slow = orca_lp.team_velocities_reference(*args, head_on=head_on, **OPTIONS)
+            np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(s_fast, s_slow)
+
+
+def _half_spaces(i, pos, vel, neighbors):
+    rows = []
+    for j in neighbors[i]:
+        if j < 0:
+            break
+        ok, n, u = orca_lp._half_space(tuple(pos[j] - pos[i]), tuple(vel[i] - vel[j]), 2 * RADIUS, 1 / OPTIONS["time_horizon"], 1 / OPTIONS["time_step"], 1)
+        assert ok
+        rows.append((np.array(n), vel[i] + 0.5 * np.array(u)))
+    return rows
+
+
+def test_lp_answer_is_the_closest_feasible_velocity():
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(10):
+        pos = rng.uniform(0.0, 6.0, (12, 3))
+        vel = rng.uniform(-1.0, 1.0, (12, 3))
+        pref = rng.uniform(-2.0, 2.0, (12, 3))
+        new, status = orca_lp.team_velocities(*_team_args(pos, vel, pref), **OPTIONS)
+        neighbors = orca_lp.neighbor_table(pos, OPTIONS["neighbor_dist"], OPTIONS["max_neighbors"])
+        for i in np.flatnonzero(status == 0):
+            planes = _half_spaces(i, pos, vel, neighbors)
+            assert np.linalg.norm(new[i]) <= 2.0 * (1 + 1e-9)
+            for n, q in planes:
+                assert n @ (new[i] - q) >= -1e-9
+            cons = [{"type": "ineq", "fun": lambda v, n=n, q=q: n @ (v - q)} for n, q in planes]
+            cons.append({"type": "ineq", "fun": lambda v: 4.0 - v @ v})
+            start = np.clip(pref[i], -1.0, 1.0)
+            best = minimize(lambda v, p=pref[i]: (v - p) @ (v - p), start, constraints=cons, method="SLSQP", options={"ftol": 1e-15, "maxiter": 1000})
+            violation = max([0.0] + [-c["fun"](best.x) for c in cons])
+            if violation <= 1e-9:  # a (nearly) feasible point SLSQP found is never closer to the preferred velocity
+                assert (new[i] - pref[i]) @ (new[i] - pref[i]) <= best.fun + 1e-7
+                checked += 1
+            if best.success:
+                np.testing.assert_allclose(new[i], best.x, atol=1e-5)
+    assert checked >= 50
+
+
+def test_no_neighbour_gives_the_preferred_velocity_in_the_ball():
+    pos = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    pref = np.array([[1.0, -0.5, 0.2], [3.0, 4.0, 0.0]])
+    new, status = orca_lp.team_velocities(*_team_args(pos, np.zeros((2, 3)), pref), **OPTIONS)
+    np.testing.assert_allclose(new[0], pref[0])
+    np.testing.assert_allclose(new[1], [1.2, 1.6, 0.0])
+    assert not status.any()
+
+
+def test_exactly_head_on_pair():
+    pos = np.array([[0.0, 0.0, 1.0], [4.0, 0.0, 1.0]], dtype=np.float32)
+    vel = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], dtype=np.float32)
+    reference = _rvo23d(pos, vel, vel)
+    np.testing.assert_array_equal(reference, vel)  # RVO2-3D leaves them on their collision course
+    ignored, _ = orca_lp.team_velocities_reference(*_team_args(pos, vel, vel, np.float32), head_on=0, **OPTIONS)
+    np.testing.assert_array_equal(ignored, reference)
+    right, status = orca_lp.team_velocities(*_team_args(pos, vel, vel), head_on=1, **OPTIONS)
+    assert not status.any()
+    # each turns to its own right (heading +x: right is -y; heading -x: right is +y), mirror images
+    assert right[0, 1] < -0.05 and right[1, 1] > 0.05
+    np.testing.assert_allclose(right[1], [-right[0, 0], -right[0, 1], right[0, 2]], atol=1e-12)
+    # just off the axis the default is the reference's construction (only the NaN case is replaced);
+    # rvo23d's float32 cone formula loses digits there, which the float32 path reproduces exactly
+    pos[1, 1] = 1e-3
+    off64 = _team_args(pos, vel, vel)
+    np.testing.assert_allclose(
+        orca_lp.team_velocities(*off64, head_on=1, **OPTIONS)[0], orca_lp.team_velocities(*off64, head_on=0, **OPTIONS)[0], rtol=0, atol=1e-15
+    )
+    off32, _ = orca_lp.team_velocities_reference(*_team_args(pos, vel, vel, np.float32), head_on=0, **OPTIONS)
+    np.testing.assert_array_equal(off32, _rvo23d(pos, vel, vel))
+
+
+def test_sphere_obstacle_is_a_zero_velocity_neighbour_avoided_alone():
+    pos, vel, pref = np.zeros((1, 3)), np.array([[2.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]])
+    centre, radius = np.array([[3.0, 0.0, 0.0]]), np.array([0.5])
+    new, status = orca_lp.team_velocities(*_team_args(pos, vel, pref), obstacle_centres=centre, obstacle_radii=radius, **OPTIONS)
+    assert not status.any() and np.linalg.norm(new[0, 1:]) > 0.1
+    # with the full responsibility the new velocity is outside the obstacle's truncated VO: no contact within tau
+    t = np.linspace(0.0, OPTIONS["time_horizon"], 2001)
+    gap = np.linalg.norm(t[:, None] * new[0] - centre[0], axis=1) - radius[0] - RADIUS
+    assert gap.min() >= -1e-9
+
+
+def test_neighbor_table_kdtree_and_all_pairs_agree():
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(0.0, 12.0, (150, 3))
+    tree = orca_lp.neighbor_table(pos, 3.0, 10)  # 150 > KD_TREE_ABOVE: cKDTree
+    pairs = np.full_like(tree, -1)
+    orca_lp._knn(pos, 3.0, pairs)
+    np.testing.assert_array_equal(tree, pairs)
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    row = tree[0][tree[0] >= 0]
+    assert np.all(np.diff(d[0, row]) > 0) and np.all(d[0, row] < 3.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("time_horizon_s", 0.0),
+        ("neighbor_dist_m", -1.0),
+        ("max_neighbors", 2.5),
+        ("max_neighbors", True),
+        ("max_speed_m_s", math.inf),
+        ("responsibility", 1.5),
+        ("replan_period_s", -0.05),
+        ("head_on", "left"),
+        ("precision", "float16"),
+        ("tracker_force_scale_n", 0.0),
+    ],
+)
+def test_params_reject_bad_fields(field, value):
+    with pytest.raises(InputError) as info:
+        ORCAParams(**{field: value})
+    assert info.value.field == field
+
+
+def test_params_defaults():
+    p = ORCAParams()
+    assert (p.time_horizon_s, p.neighbor_dist_m, p.max_neighbors, p.max_speed_m_s, p.responsibility) == (2.0, 5.0, 10, 2.0, 0.5)
+    assert isinstance(ORCAParams(time_horizon_s=3).time_horizon_s, float)
+
+
+def _state(p) -> np.ndarray:
+    x = np.zeros(12)
+    x[:3] = p
+    return x
+
+
+def _ring(n: int, radius: float, jitter_m: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    angles = 2 * math.pi * np.arange(n) / n
+    starts = np.column_stack([radius * np.cos(angles), radius * np.sin(angles), np.full(n, 1.0)])
+    goals = starts.copy()
+    goals[:, :2] *= -1
+    if jitter_m:
+        noise = np.random.default_rng(seed).normal(0.0, jitter_m, (2, n, 3))
+        starts, goals = starts + noise[0], goals + noise[1]
+    return starts, goals
+
+
+def _swap(n: int, jitter_m: float, t_final_s: float, dt_s: float = 0.005, **params):
+    """The hexarotor circle swap of the notes (ring 4 m at N = 16) under ORCA; returns (result, controllers, goals)."""
+    starts, goals = _ring(n, 4.0, jitter_m)
+    model = HexarotorHover()
+    controllers = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [None] * n, ORCAParams(**params), dt_s)
+    agents = [Agent(f"r{i}", model, controllers[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
+    return simulate(agents, SimulationConfig(t_final_s=t_final_s, dt_s=dt_s)), controllers, goals
+
+
+def _speeds_and_distances(result, goals):
+    X = np.stack([a.states for a in result.agents])  # (N, T, 12)
+    speeds = np.stack([np.linalg.norm(hexarotor_point_velocities(x), axis=1) for x in X])
+    to_goal = np.linalg.norm(X[:, :, :3] - goals[:, None, :], axis=2)
+    return speeds, to_goal
+
+
+def _deadlock_time(result, speeds, to_goal) -> float | None:
+    """First time every speed < 1e-3 m/s while some robot is > 0.05 m from its goal (the notes' definition)."""
+    stuck = (speeds.max(axis=0) < 1e-3) & (to_goal.max(axis=0) > 0.05) & (result.t > 0)
+    return float(result.t[np.argmax(stuck)]) if stuck.any() else None
+
+
+def test_exact_symmetry_deadlocks_on_the_circle_swap():
+    result, controllers, goals = _swap(16, 0.0, 18.0)
+    assert result.status.value == "completed"
+    speeds, to_goal = _speeds_and_distances(result, goals)
+    t_dead = _deadlock_time(result, speeds, to_goal)
+    print(f"\nsymmetric N=16: deadlock at {t_dead} s, every robot {to_goal[:, -1].min():.3f} m from its goal, d_min {result.centre_distances.min():.4f} m")
+    assert t_dead is not None
+    assert to_goal[:, -1].min() > 5.0  # jammed on the ring r ~ 1.67 m where the 16 spheres touch, 8 m swaps barely begun
+    assert result.centre_distances.min() > 2 * RADIUS * 0.99
+    assert max(np.max(a.channel("orca.speed")[-10:]) for a in result.agents) < 1e-3  # the ORCA commands are zero, not the tracker
+
+
+def test_a_one_centimetre_jitter_removes_the_deadlock():
+    result, controllers, goals = _swap(16, 0.01, 10.0)
+    assert result.status.value == "completed"
+    speeds, to_goal = _speeds_and_distances(result, goals)
+    arrived = to_goal < 0.05
+    t_all = result.t[np.argmax(arrived.all(axis=0))] if arrived.all(axis=0).any() else None
+    team = controllers[0].team
+    fallbacks = sum(a.report.counts["lp_fallbacks"] for a in result.agents)
+    us = team.wall_s / team.agent_steps * 1e6
+    d_min = result.centre_distances.min()
+    print(f"\njitter 1 cm N=16: all arrived at {t_all} s, d_min {d_min:.4f} m, {fallbacks} LP fallbacks, ORCA layer {us:.1f} us/agent-step (noisy)")
+    assert _deadlock_time(result, speeds, to_goal) is None
+    assert arrived[:, -1].all() and t_all is not None
+    assert result.centre_distances.min() > 2 * RADIUS * 0.95  # the tracker's lag may cut a few mm into ORCA's margin, no more
+
+
+def test_controller_channels_report_limits_and_float32_mode():
+    n = 4
+    starts, goals = _ring(n, 2.0, 0.01)
+    model = HexarotorHover()
+    limits = InputLimits.symmetric(np.array([3.0, 3.0, 14.0, 0.2, 0.2, 0.2]))
+    for precision in ("float64", "float32"):
+        ctrls = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [limits] * n, ORCAParams(precision=precision), 0.005)
+        agents = [Agent(f"r{i}", model, ctrls[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
+        result = simulate(agents, SimulationConfig(t_final_s=0.5, dt_s=0.005))
+        assert result.status.value == "completed"
+        a = result.agents[0]
+        assert a.channel_names == ("orca.lp", "orca.speed")
+        assert set(np.unique(a.channel("orca.lp"))) <= {0.0, 1.0}
+        assert np.all(a.channel("orca.speed") <= 2.0 + 1e-6) and np.all(a.channel("orca.speed") > 0.1)
+        report = a.report
+        assert report.kind == "orca" and report.counts["orca_updates"] == 11  # every 0.05 s over 0.5 s, both ends
+        assert report.counts["saturated_samples"] > 0  # 3 N of horizontal force does not start a 2 m/s dash at once
+        assert np.all(np.abs(a.inputs) <= limits.upper + 1e-12)
+        if precision == "float64":
+            first = a.channel("orca.speed").copy()
+        else:
+            np.testing.assert_allclose(a.channel("orca.speed"), first, atol=1e-4)
+
+
+def test_orca_team_rejects_bad_inputs():
+    hexa = HexarotorHover()
+    goal = _state([1.0, 0.0, 1.0])
+    with pytest.raises(InputError, match="hexarotor"):
+        arm = PlanarArm()
+        orca_team([arm], [np.zeros(4)], [0.1], [None], ORCAParams(), 0.005)
+    with pytest.raises(InputError) as info:
+        orca_team([hexa], [goal[:3]], [RADIUS], [None], ORCAParams(), 0.005)
+    assert info.value.field == "goals[0]"
+    with pytest.raises(InputError) as info:
+        orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(replan_period_s=0.0123), 0.005)
+    assert info.value.field == "replan_period_s"
+    with pytest.raises(InputError) as info:
+        orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[SphereObstacle("disc", centre_m=(0.0, 0.0), radius_m=1.0)])
+    assert info.value.field == "obstacles[0]"
+
+
+def test_every_robot_of_the_scene_must_be_in_the_team():
+    hexa = HexarotorHover()
+    ctrl = orca_team([hexa], [_state([1.0, 0.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005)[0]
+    other = orca_team([hexa], [_state([0.0, 3.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005)[0]
+    agents = [
+        Agent("a", hexa, ctrl, _state([0.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS)),
+        Agent("b", hexa, other, _state([0.0, 2.0, 1.0]), geometry=SphereAtPoint(RADIUS)),
+    ]
+    result = simulate(agents, SimulationConfig(t_final_s=0.01, dt_s=0.005), world=World())
+    assert result.status.value == "control_failure" and "every robot must be an ORCA robot" in result.message
+
+
+def test_preferred_velocity_and_point_velocity_helpers():
+    p = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    g = np.array([[10.0, 0.0, 0.0], [0.1, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    np.testing.assert_allclose(preferred_velocities(p, g, 2.0, 0.5), [[2.0, 0, 0], [0.2, 0, 0], [0, 0, 0]])
+    from sdreapf.models.kinematics import point_dynamics
+
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(5, 12))
+    expected = np.array([point_dynamics(HexarotorHover(), x).v for x in X])
+    np.testing.assert_allclose(hexarotor_point_velocities(X), expected, atol=1e-12)
