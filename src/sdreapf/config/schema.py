@@ -129,6 +129,45 @@ class SolverSection(_Strict):
     """Largest accepted estimate of the relative forward error of K (see :class:`~sdreapf.riccati.RiccatiChecks`)."""
 
 
+InfFloat = Annotated[float, Field(allow_inf_nan=True)]
+"""A number that may be ``inf`` or ``-inf`` (an unlimited side); nan is rejected when built."""
+ParamsTable = dict[str, float | int | bool | str | list[float]]
+"""A table of a method's parameters, checked at build against its params dataclass (names, defaults, ranges)."""
+
+
+class LimitsSection(_Strict):
+    """``[controller.limits]``: input limits, one entry per model input (units of the inputs, e.g. N, N m).
+
+    An omitted side is unlimited (``-inf`` / ``inf``); TOML writes them ``-inf`` and ``inf``.
+    """
+
+    lower: list[InfFloat] | None = None
+    upper: list[InfFloat] | None = None
+
+
+CONTROLLER_KINDS = ("sdre", "lqr", "apf-force", "cbf-qp", "orca")
+"""The methods a robot can be controlled by (see docs/baselines.md)."""
+
+
+class ControllerSection(_Strict):
+    """``[controller]`` (every robot) or an agent's ``controller`` table (that robot; it replaces the scenario's as a whole).
+
+    ``apf_force``, ``cbf``, ``orca`` are the parameters of those kinds, checked against
+    :class:`~sdreapf.control.apf_force.APFForceParams`, ``CBFParams`` and ``ORCAParams`` (their
+    defaults apply to every field left out); a section for another kind than ``kind`` is an error.
+    ``nominal_avoidance`` (apf-force, cbf-qp): the nominal SDRE keeps the scenario's APF term in Q
+    (default false: the plain SDRE regulator with Q = q, so that the method's own avoidance is
+    what is compared).
+    """
+
+    kind: Literal["sdre", "lqr", "apf-force", "cbf-qp", "orca"] = "sdre"
+    limits: LimitsSection | None = None
+    nominal_avoidance: bool = False
+    apf_force: ParamsTable | None = None
+    cbf: ParamsTable | None = None
+    orca: ParamsTable | None = None
+
+
 class AgentSection(_Strict):
     """``[[agents]]``: one robot. States are given in full or, where the model allows, as points."""
 
@@ -145,6 +184,8 @@ class AgentSection(_Strict):
     avoidance_entries: list[float] | None = None
     obstacle_entries: list[float] | None = None
     """w of the obstacle term; default: ``avoidance_entries``."""
+    controller: ControllerSection | None = None
+    """This robot's method; omitted: the scenario's ``[controller]``."""
 
 
 class Scenario(_Strict):
@@ -157,8 +198,7 @@ class Scenario(_Strict):
     solver: SolverSection = SolverSection()
     responsibility: ResponsibilitySection = ResponsibilitySection()
     obstacles: list[ObstacleSection] = []
+    controller: ControllerSection = ControllerSection()
     agents: Annotated[list[AgentSection], Field(min_length=1)]
     generated: dict[str, Any] = {}
     """What a ``[generator]`` expanded into this document (recorded, not read)."""
-
-

@@ -11,7 +11,6 @@ import numpy as np
 from ..avoidance.responsibility import ResponsibilityRule
 from ..avoidance.scene import DistanceKind
 from ..control.base import Controller
-from ..control.sdre import SDREController
 from ..errors import InputError
 from ..models.base import Array, OutputMap, Plant, dimensions
 from ..models.geometry import Geometry, Obstacle, SphereAtPoint
@@ -41,8 +40,9 @@ class Agent:
 
     def __post_init__(self) -> None:
         n, m = dimensions(self.plant)
-        design = self.controller.model if isinstance(self.controller, SDREController) else None
-        if design is not None and dimensions(design) != (n, m):
+        # a controller's design model (SDRE, LQR, APF-force, wrappers: its ``model``) must fit the plant
+        design = getattr(self.controller, "model", None)
+        if isinstance(design, Plant) and dimensions(design) != (n, m):
             raise InputError(f"{self.name}.plant", (n, m), f"plant and design model dimensions differ: {dimensions(design)}")
         x0 = np.asarray(self.x0, dtype=np.float64)
         if x0.shape != (n,) or not np.all(np.isfinite(x0)):

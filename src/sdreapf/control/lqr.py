@@ -1,0 +1,127 @@
+r"""LQR about the goal: the constant-gain floor every avoidance method must beat (no avoidance).
+
+With the design model :math:`\dot x = f(x, u)`, its feed-forward :math:`u_{ff}(x)` and the goal
+:math:`x_g` (n,), the law is
+
+.. math::
+
+    u = u_{ff}(x) - G\,(x - x_g), \qquad G = R^{-1} B_g^\top K, \qquad
+    A_g^\top K + K A_g - K B_g R^{-1} B_g^\top K + Q_0 = 0 ,
+
+with :math:`A_g = \partial F/\partial x\,(x_g)` for :math:`F(x) = f(x, u_{ff}(x))` and
+:math:`B_g = \partial f/\partial u\,(x_g, u_{ff}(x_g))`, both by central differences (step
+:math:`10^{-6}\max(1, |x_j|)`, error about 1e-10). Linearizing :math:`F`, not :math:`f` at a fixed
+:math:`u_{ff}(x_g)`, is what makes this the linearization of the closed loop the law applies (the
+feed-forward is re-evaluated at every state, as in the SDRE). For the hexarotor hover model at a
+goal at rest this is the SDC pair :math:`(A(x_g), B(x_g))` (the SDC columns of position and
+attitude vanish there; tests check the agreement to 1e-7), so the LQR is the SDRE with its gain
+frozen at the goal and without the APF term. The CARE is solved once, at construction, with the
+project's checked solver (:class:`~sdreapf.riccati.core.ScipyCareSolver` unless another is given);
+a rejected solve raises :class:`~sdreapf.errors.RiccatiError` then, never during a run.
+
+No diagnostic channels; report: ``solves`` = 1, ``max_residual`` (normalized CARE residual) and
+``spectral_abscissa`` (1/s, of :math:`A_g - B_g G`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..avoidance.weights import weight_matrix
+from ..errors import InputError
+from ..models.base import Array, SDCModel, dimensions
+from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights
+from .base import ControllerReport, ControlOutput
+
+if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
+
+JACOBIAN_STEP = 1e-6
+"""Relative central-difference step of the goal linearization."""
+
+
+def goal_linearization(model: SDCModel, goal: Array) -> tuple[Array, Array]:
+    """Return (A_g, B_g), (n, n) and (n, m): the Jacobians of f(x, u_ff(x)) and of f in u at the goal."""
+    n, m = dimensions(model)
+    goal = np.asarray(goal, dtype=np.float64)
+    u_g = model.feedforward(goal)
+    A = np.empty((n, n))
+    for j in range(n):
+        h = JACOBIAN_STEP * max(1.0, abs(float(goal[j])))
+        plus, minus = goal.copy(), goal.copy()
+        plus[j] += h
+        minus[j] -= h
+        A[:, j] = (model.f(plus, model.feedforward(plus)) - model.f(minus, model.feedforward(minus))) / (2 * h)
+    B = np.empty((n, m))
+    for j in range(m):
+        h = JACOBIAN_STEP * max(1.0, abs(float(u_g[j])))
+        plus, minus = u_g.copy(), u_g.copy()
+        plus[j] += h
+        minus[j] -= h
+        B[:, j] = (model.f(goal, plus) - model.f(goal, minus)) / (2 * h)
+    return A, B
+
+
+class LQRController:
+    """Constant-gain LQR toward a fixed goal (implements :class:`~sdreapf.control.base.Controller`).
+
+    Parameters
+    ----------
+    model
+        The design model (its ``f`` and ``feedforward``; A(x), B(x) are not used).
+    goal
+        Goal state x_g, (n,).
+    Q
+        State weight Q_0, (n, n) symmetric PSD or (n,) diagonal (the scenario's ``q``).
+    R
+        Input weight, (m, m) symmetric PD or (m,) diagonal.
+    solver
+        CARE solver for the one solve (default: the SciPy reference with the default checks).
+
+    Raises
+    ------
+    InputError
+        Bad goal or weights.
+    RiccatiError
+        The goal linearization's CARE is rejected (e.g. not stabilizable).
+    """
+
+    kind = "lqr"
+    channel_names: tuple[str, ...] = ()
+
+    def __init__(self, model: SDCModel, goal: Array, Q: Array, R: Array, *, solver: CareSolver | None = None) -> None:
+        n, m = dimensions(model)
+        goal = np.asarray(goal, dtype=np.float64)
+        if goal.shape != (n,) or not np.all(np.isfinite(goal)):
+            raise InputError("goal", goal.tolist(), f"must be {n} finite numbers")
+        Qm, Rm = weight_matrix(Q), weight_matrix(R)
+        if Qm.shape != (n, n):
+            raise InputError("Q", Qm.tolist(), f"must be ({n}, {n}) or {n} diagonal entries")
+        if Rm.shape != (m, m):
+            raise InputError("R", Rm.tolist(), f"must be ({m}, {m}) or {m} diagonal entries")
+        check_weights(Qm, Rm, field="weights")
+        self.model = model
+        self.goal = goal
+        self.Q = Qm
+        self.R = Rm
+        self.A_goal, self.B_goal = goal_linearization(model, goal)
+        self.result: RiccatiResult = (solver if solver is not None else ScipyCareSolver()).solve(self.A_goal, self.B_goal, Qm, Rm)
+        self.gain: Array = self.result.gain
+
+    def reset(self) -> None:
+        """Nothing to forget: the gain is constant."""
+
+    def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
+        """The input u = u_ff(x) - G (x - x_g)."""
+        u_ff = self.model.feedforward(x)
+        return ControlOutput(u_ff - self.gain @ (x - self.goal), u_ff)
+
+    def report(self) -> ControllerReport:
+        """The one solve's residual and closed-loop spectral abscissa."""
+        return ControllerReport(
+            kind=self.kind,
+            counts={"solves": 1},
+            maxima={"max_residual": self.result.residual, "spectral_abscissa": self.result.spectral_abscissa},
+        )
