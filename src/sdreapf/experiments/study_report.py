@@ -1,0 +1,358 @@
+r"""Tables and figures of a study, from its rows alone (:mod:`.study_metrics` columns).
+
+Rows are grouped by (``generator``, ``N``, ``method``), in the order they first appear. The run is
+the unit of every rate over runs (the robots of one run are correlated): ``k / n`` with the Wilson
+95 % interval (:func:`wilson`). Per group the report gives
+
+* **success**: runs that completed with every robot safe and arrived (``success``), k / n [CI];
+* **no collision**: runs without any contact episode, k / n [CI]; **deadlock** runs, k / n;
+* the means over runs of the per-robot safe / finish / success rates;
+* the smallest and the median ``min_separation_m`` (surface, m), the largest ``penetration``, the
+  mean ``time_below_safety_s``;
+* the median ``makespan_s`` over the runs in which every robot arrived, the mean
+  ``path_length_ratio`` and ``control_effort``;
+* ``compute_us_per_agent_step``: mean and 99th percentile over runs (µs);
+* the summed ``qp_relaxed`` + ``qp_infeasible`` and ``qp_fallbacks`` + ``lp_fallbacks`` counts, and
+  the runs that did not complete by status.
+
+Files (:func:`write_report`): ``report.md`` (one table per generator) and ``fig_study_success.png``
+(success rate against N per method, Wilson intervals), ``fig_study_separation.png`` (distributions
+of the minimum separation per N and method) and ``fig_study_makespan.png`` (time to goal: median
+makespan against N per method, interquartile bars).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .results import atomic_write_text
+
+Row = Mapping[str, Any]
+
+FIGURES = ("fig_study_success.png", "fig_study_separation.png", "fig_study_makespan.png")
+
+_STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 8, "legend.frameon": False}
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """Wilson 95 % interval of a proportion k / n (``scipy.stats.binomtest``); (nan, nan) for n = 0."""
+    if n == 0:
+        return math.nan, math.nan
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+@dataclass(frozen=True)
+class Group:
+    """The runs of one (generator, N, method)."""
+
+    generator: str
+    n_agents: int
+    method: str
+    rows: tuple[Row, ...]
+
+    def count(self, column: str) -> int:
+        """Runs whose boolean ``column`` is true."""
+        return sum(1 for r in self.rows if r.get(column) is True)
+
+    def values(self, column: str) -> np.ndarray:
+        """The finite values of a numeric column."""
+        v = [float(r[column]) for r in self.rows if r.get(column) is not None]
+        a = np.asarray(v, dtype=np.float64)
+        return a[np.isfinite(a)]
+
+    @property
+    def measured(self) -> int:
+        """Runs with figures (not ``error``): the denominator of the collision rate."""
+        return sum(1 for r in self.rows if r.get("collision") is not None)
+
+
+def groups(rows: Sequence[Row]) -> list[Group]:
+    """Rows grouped by (generator, N, method), in order of first appearance."""
+    out: dict[tuple[str, int, str], list[Row]] = {}
+    for r in rows:
+        out.setdefault((str(r["generator"]), int(r["N"]), str(r["method"])), []).append(r)
+    return [Group(g, n, m, tuple(rs)) for (g, n, m), rs in out.items()]
+
+
+def _f(x: float | None, fmt: str = ".3g") -> str:
+    return "–" if x is None or not math.isfinite(x) else format(x, fmt)
+
+
+def _stat(values: np.ndarray, how: str) -> float | None:
+    if values.size == 0:
+        return None
+    if how == "min":
+        return float(np.min(values))
+    if how == "max":
+        return float(np.max(values))
+    return float(np.mean(values) if how == "mean" else np.median(values))
+
+
+def _rate(k: int, n: int) -> str:
+    lo, hi = wilson(k, n)
+    return f"{k}/{n} [{_f(lo, '.2f')}, {_f(hi, '.2f')}]" if n else "–"
+
+
+def _not_completed(g: Group) -> str:
+    counts: dict[str, int] = {}
+    for r in g.rows:
+        if r.get("status") != "completed":
+            counts[str(r.get("status"))] = counts.get(str(r.get("status")), 0) + 1
+    return ", ".join(f"{k} {v}" for k, v in counts.items()) or "–"
+
+
+HEADER = (
+    "N",
+    "method",
+    "runs",
+    "success [95 % CI]",
+    "no collision [95 % CI]",
+    "deadlock",
+    "safe / finish / success rate",
+    "min sep. min / median (m)",
+    "max penetration",
+    "time < safety (s)",
+    "makespan median (s)",
+    "path ratio",
+    "effort",
+    "µs / agent-step mean (p99)",
+    "QP relaxed / fallbacks",
+    "not completed",
+)
+
+
+def table_row(g: Group) -> list[str]:
+    """One Markdown table row of a group (columns :data:`HEADER`)."""
+    n = len(g.rows)
+    rates = " / ".join(_f(_stat(g.values(c), "mean"), ".2f") for c in ("safe_rate", "finish_rate", "success_rate"))
+    sep = g.values("min_separation_m")
+    compute = g.values("compute_us_per_agent_step")
+    p99 = float(np.percentile(compute, 99)) if compute.size else None
+    relaxed = sum(int(r.get(k) or 0) for r in g.rows for k in ("qp_relaxed", "qp_infeasible"))
+    fallbacks = sum(int(r.get(k) or 0) for r in g.rows for k in ("qp_fallbacks", "lp_fallbacks"))
+    return [
+        str(g.n_agents),
+        g.method,
+        str(n),
+        _rate(g.count("success"), n),
+        _rate(g.measured - g.count("collision"), g.measured),
+        f"{g.count('deadlock')}/{n}",
+        rates,
+        f"{_f(_stat(sep, 'min'), '.3f')} / {_f(_stat(sep, 'median'), '.3f')}",
+        _f(_stat(g.values("penetration"), "max"), ".3f"),
+        _f(_stat(g.values("time_below_safety_s"), "mean"), ".3g"),
+        _f(_stat(g.values("makespan_s"), "median"), ".3g"),
+        _f(_stat(g.values("path_length_ratio"), "mean"), ".3f"),
+        _f(_stat(g.values("control_effort"), "mean"), ".3g"),
+        f"{_f(_stat(compute, 'mean'), '.0f')} ({_f(p99, '.0f')})",
+        f"{relaxed} / {fallbacks}",
+        _not_completed(g),
+    ]
+
+
+def markdown(rows: Sequence[Row], title: str = "study") -> str:
+    """The report: one table per generator."""
+    lines = [f"# {title}", "", f"{len(rows)} runs. Rates over runs with Wilson 95 % intervals; definitions in `sdreapf.experiments.study_metrics`.", ""]
+    by_generator: dict[str, list[Group]] = {}
+    for g in groups(rows):
+        by_generator.setdefault(g.generator, []).append(g)
+    for generator, gs in by_generator.items():
+        lines += [f"## {generator}", "", "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+        lines += ["| " + " | ".join(table_row(g)) + " |" for g in gs]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def console_lines(rows: Sequence[Row]) -> list[str]:
+    """Short per-group lines for the console: success and collision-free runs with intervals, closest approach."""
+    out = []
+    for g in groups(rows):
+        sep = _stat(g.values("min_separation_m"), "min")
+        out.append(
+            f"  {g.generator} N = {g.n_agents} {g.method}: success {_rate(g.count('success'), len(g.rows))}, "
+            f"no collision {_rate(g.measured - g.count('collision'), g.measured)}, min separation {_f(sep, '.3f')} m"
+        )
+    return out
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+
+def _methods(rows: Sequence[Row]) -> list[str]:
+    return list(dict.fromkeys(str(r["method"]) for r in rows))
+
+
+def _generators(rows: Sequence[Row]) -> list[str]:
+    return list(dict.fromkeys(str(r["generator"]) for r in rows))
+
+
+def _axes_grid(n: int, width: float = 5.0, height: float = 3.4) -> tuple[Any, list[Any]]:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, n, figsize=(width * n, height), squeeze=False)
+    return fig, list(axes[0])
+
+
+def _x_offsets(n_methods: int, spread: float) -> list[float]:
+    if n_methods == 1:
+        return [0.0]
+    return list(np.linspace(-spread / 2, spread / 2, n_methods))
+
+
+def _log2_x(ax: Any, sizes: Sequence[int]) -> None:
+    if len(sizes) > 1 and min(sizes) > 0 and max(sizes) / min(sizes) >= 4:
+        ax.set_xscale("log", base=2)
+    ax.set_xticks(list(sizes))
+    ax.set_xticklabels([str(n) for n in sizes])
+    ax.minorticks_off()
+
+
+def _legend(fig: Any, axes: list[Any]) -> None:
+    handles, labels = axes[0].get_legend_handles_labels()
+    if labels:
+        fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 4), bbox_to_anchor=(0.5, 0.0))
+        rows = math.ceil(len(labels) / 4)
+        fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 1))
+    else:
+        fig.tight_layout()
+
+
+def success_figure(rows: Sequence[Row]) -> Any:
+    """Success rate (runs) against N per method, with Wilson 95 % intervals; one panel per generator."""
+    gens, methods = _generators(rows), _methods(rows)
+    fig, axes = _axes_grid(len(gens))
+    all_groups = groups(rows)
+    for ax, gen in zip(axes, gens, strict=True):
+        sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
+        log = len(sizes) > 1 and max(sizes) / min(sizes) >= 4
+        for m, (method, dx) in enumerate(zip(methods, _x_offsets(len(methods), 0.25 if log else 0.3), strict=True)):
+            gs = [g for g in all_groups if g.generator == gen and g.method == method]
+            if not gs:
+                continue
+            n_runs = [len(g.rows) for g in gs]
+            k = [g.count("success") for g in gs]
+            p = np.array([ki / ni for ki, ni in zip(k, n_runs, strict=True)])
+            ci = np.array([wilson(ki, ni) for ki, ni in zip(k, n_runs, strict=True)])
+            x = np.array([g.n_agents for g in gs], dtype=float)
+            x = x * 2.0**dx if log else x + dx
+            ax.errorbar(x, p, yerr=[p - ci[:, 0], ci[:, 1] - p], marker="o", ms=4, capsize=3, lw=1.2, label=method, color=f"C{m % 10}")
+        _log2_x(ax, sizes)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("team size N")
+        ax.set_ylabel("success rate (runs)")
+        ax.set_title(f"{gen}: success, Wilson 95 % CI")
+    _legend(fig, axes)
+    return fig
+
+
+def separation_figure(rows: Sequence[Row]) -> Any:
+    """Minimum surface separation per run: a box per (N, method), contact (0 m) marked; one panel per generator."""
+    gens, methods = _generators(rows), _methods(rows)
+    fig, axes = _axes_grid(len(gens), width=max(5.0, 0.35 * len(methods) * 3 + 2))
+    all_groups = groups(rows)
+    width = 0.8 / len(methods)
+    for ax, gen in zip(axes, gens, strict=True):
+        sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
+        for m, method in enumerate(methods):
+            data, pos = [], []
+            for i, n in enumerate(sizes):
+                g = next((g for g in all_groups if g.generator == gen and g.method == method and g.n_agents == n), None)
+                if g is not None and g.values("min_separation_m").size:
+                    data.append(g.values("min_separation_m"))
+                    pos.append(i + (m - (len(methods) - 1) / 2) * width)
+            if not data:
+                continue
+            color = f"C{m % 10}"
+            ax.boxplot(
+                data,
+                positions=pos,
+                widths=width * 0.85,
+                patch_artist=True,
+                showfliers=True,
+                boxprops={"facecolor": color, "alpha": 0.45, "edgecolor": color},
+                medianprops={"color": "black"},
+                whiskerprops={"color": color},
+                capprops={"color": color},
+                flierprops={"marker": ".", "markersize": 3, "markeredgecolor": color},
+            )
+            ax.plot([], [], color=color, lw=6, alpha=0.45, label=method)
+        ax.axhline(0.0, color="crimson", lw=0.8, ls="--")
+        ax.set_xticks(range(len(sizes)))
+        ax.set_xticklabels([str(n) for n in sizes])
+        ax.set_xlim(-0.6, len(sizes) - 0.4)
+        ax.set_xlabel("team size N")
+        ax.set_ylabel("minimum surface separation (m)")
+        ax.set_title(f"{gen}: closest approach per run (below 0: contact)")
+    _legend(fig, axes)
+    return fig
+
+
+def makespan_figure(rows: Sequence[Row]) -> Any:
+    """Time to goal: median makespan (runs where every robot arrived) against N per method, interquartile bars."""
+    gens, methods = _generators(rows), _methods(rows)
+    fig, axes = _axes_grid(len(gens))
+    all_groups = groups(rows)
+    for ax, gen in zip(axes, gens, strict=True):
+        sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
+        log = len(sizes) > 1 and max(sizes) / min(sizes) >= 4
+        for m, (method, dx) in enumerate(zip(methods, _x_offsets(len(methods), 0.25 if log else 0.3), strict=True)):
+            xs, med, lo, hi = [], [], [], []
+            for g in (g for g in all_groups if g.generator == gen and g.method == method):
+                v = g.values("makespan_s")
+                if v.size:
+                    q1, q2, q3 = np.percentile(v, [25, 50, 75])
+                    xs.append(g.n_agents * 2.0**dx if log else g.n_agents + dx)
+                    med.append(q2)
+                    lo.append(q2 - q1)
+                    hi.append(q3 - q2)
+            if xs:
+                ax.errorbar(xs, med, yerr=[lo, hi], marker="o", ms=4, capsize=3, lw=1.2, label=method, color=f"C{m % 10}")
+        _log2_x(ax, sizes)
+        ax.set_xlabel("team size N")
+        ax.set_ylabel("makespan (s)")
+        ax.set_title(f"{gen}: time to goal (runs where all arrived)")
+    _legend(fig, axes)
+    return fig
+
+
+def write_report(folder: Path, rows: Sequence[Row], *, title: str = "study") -> list[Path]:
+    """Write ``report.md`` and the figures (:data:`FIGURES`, when there are rows) into ``folder``; return the paths."""
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "report.md"
+    atomic_write_text(path, markdown(rows, title) + "\n")
+    written = [path]
+    if not rows:
+        return written
+    with plt.rc_context(_STYLE):  # type: ignore[arg-type]
+        for name, draw in zip(FIGURES, (success_figure, separation_figure, makespan_figure), strict=True):
+            fig = draw(rows)
+            tmp = folder / f".{name}.tmp.png"
+            fig.savefig(tmp)
+            plt.close(fig)
+            tmp.replace(folder / name)
+            written.append(folder / name)
+    return written
+
+
+def redraw(folder: Path) -> list[Path]:
+    """Rewrite the report of a study folder from its ``rows.parquet`` / ``rows.csv``."""
+    from .study import STUDY_RECORD, read_tables
+
+    rows = read_tables(folder)
+    try:
+        title = str(json.loads((folder / STUDY_RECORD).read_text(encoding="utf-8"))["study"]["name"])
+    except (OSError, ValueError, KeyError, TypeError):
+        title = folder.name
+    return write_report(folder, rows, title=title)

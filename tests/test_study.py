@@ -1,0 +1,397 @@
+"""Studies: grid expansion and seeds, resume after SIGKILL, identical rows on every executor, bad inputs, failed runs as rows."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sdreapf.experiments import study as st
+from sdreapf.experiments import study_metrics as sm
+from sdreapf.experiments import study_report as sr
+
+from .helpers import run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "studies" / "smoke.toml"
+
+
+def write_study(folder: Path, body: str, name: str = "study.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body), encoding="utf-8")
+    return path
+
+
+TINY = """
+    name = "tiny"
+    [seeds]
+    count = 2
+    root = 7
+    [overrides]
+    "simulation.t_final_s" = {t}
+    [[scenarios]]
+    base = "random-encounters"
+    agents = [2, 3]
+    [methods.sdre]
+    [methods.velocity]
+    "avoidance.velocity_gain_s_per_m" = 0.5
+"""
+
+
+def tiny(folder: Path, t_final_s: float = 0.1, seeds: int = 2) -> Path:
+    return write_study(folder, TINY.format(t=t_final_s).replace("count = 2", f"count = {seeds}"))
+
+
+def without_timing(rows):
+    return [{k: v for k, v in r.items() if k not in sm.TIMING_COLUMNS} for r in rows]
+
+
+def row_files(out: Path) -> dict[str, str]:
+    return {p.stem: p.read_text(encoding="utf-8") for p in sorted((out / "runs").glob("*.json"))}
+
+
+# --- grid and seeds ------------------------------------------------------------------------------
+
+
+def test_the_grid_expands_scenario_by_size_by_method_by_seed_with_paired_seeds(tmp_path):
+    study = st.load_study(tiny(tmp_path))
+    specs = st.plan_study(study, tmp_path)
+    labels = [(s.labels["N"], s.labels["method"], s.labels["seed"]) for s in specs]
+    assert labels == [(n, m, s) for n in (2, 3) for m in ("sdre", "velocity") for s in (0, 1)]
+    for spec in specs:
+        sequence = np.random.SeedSequence([7, spec.labels["seed"]])
+        assert spec.labels["generator_seed"] == int(sequence.generate_state(1, np.uint64)[0]) & (2**63 - 1)
+        assert spec.document["generated"]["seed"] == spec.labels["generator_seed"]
+        assert json.loads(spec.labels["seed_entropy"]) == [7, spec.labels["seed"]] and spec.labels["seed_spawn_key"] == "[]"
+        assert len(spec.document["agents"]) == spec.labels["N"]
+    # a seed index is the same draw for every method (paired), and another root is another draw
+    assert len({s.labels["generator_seed"] for s in specs}) == 2
+    assert len({s.run_id for s in specs}) == len(specs)
+    assert [s.run_id for s in st.plan_study(study, tmp_path)] == [s.run_id for s in specs]
+    other = st.plan_study(study.model_copy(update={"seeds": st.SeedSection(count=2, root=8)}), tmp_path)
+    assert not {s.run_id for s in other} & {s.run_id for s in specs}
+    # the method's override reached the document, the study's too
+    assert {s.document["avoidance"]["velocity_gain_s_per_m"] for s in specs if s.labels["method"] == "velocity"} == {0.5}
+    assert {s.document["simulation"]["t_final_s"] for s in specs} == {0.1}
+
+
+def test_the_shipped_study_files_plan(tmp_path):
+    for path in sorted((ROOT / "studies").glob("*.toml")):
+        study = st.load_study(path)
+        assert study.methods and study.seeds.count >= 1, path
+    smoke = st.plan_study(st.load_study(SMOKE), SMOKE.parent)
+    assert len(smoke) == 8
+
+
+# --- executors -----------------------------------------------------------------------------------
+
+
+def test_rows_are_identical_in_process_on_a_pool_and_on_a_dask_local_cluster(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    path = tiny(tmp_path)
+    tables = {}
+    for name, options in (("serial", ["--jobs", "1"]), ("pool", ["--jobs", "2"]), ("dask", ["--dask-local", "--jobs", "2"])):
+        out = tmp_path / name
+        code, stdout, err = run_cli(["study", str(path), "--out", str(out), *options], capsys)
+        assert code == 0, err
+        assert "8/8 runs have a row" in stdout
+        tables[name] = st.read_tables(out)
+        assert len(tables[name]) == 8
+    assert without_timing(tables["serial"]) == without_timing(tables["pool"]) == without_timing(tables["dask"])
+    assert all(r["status"] == "completed" and r["compute_us_per_agent_step"] > 0 for r in tables["serial"])
+    # the CSV reads back as the Parquet file does
+    (tmp_path / "pool" / "rows.parquet").unlink()
+    assert without_timing(st.read_tables(tmp_path / "pool")) == without_timing(tables["serial"])
+
+
+# --- kills and interrupts ------------------------------------------------------------------------
+
+
+def _start(path: Path, out: Path, *options: str) -> subprocess.Popen[str]:
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.Popen(
+        [sys.executable, "-m", "sdreapf", "study", str(path), "--out", str(out), *options],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_rows(out: Path, proc: subprocess.Popen[str], at_least: int, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if len(list((out / "runs").glob("*.json"))) >= at_least:
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"the study ended before {at_least} rows: {proc.communicate()}")
+        time.sleep(0.05)
+    proc.kill()
+    pytest.fail(f"no {at_least} rows within {timeout_s} s")
+
+
+def _workers(pid: int) -> list[int]:
+    """The pool workers of a client: its children running the same command line."""
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+        own = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return []
+    out = []
+    for child in children:
+        try:
+            if Path(f"/proc/{child}/cmdline").read_bytes() == own:
+                out.append(int(child))
+        except OSError:
+            pass
+    return out
+
+
+def _gone(pids: list[int], timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        alive = []
+        for pid in pids:
+            try:
+                state = Path(f"/proc/{pid}/stat").read_text().split()[2]
+            except OSError:
+                continue
+            if state != "Z":
+                alive.append(pid)
+        if not alive:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _check_complete(out: Path, planned: int) -> list[dict]:
+    rows = st.read_tables(out)
+    ids = [r["run_id"] for r in rows]
+    assert len(ids) == planned == len(set(ids)) == len(row_files(out))
+    return rows
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+def test_sigkill_of_a_worker_then_of_the_client_then_resume_gives_every_row_once(tmp_path, capsys):
+    path, out = tiny(tmp_path, t_final_s=0.2, seeds=4), tmp_path / "out"
+    proc = _start(path, out, "--jobs", "2")
+    _wait_for_rows(out, proc, 2)
+    workers = _workers(proc.pid)
+    assert len(workers) == 2
+    os.kill(workers[0], signal.SIGKILL)  # the pool is restarted, the lost runs resubmitted
+    _wait_for_rows(out, proc, 5)
+    workers = _workers(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=60)
+    assert "a worker process died; restarting the pool (1/3)" in stderr
+    assert _gone(workers), "pool workers outlived their client"
+    before = row_files(out)
+    assert 5 <= len(before) < 16
+    code, stdout, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "2"], capsys)
+    assert code == 0, err
+    assert f"kept {len(before)} row(s) of 16" in err
+    _check_complete(out, 16)
+    after = row_files(out)
+    assert {k: after[k] for k in before} == before  # a finished run is never run again
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+def test_sigint_ends_the_study_keeping_finished_rows_and_the_resume_completes(tmp_path, capsys):
+    path, out = tiny(tmp_path, t_final_s=0.2, seeds=4), tmp_path / "out"
+    proc = _start(path, out, "--jobs", "2")
+    _wait_for_rows(out, proc, 2)
+    workers = _workers(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert _gone(workers)
+    kept = row_files(out)
+    assert "run(s) without a row (interrupted)" in stdout
+    assert len(st.read_tables(out)) == len(kept) >= 2  # the tables hold what finished
+    code, _, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "1"], capsys)
+    assert code == 0, err
+    _check_complete(out, 16)
+
+
+# --- failures are rows ---------------------------------------------------------------------------
+
+
+def test_a_failed_run_and_a_raising_worker_are_rows_with_their_status(tmp_path, capsys, monkeypatch):
+    path = write_study(
+        tmp_path,
+        """
+        name = "failing"
+        [seeds]
+        count = 1
+        [overrides]
+        "simulation.t_final_s" = 0.05
+        [[scenarios]]
+        base = "random-encounters"
+        agents = [2, 3]
+        [methods.sdre]
+        [methods.impossible]
+        "solver.residual_tol" = 1e-300
+        """,
+    )
+    real = sm.measured_row
+
+    def raising(result, **kwargs):
+        if len(result.agents) == 3:
+            raise RuntimeError("metrics exploded")
+        return real(result, **kwargs)
+
+    monkeypatch.setattr(sm, "measured_row", raising)
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "1"], capsys)
+    assert code == 0, err  # a failed run is a result
+    rows = {(r["N"], r["method"]): r for r in st.read_tables(out)}
+    assert len(rows) == 4
+    assert rows[2, "sdre"]["status"] == "completed"
+    failed = rows[2, "impossible"]
+    assert failed["status"] == "riccati_failure" and failed["success"] is False and failed["samples"] == 0
+    for method in ("sdre", "impossible"):
+        error = rows[3, method]
+        assert error["status"] == "error" and error["message"] == "RuntimeError: metrics exploded" and error["collision"] is None
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "riccati_failure 1" in report and "error 1" in report
+
+
+def test_without_avoidance_the_swap_collides_and_the_row_measures_it(tmp_path):
+    path = write_study(
+        tmp_path,
+        """
+        name = "crash"
+        [seeds]
+        count = 1
+        [[scenarios]]
+        base = "circle-swap"
+        agents = [2]
+        overrides = { "simulation.t_final_s" = 2.5 }
+        [methods.no-avoidance]
+        "avoidance.gain" = 0.0
+        """,
+    )
+    (spec,) = st.plan_study(st.load_study(path), tmp_path)
+    row = st.run_one(spec)
+    assert row["status"] == "completed" and row["collision"] is True and row["contacts"] == 1
+    assert row["safe_rate"] == 0.0 and row["success"] is False and row["time_below_safety_s"] > 0
+    radius = 0.325  # the hexarotor's protective sphere
+    assert row["min_separation_m"] < 0
+    assert row["penetration"] == pytest.approx(-row["min_separation_m"] / (2 * radius), rel=1e-12)
+    assert row["min_centre_distance_m"] == pytest.approx(row["min_separation_m"] + 2 * radius, abs=1e-9)
+    assert row["path_length_ratio"] == pytest.approx(1.0, abs=0.05)  # straight through each other
+    assert row["deadlock"] is False
+
+
+def test_deadlock_needs_every_robot_still_for_the_hold_while_one_is_away():
+    dt = 0.01
+    t = np.arange(0, 1.0 + dt / 2, dt)
+    still = [np.zeros((t.size, 3)), np.ones((t.size, 3))]
+    far = [np.full(t.size, 1.0), np.full(t.size, 0.0)]
+    assert sm._deadlock_time(t, still, far, [0.05, 0.05], dt) == pytest.approx(dt)
+    assert sm._deadlock_time(t, still, [np.zeros(t.size)] * 2, [0.05, 0.05], dt) is None  # all at their goals
+    moving = [np.outer(t, [1e-2, 0, 0]), still[1]]  # 1 cm/s > 1 mm/s
+    assert sm._deadlock_time(t, moving, far, [0.05, 0.05], dt) is None
+    short = t[: int(sm.DEADLOCK_HOLD_S / dt)]  # stuck, but for less than the hold
+    assert sm._deadlock_time(short, [p[: short.size] for p in still], [e[: short.size] for e in far], [0.05, 0.05], dt) is None
+
+
+# --- bad inputs ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("case", "body", "expect"),
+    [
+        pytest.param(
+            "unknown method kind",
+            TINY.replace("[methods.velocity]", '[methods.bogus]\n    "controller.kind" = "telepathy"\n    [methods.velocity]'),
+            "method bogus",
+            id="unknown method kind",
+        ),
+        pytest.param(
+            "a typo in an override",
+            TINY.replace('"avoidance.velocity_gain_s_per_m"', '"avoidance.velocity_gain_s_per_mm"'),
+            "velocity_gain_s_per_mm",
+            id="a typo in an override",
+        ),
+        pytest.param("empty grid", TINY.replace("count = 2", "count = 0"), "empty grid", id="empty grid"),
+        pytest.param("no methods", TINY.split("[methods.sdre]")[0] + "[methods]\n", "methods", id="no methods"),
+        pytest.param("negative seed count", TINY.replace("count = 2", "count = -3"), "seeds.count", id="negative seed count"),
+        pytest.param("unknown study key", TINY.replace("[seeds]", "colour = 1\n[seeds]"), "colour", id="unknown study key"),
+        pytest.param("identical methods", TINY + '[methods.same]\n"avoidance.velocity_gain_s_per_m" = 0.5\n', "same runs", id="identical methods"),
+        pytest.param("unknown scenario", TINY.replace('"random-encounters"', '"no-such-scenario"'), "no-such-scenario", id="unknown scenario"),
+        pytest.param("team size without a generator", TINY.replace('"random-encounters"', '"paper-uav"'), "no [generator]", id="team size without a generator"),
+    ],
+)
+def test_bad_study_files_give_one_line_and_exit_2_creating_nothing(tmp_path, capsys, case, body, expect):
+    path = write_study(tmp_path, body.format(t=0.1))
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "1"], capsys)
+    assert code == 2, (case, stdout, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and expect in lines[0], (case, err)
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_gives_one_line_and_exit_2(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    out = tmp_path / "out"
+    started = time.monotonic()
+    code, _, err = run_cli(["study", str(tiny(tmp_path)), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "--scheduler" in err and "cannot connect" in err
+    assert time.monotonic() - started < 20
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "options",
+    [["--jobs", "0"], ["--dask-local", "--scheduler", "tcp://127.0.0.1:9"], ["--scheduler", "tcp://127.0.0.1:9", "--jobs", "2"]],
+)
+def test_bad_executor_options_exit_2(tmp_path, capsys, options):
+    code, _, err = run_cli(["study", str(tiny(tmp_path)), "--out", str(tmp_path / "out"), *options], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+# --- report --------------------------------------------------------------------------------------
+
+
+def test_wilson_intervals_match_the_reference_values():
+    lo, hi = sr.wilson(0, 16)
+    assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(0.194, abs=5e-4)
+    lo, hi = sr.wilson(100, 100)
+    assert lo == pytest.approx(0.963, abs=5e-4) and hi == pytest.approx(1.0)
+
+
+def test_a_rerun_keeps_every_row_the_report_redraws_from_the_rows_and_keep_runs_saves_run_folders(tmp_path, capsys):
+    from sdreapf.experiments.results import load_results
+
+    path, out = tiny(tmp_path), tmp_path / "out"
+    assert run_cli(["study", str(path), "--out", str(out), "--jobs", "1", "--keep-runs"], capsys)[0] == 0
+    before = row_files(out)
+    code, stdout, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "1"], capsys)
+    assert code == 0 and "8 kept from before" in stdout and "kept 8 row(s) of 8, running 0" in err
+    assert row_files(out) == before
+    report = (out / "report.md").read_text(encoding="utf-8")
+    for name in sr.FIGURES:
+        (out / name).unlink()
+    (out / "report.md").unlink()
+    (out / "rows.parquet").unlink()
+    code, stdout, err = run_cli(["study", "--report", str(out)], capsys)
+    assert code == 0, err
+    assert (out / "report.md").read_text(encoding="utf-8") == report
+    assert all((out / name).stat().st_size > 0 for name in sr.FIGURES)
+    assert "| 3 | velocity | 2 |" in report
+    row = st.read_tables(out)[0]
+    run = load_results(out / "kept" / row["run_id"])
+    assert run.run_summary.min_distance_m == pytest.approx(row["min_separation_m"])
+    code, _, err = run_cli(["study", "--report", str(tmp_path)], capsys)
+    assert code == 2 and "rows.csv" in err
