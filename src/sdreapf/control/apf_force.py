@@ -29,7 +29,7 @@ this force has a component along :math:`n`: it pushes sideways as soon as the en
 exactly head-on. Every robot reacts to every other one (no responsibility rule).
 
 Defaults (:class:`APFForceParams`): :math:`k_{rep}` = 1 m^4/s^2 (``gain_m4_s2``: 4 m/s^2 at 0.5 m,
-13 m/s^2 at 0.3 m before the cap), :math:`d_0` = 1 m (``d0_m``, the SDRE law's ``d_ref_m`` in the
+26 m/s^2 at 0.3 m before the cap), :math:`d_0` = 1 m (``d0_m``, the SDRE law's ``d_ref_m`` in the
 circle swap), :math:`d_{floor}` = 0.02 m (``d_floor_m``: contact and overlap give the force of
 2 cm instead of infinity), :math:`a_{max}` = 50 m/s^2 (``max_accel_m_s2``, the cap near contact:
 above the nominal SDRE's own peak demand in the circle swap, about 35 m/s^2 (42 N on 1.2 kg,
