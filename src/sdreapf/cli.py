@@ -18,7 +18,6 @@ from types import FrameType
 from typing import TYPE_CHECKING, Annotated, Protocol, cast
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from .commands import register as _register_commands
 from .commands.common import (
@@ -36,6 +35,9 @@ from .errors import SdreapfError
 
 if TYPE_CHECKING:
     from .experiments.summary import RunSummary
+
+# Heavy parts (SciPy, numba, matplotlib, the pydantic schema, rich's progress bars) are imported
+# inside the commands that need them: `sdreapf list` and `--help` load none of them.
 
 app = typer.Typer(
     add_completion=False,
@@ -85,7 +87,7 @@ def _main_options(
 @app.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with sdreapf."""
-    from .config.scenario import builtin_scenarios
+    from .config.catalog import builtin_scenarios
 
     for name, description in builtin_scenarios().items():
         out_console.print(f"{name:32s} {description}", markup=False)
@@ -111,6 +113,8 @@ def run(
     numerical, control or Riccati failure; its results are written), 2 bad input (also: OUT holds
     files of something else, without --overwrite), 130 interrupted.
     """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
     from .config.scenario import load_scenario
     from .experiments.results import check_folder
     from .experiments.runner import COMPILE_NOTICE, run_scenario
@@ -216,6 +220,8 @@ def sweep(
     failed (diverged, numerical, control or Riccati failure), 2 bad input (also: OUT holds a sweep of another
     grid, without --overwrite), 130 interrupted (run again to resume).
     """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     from .experiments.sweep import parse_grid, run_sweep
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -349,9 +355,13 @@ def main(argv: list[str] | None = None) -> None:
     # never shadows an installed package.
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.append(os.getcwd())
+    args = sys.argv[1:] if argv is None else argv
+    if args == ["list"]:  # no options to parse: typer's parameter machinery alone would load pydantic
+        list_scenarios()
+        sys.exit(0)
     command = typer.main.get_command(app)
     try:
-        code = command.main(args=argv, prog_name="sdreapf", standalone_mode=False)
+        code = command.main(args=args, prog_name="sdreapf", standalone_mode=False)
     except _USAGE_ERRORS as err:
         text = cast(_UsageError, err).format_message()  # every type in _USAGE_ERRORS has it
         bare_help = type(err).__name__ == "NoArgsIsHelpError"

@@ -24,6 +24,13 @@ carries the avoidance term for robot j (i *yields* to j). Robot i's term then me
 Closeness has hysteresis too: a pair becomes close when :math:`d_{ij} < r` (``range_m``, default
 inf: every pair is always close) and stops being close when :math:`d_{ij} \ge r + h`.
 
+Range: :attr:`ResponsibilityRule.range_m` is the avoidance distance beyond which a rule never
+sets :math:`Y_{ij}` (``priority`` and ``farther-yields``: :math:`r + h`, where a held close pair
+stops being close; ``static``: inf when some robot is responsible, 0 when none is). Since a
+robot's avoidance term measures only the robots it yields to, the scene needs to measure only
+the pairs within that range (culling, :mod:`.scene`); :meth:`ResponsibilityRule.assign_pairs`
+is the same rule on the measured pairs, :math:`O(P)` instead of :math:`O(N^2)`.
+
 Three or more robots close at once: rules decide pair by pair and :math:`Y` is antisymmetric.
 ``priority`` and (outside the hysteresis band) ``farther-yields`` order the robots strictly, so in a
 cluster of k robots the highest-standing one yields to nobody, the next to one, ..., the lowest to
@@ -56,12 +63,28 @@ class ResponsibilityRule(abc.ABC):
     fixed: bool = False
     """True when the assignment never changes during a run (the loop then records it once)."""
 
+    supports_pairs: bool = False
+    """True when :meth:`assign_pairs` is implemented (the scene may then cull far pairs)."""
+
+    @property
+    def range_m(self) -> float:
+        """Avoidance distance (m) at and beyond which this rule never sets ``Y_ij`` (inf: no such bound)."""
+        return math.inf
+
     def reset(self, n_agents: int) -> None:  # noqa: B027 - stateless rules need no reset
         """Forget what was assigned before (a run starts)."""
 
     @abc.abstractmethod
     def assign(self, scene: Scene) -> None:
         """Fill ``scene.yields`` (N, N) in place from the scene's measurements."""
+
+    def assign_pairs(self, scene: Scene) -> None:
+        """The same as :meth:`assign` from the measured pairs only (``scene.pair_i``, ``pair_j``, ``pair_avoidance``).
+
+        Entries of ``scene.yields`` outside the measured pairs must end False; the scene guarantees
+        that every pair within :attr:`range_m` is measured.
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no pairwise form")
 
 
 class StaticRule(ResponsibilityRule):
@@ -75,36 +98,79 @@ class StaticRule(ResponsibilityRule):
         for i in responsible:
             self.matrix[i, :] = True
         np.fill_diagonal(self.matrix, False)
+        self.supports_pairs = not self.matrix.any()  # a responsible robot measures every other one: no range
+
+    @property
+    def range_m(self) -> float:
+        """Infinite when some robot is responsible (it yields to every other one, at any distance), else 0."""
+        return math.inf if self.matrix.any() else 0.0
 
     def assign(self, scene: Scene) -> None:
         """Copy the fixed assignment."""
         np.copyto(scene.yields, self.matrix)
 
+    def assign_pairs(self, scene: Scene) -> None:
+        """Nobody is responsible (the only case with a range): nothing to assign."""
+        if self.matrix.any():
+            raise NotImplementedError("a static rule with responsible robots has no range")
+
 
 class _CloseRule(ResponsibilityRule):
     """A pairwise rule applied to close pairs, with hysteresis on closeness."""
+
+    supports_pairs = True
 
     def __init__(self, range_m: float, hysteresis_m: float) -> None:
         if not (range_m > 0):
             raise InputError("responsibility.range_m", range_m, "must be > 0 (m; inf: every pair)")
         if not (math.isfinite(hysteresis_m) and hysteresis_m >= 0):
             raise InputError("responsibility.hysteresis_m", hysteresis_m, "must be a finite number >= 0 (m)")
-        self.range_m = range_m
+        self.close_range_m = range_m
         self.hysteresis_m = hysteresis_m
         self._close: np.ndarray | None = None
+        self._close_i = self._close_j = np.zeros(0, dtype=np.intp)  # the close pairs (i < j) of the last pairwise sample
+        self._set_i = self._set_j = np.zeros(0, dtype=np.intp)  # the entries of Y set True by the last pairwise sample
+
+    @property
+    def range_m(self) -> float:
+        """The close range plus the hysteresis (m): a pair this far apart is not close, whatever it was."""
+        return self.close_range_m + self.hysteresis_m
 
     def reset(self, n_agents: int) -> None:
         """No pair is close before the first sample."""
         self._close = np.zeros((n_agents, n_agents), dtype=bool)
+        self._close_i = self._close_j = self._set_i = self._set_j = np.zeros(0, dtype=np.intp)
 
     def _update_close(self, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         """Return (close now, close at the previous sample)."""
         was = self._close if self._close is not None else np.zeros_like(scene.yields)
         d = scene.avoidance
-        close = np.where(was, d < self.range_m + self.hysteresis_m, d < self.range_m)
+        close = np.where(was, d < self.close_range_m + self.hysteresis_m, d < self.close_range_m)
         np.fill_diagonal(close, False)
         self._close = close
         return close, was
+
+    def _update_close_pairs(self, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+        """Pairwise :meth:`_update_close`: (close now, close before) per measured pair; only [i, j], i < j, is kept."""
+        if self._close is None:
+            self.reset(scene.n_agents)
+        matrix: np.ndarray = self._close  # type: ignore[assignment]  # set by reset
+        i, j, d = scene.pair_i, scene.pair_j, scene.pair_avoidance
+        was = matrix[i, j]
+        close = np.where(was, d < self.close_range_m + self.hysteresis_m, d < self.close_range_m)
+        matrix[self._close_i, self._close_j] = False  # pairs not measured now are beyond r + h: not close
+        self._close_i, self._close_j = i[close], j[close]
+        matrix[self._close_i, self._close_j] = True
+        return close, was
+
+    def _set_pairs(self, scene: Scene, ij: np.ndarray, ji: np.ndarray) -> None:
+        """Write Y for the measured pairs: i yields to j where ``ij``, j to i where ``ji``; clear the last sample's."""
+        Y = scene.yields
+        Y[self._set_i, self._set_j] = False
+        i, j = scene.pair_i, scene.pair_j
+        self._set_i = np.concatenate((i[ij], j[ji]))
+        self._set_j = np.concatenate((j[ij], i[ji]))
+        Y[self._set_i, self._set_j] = True
 
 
 class PriorityRule(_CloseRule):
@@ -121,6 +187,12 @@ class PriorityRule(_CloseRule):
         """Y = close and lower rank."""
         close, _ = self._update_close(scene)
         np.logical_and(close, self._lower, out=scene.yields)
+
+    def assign_pairs(self, scene: Scene) -> None:
+        """Y = close and lower rank, on the measured pairs."""
+        close, _ = self._update_close_pairs(scene)
+        i, j = scene.pair_i, scene.pair_j
+        self._set_pairs(scene, close & self._lower[i, j], close & self._lower[j, i])
 
 
 class FartherYieldsRule(_CloseRule):
@@ -141,6 +213,19 @@ class FartherYieldsRule(_CloseRule):
         fresh = (G > 0) | ((G == 0) & self._later)
         held = np.where(G > self.hysteresis_m, True, np.where(G < -self.hysteresis_m, False, scene.yields))
         np.logical_and(close, np.where(was, held, fresh), out=scene.yields)
+
+    def assign_pairs(self, scene: Scene) -> None:
+        """The same decisions on the measured pairs (i < j: "i later than j" never holds, "j later" always)."""
+        close, was = self._update_close_pairs(scene)
+        i, j = scene.pair_i, scene.pair_j
+        g = np.linalg.norm(scene.points - scene.goal_points, axis=1)
+        G = g[i] - g[j]  # G_ji = -G exactly (IEEE subtraction is antisymmetric)
+        h = self.hysteresis_m
+        Y = scene.yields
+        held_ij = np.where(G > h, True, np.where(G < -h, False, Y[i, j]))
+        held_ji = np.where(-G > h, True, np.where(-G < -h, False, Y[j, i]))
+        fresh_ij, fresh_ji = G > 0, G <= 0
+        self._set_pairs(scene, close & np.where(was, held_ij, fresh_ij), close & np.where(was, held_ji, fresh_ji))
 
 
 def make_rule(

@@ -1,16 +1,30 @@
-"""The team loop: N robots, each with its own plant and controller, sampled at dt.
+r"""The team loop: N robots, each with its own plant and controller, sampled at dt.
 
 At sample k (time t_k = k dt) the loop
 
 1. **measures** the scene (:class:`~sdreapf.avoidance.scene.Scene`): every robot's reference point,
    shapes, robot-robot and robot-obstacle distances, closing speeds, and who yields to whom;
 2. **controls**: each controller computes u_k from its own state and the scene;
-3. **records** the sample (states, inputs, channels, distances, responsibility);
+3. **records** the sample (states, inputs, channels, distances, responsibility; at the rate and in
+   the form :class:`~.trajectory.Recording` says);
 4. **terminates** if a predicate of :mod:`.termination` fires (divergence, a collision when asked
    to stop, a numerical failure);
 5. **advances** each plant over [t_k, t_k + dt] with u_k held.
 
 Whatever ends the run, the samples computed so far are returned with a status and a message.
+
+Culling (``cull``): when every controller says how far it looks (the SDRE regulator reads only
+the nearest robot it yields to, so the rule's range; another controller by an
+``interaction_range_m`` attribute, m of avoidance distance) and the responsibility rule has a
+finite range (:attr:`~sdreapf.avoidance.responsibility.ResponsibilityRule.range_m`), the scene
+measures only the pairs within the largest of these ranges (and every pair that can collide):
+:math:`O(N)` pairs per sample instead of :math:`N^2`, the same trajectories (see
+:mod:`sdreapf.avoidance.scene`). The APF law itself has no range: the switched law is
+:math:`(d/d_{ref})^p \ge 1` beyond :math:`d_{ref}` and the unswitched one positive everywhere,
+but a robot's term only measures robots it yields to. By default (``cull=None``) a run culls
+when it can and does not record every pair's series (teams above
+:data:`~.trajectory.PAIR_SERIES_MAX_AGENTS`); ``cull=True`` culls whenever it can (the
+pair series are then computed for the record alone), ``cull=False`` never.
 The loop knows nothing of Riccati equations: a controller that cannot produce an input raises
 :class:`~sdreapf.errors.ControlFailure`.
 """
@@ -19,22 +33,23 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from ..avoidance.responsibility import StaticRule
-from ..avoidance.scene import SceneBuilder
+from ..avoidance.responsibility import ResponsibilityRule, StaticRule
+from ..avoidance.scene import Scene, SceneBuilder, pair_centre
 from ..control.base import ControlOutput
-from ..control.sdre import SAMPLING_RATIO_LIMIT
+from ..control.sdre import SAMPLING_RATIO_LIMIT, SDREController
 from ..errors import ControlFailure, InputError, RiccatiError
 from ..models.base import OutputMap
 from ..riccati.core import single_blas_thread
 from . import termination as term
 from .config import MAX_STEPS, Agent, SimulationConfig, World, check_agents
 from .integrators import period_stepper
-from .trajectory import AgentTrace, Recorder, RiccatiStats, RunStatus, SimulationResult
+from .trajectory import AgentTrace, ClosestApproach, Recorder, Recording, RiccatiStats, RunStatus, SimulationResult, recorded_samples
 
 __all__ = [
     "MAX_STEPS",
@@ -43,12 +58,14 @@ __all__ = [
     "AgentTrace",
     "OutputMap",
     "ProgressCallback",
+    "Recording",
     "RiccatiStats",
     "RunStatus",
     "SimulationConfig",
     "SimulationResult",
     "World",
     "check_world",
+    "cull_range",
     "simulate",
 ]
 
@@ -91,10 +108,44 @@ def check_world(agents: Sequence[Agent], world: World) -> None:
                 raise InputError(f"{a.name}.x0", a.x0[:3].tolist(), f"starts inside obstacle {ob.name} (surface distance {d:.3g} m)")
 
 
+def cull_range(agents: Sequence[Agent], rule: ResponsibilityRule) -> float:
+    """Avoidance distance (m) beyond which no controller of the team needs a pair measured; inf: every pair.
+
+    The SDRE regulator reads ``nearest`` (the rule's range); any other controller declares its
+    range by an ``interaction_range_m`` attribute or is given every pair.
+    """
+    if not rule.supports_pairs:
+        return math.inf
+    reach = rule.range_m
+    for a in agents:
+        c = a.controller
+        if isinstance(c, SDREController):
+            continue
+        declared = getattr(c, "interaction_range_m", None)
+        if not isinstance(declared, int | float) or not declared >= 0:
+            return math.inf
+        reach = max(reach, float(declared))
+    return reach if math.isfinite(reach) else math.inf
+
+
+def _row_minima(n: int, i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per robot, the smallest d over the pairs (i, j) it is part of, and the other robot (ties: the smallest; inf, -1 for none)."""
+    best, other = np.full(n, np.inf), np.full(n, -1, dtype=np.intp)
+    if d.size:
+        src, dst, dd = np.concatenate((i, j)), np.concatenate((j, i)), np.concatenate((d, d))
+        order = np.lexsort((dst, dd, src))
+        s = src[order]
+        first = np.ones(s.size, dtype=bool)
+        first[1:] = s[1:] != s[:-1]
+        chosen = order[first]
+        best[src[chosen]], other[src[chosen]] = dd[chosen], dst[chosen]
+    return best, other
+
+
 class _Loop:
     """One run's state and its five per-sample steps; each step returns a verdict or None."""
 
-    def __init__(self, agents: Sequence[Agent], config: SimulationConfig, world: World) -> None:
+    def __init__(self, agents: Sequence[Agent], config: SimulationConfig, world: World, recording: Recording, cull: bool | None) -> None:
         dim = check_agents(agents)
         check_world(agents, world)
         n = len(agents)
@@ -103,11 +154,36 @@ class _Loop:
         self.rule = world.rule if world.rule is not None else StaticRule(range(n), n)
         self.goal_points = _goal_points(agents)
         plants, geometries = [a.plant for a in agents], [a.geometry for a in agents]
-        self.builder = SceneBuilder(self.names, plants, geometries, self.goal_points, world.obstacles, self.rule, world.distance, config.dt_s)
-        self.pairs = tuple((i, j) for i in range(n) for j in range(i + 1, n))
-        self.flat_ij = np.array([i * n + j for i, j in self.pairs], dtype=np.intp)  # pair entries of an (n, n) matrix
-        self.flat_ji = np.array([j * n + i for i, j in self.pairs], dtype=np.intp)
-        self.rec = Recorder(agents, [a.controller.channel_names for a in agents], config.n_steps + 1, dim, len(self.pairs), len(world.obstacles))
+        channel_counts = [len(a.controller.channel_names) for a in agents]
+        self.every, self.pair_series, self.record_bytes, full_bytes = recording.resolve(agents, channel_counts, config.n_steps + 1, dim, len(world.obstacles))
+        reach = math.inf if cull is False or (cull is None and self.pair_series) else cull_range(agents, self.rule)
+        self.builder = SceneBuilder(
+            self.names,
+            plants,
+            geometries,
+            self.goal_points,
+            world.obstacles,
+            self.rule,
+            world.distance,
+            config.dt_s,
+            cull_range_m=reach,
+            margin_m=config.safety_margin_m,
+        )
+        self.pairs = tuple((i, j) for i in range(n) for j in range(i + 1, n)) if self.pair_series else ()
+        self.pair_i = np.array([i for i, _ in self.pairs], dtype=np.intp)
+        self.pair_j = np.array([j for _, j in self.pairs], dtype=np.intp)
+        self.flat_ij = self.pair_i * n + self.pair_j  # pair entries of an (n, n) matrix
+        self.flat_ji = self.pair_j * n + self.pair_i
+        rows = recorded_samples(config.n_steps + 1, self.every)
+        self.rec = Recorder(agents, [a.controller.channel_names for a in agents], rows, dim, n * (n - 1) // 2, len(world.obstacles), pairs=self.pair_series)
+        # the exact closest approach over every sample, when the record does not hold it
+        self.track_closest = not (self.pair_series and self.every == 1)
+        self.closest = [math.inf, math.nan, -1, -1, math.inf, math.nan, -1, -1]
+        if self.every > 1 and recording.every is None:
+            budget = recording.budget_bytes / 1e9
+            self.notes = [f"recording every {self.every}th sample: the full-rate record would take {full_bytes / 1e9:.3g} GB, more than {budget:.3g} GB"]
+        else:
+            self.notes = []
         self.states = [a.x0.copy() for a in agents]
         c = config
         self.steppers = [period_stepper(a.plant, c.dt_s, integrator=c.integrator, substeps=c.substeps, rtol=c.ivp_rtol, atol=c.ivp_atol) for a in agents]
@@ -148,28 +224,57 @@ class _Loop:
             return RunStatus.NUMERICAL_FAILURE, f"numerical failure in the controller of {who} at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
         return None
 
-    def record(self, k: int, t_k: float) -> None:
-        rec, scene, states, rows, outputs = self.rec, self.scene, self.states, self.rows, self.outputs
-        rec.t[k] = t_k
+    def record(self, t_k: float, states: Sequence[np.ndarray]) -> None:
+        rec, scene, rows, outputs = self.rec, self.scene, self.rows, self.outputs
+        r = rec.filled
+        rec.t[r] = t_k
         for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
             x_rows, u_rows, uff_rows, point_rows, channel_rows, output_rows = sink
-            x_rows[k] = states[i]
-            u_rows[k] = control.u
-            uff_rows[k] = control.u_ff
-            point_rows[k] = scene.points[i]
-            channel_rows[k] = rows[i]
+            x_rows[r] = states[i]
+            u_rows[r] = control.u
+            uff_rows[r] = control.u_ff
+            point_rows[r] = scene.points[i]
+            channel_rows[r] = rows[i]
             if output_rows is not None:
-                output_rows[k] = outputs[i](states[i], control.u)  # type: ignore[misc]
+                output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
         if self.pairs:
-            np.take(scene.surface, self.flat_ij, out=rec.surface[k])
-            np.take(scene.centre, self.flat_ij, out=rec.centre[k])
-            if k and self.rule.fixed:
-                rec.yields[k] = rec.yields[k - 1]
+            if scene.culled:  # the scene measured the near pairs only: the record needs them all
+                centre = pair_centre(scene.points, self.pair_i, self.pair_j)
+                rec.centre[r] = centre
+                np.subtract(centre, scene.radius_sum[self.pair_i, self.pair_j], out=rec.surface[r])
             else:
-                rec.yields[k] = np.take(scene.yields, self.flat_ij) + 2 * np.take(scene.yields, self.flat_ji)
+                np.take(scene.surface, self.flat_ij, out=rec.surface[r])
+                np.take(scene.centre, self.flat_ij, out=rec.centre[r])
+            if r and self.rule.fixed:
+                rec.yields[r] = rec.yields[r - 1]
+            else:
+                rec.yields[r] = np.take(scene.yields, self.flat_ij) + 2 * np.take(scene.yields, self.flat_ji)
+        elif len(self.agents) > 1:
+            self._record_nearest(r, scene)
         if self.has_obstacles:
-            rec.obstacles[k] = scene.obstacle_surface
-        rec.filled = k + 1
+            rec.obstacles[r] = scene.obstacle_surface
+        rec.filled = r + 1
+
+    def _record_nearest(self, r: int, scene: Scene) -> None:
+        rec = self.rec
+        if scene.culled:
+            surface, other = _row_minima(scene.n_agents, scene.pair_i, scene.pair_j, scene.pair_surface)
+            centre, _ = _row_minima(scene.n_agents, scene.pair_i, scene.pair_j, scene.pair_centre)
+        else:
+            surface, centre = scene.surface.min(axis=1), scene.centre.min(axis=1)
+            other = np.where(np.isfinite(surface), scene.surface.argmin(axis=1), -1)
+        rec.nearest[r], rec.nearest_centre[r], rec.nearest_robot[r] = surface, centre, other
+        rec.yielded_to[r] = scene.nearest_partner
+
+    def track(self, t_k: float) -> None:
+        """Keep the closest approach of this sample if it is the closest so far (surface, then centre)."""
+        best = self.closest
+        d, i, j = self.scene.closest_pair()
+        if d < best[0]:
+            best[0:4] = [d, t_k, i, j]
+        d, i, j = self.scene.closest_centre_pair()
+        if d < best[4]:
+            best[4:8] = [d, t_k, i, j]
 
     def terminate(self, t_k: float) -> term.Verdict:
         if self.first_collision is None:
@@ -198,8 +303,17 @@ class _Loop:
             events.append(message)
         rec = self.rec
         traces = rec.traces(self.agents, self.goal_points)
+        events += self.notes
         events += [f"{tr.name}: {e}" for tr in traces for e in tr.report.events]
         n = rec.filled
+        b = self.closest
+        closest = None
+        if self.track_closest:
+            surface_pair = (int(b[2]), int(b[3])) if b[2] >= 0 else None
+            centre_pair = (int(b[6]), int(b[7])) if b[6] >= 0 else None
+            closest = ClosestApproach(b[0], b[1], surface_pair, b[4], b[5], centre_pair)
+        nearest = not self.pair_series
+        scene = self.builder.scene
         return SimulationResult(
             status=status,
             message=message,
@@ -218,22 +332,41 @@ class _Loop:
             events=tuple(events),
             rule=self.rule.name,
             distance_kind=world.distance,
+            record_every=self.every,
+            pair_series=self.pair_series,
+            nearest_distances=rec.nearest[:n] if nearest else None,
+            nearest_centre_distances=rec.nearest_centre[:n] if nearest else None,
+            nearest_robot=rec.nearest_robot[:n] if nearest else None,
+            yielded_to=rec.yielded_to[:n] if nearest else None,
+            closest=closest,
+            cull_range_m=scene.cull_range_m,
+            cull_centre_m=scene.cull_centre_m,
         )
 
 
-def simulate(agents: Sequence[Agent], config: SimulationConfig, *, world: World | None = None, progress: ProgressCallback | None = None) -> SimulationResult:
+def simulate(
+    agents: Sequence[Agent],
+    config: SimulationConfig,
+    *,
+    world: World | None = None,
+    progress: ProgressCallback | None = None,
+    recording: Recording | None = None,
+    cull: bool | None = None,
+) -> SimulationResult:
     """Run the team loop and return a :class:`SimulationResult` (never raises for a failed run).
 
     ``world`` holds obstacles, the responsibility rule and the distance the avoidance terms use;
-    the default is no obstacles, every robot yielding to every other, centre distances. BLAS is
-    limited to one thread for the duration of the loop (scoped; see
-    :func:`sdreapf.riccati.single_blas_thread`). A ``KeyboardInterrupt`` ends the run with status
-    ``interrupted`` and the samples so far. Raises :class:`InputError` for an invalid team (before
-    anything runs).
+    the default is no obstacles, every robot yielding to every other, centre distances.
+    ``recording`` says what is recorded (:class:`Recording`: full rate where it fits in 1 GB, every
+    pair's series up to 32 robots); ``cull`` whether far pairs may go unmeasured (see the module
+    docstring; None: when the pair series are not recorded). BLAS is limited to one thread for
+    the duration of the loop (scoped; see :func:`sdreapf.riccati.single_blas_thread`). A
+    ``KeyboardInterrupt`` ends the run with status ``interrupted`` and the samples so far. Raises
+    :class:`InputError` for an invalid team (before anything runs).
     """
     world = world if world is not None else World()
-    loop = _Loop(agents, config, world)
-    n_steps, dt = config.n_steps, config.dt_s
+    loop = _Loop(agents, config, world, recording if recording is not None else Recording(), cull)
+    n_steps, dt, every, track = config.n_steps, config.dt_s, loop.every, loop.track_closest
     report_every = max(1, n_steps // 100)
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
     started = time.perf_counter()
@@ -244,15 +377,23 @@ def simulate(agents: Sequence[Agent], config: SimulationConfig, *, world: World 
                 t_k = k * dt
                 verdict = loop.measure(k, t_k) or loop.control(t_k)
                 if verdict is None:
-                    loop.record(k, t_k)
+                    kept = every == 1 or k % every == 0 or k == n_steps
+                    if kept:
+                        loop.record(t_k, loop.states)
+                    before = loop.states if kept else list(loop.states)  # the steppers return new arrays: these stay sample k's
+                    if track:
+                        loop.track(t_k)
                     verdict = loop.terminate(t_k) or (loop.advance(t_k) if k < n_steps else None)
+                    if verdict is not None and not kept:  # the last sample reached is always recorded
+                        loop.record(t_k, before)
                 if verdict is not None:
                     status, message = verdict
                     break
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
         except KeyboardInterrupt:
-            status, message = RunStatus.INTERRUPTED, f"interrupted after t = {max(loop.rec.filled - 1, 0) * dt:.6g} s"
+            last = loop.rec.t[loop.rec.filled - 1] if loop.rec.filled else 0.0
+            status, message = RunStatus.INTERRUPTED, f"interrupted after t = {last:.6g} s"
     if progress is not None and status is RunStatus.COMPLETED:
         progress(1.0)
     return loop.result(status, message, time.perf_counter() - started, world)

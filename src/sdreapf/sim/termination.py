@@ -38,13 +38,15 @@ def distances_not_finite(scene: Scene) -> Verdict:
 
 
 def collision_event(scene: Scene, margin_m: float) -> str | None:
-    """The first sentence of a collision at this sample (closest pair, or robot and obstacle), else None."""
-    if scene.n_agents > 1 and scene.surface.min() < margin_m:
-        flat = int(np.argmin(scene.surface))
-        d = float(scene.surface.flat[flat])
+    """The first sentence of a collision at this sample (closest pair, or robot and obstacle), else None.
+
+    A culled scene measures every pair whose surface distance can be below the margin
+    (:mod:`sdreapf.avoidance.scene`), so its closest measured pair is the closest pair whenever
+    that one collides.
+    """
+    if scene.n_agents > 1:
+        d, i, j = scene.closest_pair()
         if d < margin_m:
-            i, j = divmod(flat, scene.n_agents)
-            i, j = min(i, j), max(i, j)
             return f"collision of {scene.names[i]} and {scene.names[j]} at t = {scene.t:.6g} s (surface distance {d:.4g} m)"
     if scene.obstacle_names and scene.obstacle_surface.min() < margin_m:
         flat = int(np.argmin(scene.obstacle_surface))

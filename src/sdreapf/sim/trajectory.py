@@ -1,12 +1,34 @@
 """What a run produced: per-robot traces, pair and obstacle distances, the status, and the recorder.
 
-Every array is time-major: row k is sample k at ``t[k] = k dt``; ``u[k]`` is applied over
+Every array is time-major: row r is the r-th recorded sample at time ``t[r]``; at full rate
+(the default) row k is sample k at ``t[k] = k dt``, and ``u[k]`` is applied over
 ``[t_k, t_k+1)``. Distances in metres (surface: negative on overlap), speeds in m/s.
+
+What is recorded (:class:`Recording`):
+
+* **rate**: every sample by default when the record fits in ``budget_bytes`` (1 GB; estimated
+  before the run by :func:`record_bytes`); else, or when asked (``every``), every ``every``-th
+  sample plus the last one the run reached (``SimulationResult.record_every``);
+* **pairs**: teams of at most :data:`PAIR_SERIES_MAX_AGENTS` robots record every pair's surface
+  and centre distance and responsibility code (``distances``, ``centre_distances``, ``yields``; the
+  results' ``d.a-b`` columns). Larger teams record per robot instead (``pairs`` is then empty):
+  the surface and centre distance to its nearest other robot and which one
+  (``nearest_distances``, ``nearest_centre_distances``, ``nearest_robot``), and the robot its
+  avoidance term measured (``yielded_to``, -1: none). With culling (``cull_range_m`` finite) a
+  robot with no other robot measured within range records inf and -1: its nearest robot is then
+  farther than ``cull_centre_m`` between centres (at least ``cull_range_m`` in avoidance distance).
+* **closest approach**: whenever the record is not every pair at every sample, the loop also
+  keeps the exact closest approach over every sample (``closest``): the smallest surface
+  distance of any measured pair and the smallest centre distance, with times and robots. With
+  culling a pair is measured whenever its surface distance is below the collision margin, so the
+  minimum is exact when it is below the margin or within range; inf means no pair ever came
+  within range.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -14,8 +36,81 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.base import ControllerReport
+from ..errors import InputError
 from ..models.base import Array, StateGroup
 from .config import Agent, SimulationConfig
+
+PAIR_SERIES_MAX_AGENTS = 32
+"""Largest team whose every pair's distance series is recorded by default (N (N - 1) / 2 series)."""
+
+RECORD_BUDGET_BYTES = 1e9
+"""Default largest recorded-series size (bytes) at which a run is recorded at full rate."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What the loop records (see the module docstring).
+
+    Attributes
+    ----------
+    every
+        Record every ``every``-th sample (and the last one reached); None: 1 if the record fits in
+        ``budget_bytes``, else the smallest rate that does.
+    pairs
+        Record every pair's series (True) or per-robot nearest distances (False); None: pairs
+        for teams of at most :data:`PAIR_SERIES_MAX_AGENTS` robots.
+    budget_bytes
+        Size (bytes) the automatic choice of ``every`` keeps the record under.
+    """
+
+    every: int | None = None
+    pairs: bool | None = None
+    budget_bytes: float = RECORD_BUDGET_BYTES
+
+    def __post_init__(self) -> None:
+        if self.every is not None and not (isinstance(self.every, int) and self.every >= 1):
+            raise InputError("record_every", self.every, "must be an integer >= 1 (1: every sample)")
+        if not (self.budget_bytes > 0):
+            raise InputError("record_budget_bytes", self.budget_bytes, "must be > 0")
+
+    def resolve(self, agents: Sequence[Agent], channel_counts: Sequence[int], n_samples: int, dim: int, n_obstacles: int) -> tuple[int, bool, int, int]:
+        """``(every, pairs, estimated bytes, bytes at full rate)`` for this team and run length."""
+        n = len(agents)
+        pairs = n <= PAIR_SERIES_MAX_AGENTS if self.pairs is None else self.pairs
+        full = record_bytes(agents, channel_counts, n_samples, dim, n_obstacles, pairs=pairs)
+        every = self.every if self.every is not None else max(1, math.ceil(full / self.budget_bytes))
+        return every, pairs, record_bytes(agents, channel_counts, recorded_samples(n_samples, every), dim, n_obstacles, pairs=pairs), full
+
+
+def recorded_samples(n_samples: int, every: int) -> int:
+    """Rows needed for ``n_samples`` samples recorded every ``every``-th (plus the last one reached)."""
+    return (n_samples - 1) // every + 2 if every > 1 else n_samples
+
+
+def record_bytes(agents: Sequence[Agent], channel_counts: Sequence[int], n_samples: int, dim: int, n_obstacles: int, *, pairs: bool) -> int:
+    """Bytes of a record of ``n_samples`` rows (float64 series, int8 yields codes, int32 robot indices)."""
+    n = len(agents)
+    per_row = 1  # t
+    for a, channels in zip(agents, channel_counts, strict=True):
+        m = len(a.plant.input_names)
+        per_row += len(a.x0) + 2 * m + dim + channels + (len(a.outputs.output_names) if a.outputs is not None else 0)
+    per_row += n * n_obstacles
+    size = 8 * per_row
+    n_pairs = n * (n - 1) // 2
+    size += n_pairs * (8 + 8 + 1) if pairs else n * (8 + 8 + 4 + 4)
+    return int(size * n_samples)
+
+
+@dataclass(frozen=True)
+class ClosestApproach:
+    """Exact closest approach over every sample of a run (inf / None: no pair measured within range)."""
+
+    surface_m: float = math.inf
+    t_surface_s: float = math.nan
+    surface_pair: tuple[int, int] | None = None
+    centre_m: float = math.inf
+    t_centre_s: float = math.nan
+    centre_pair: tuple[int, int] | None = None
 
 
 class RunStatus(enum.Enum):
@@ -116,6 +211,20 @@ class SimulationResult:
     events: tuple[str, ...] = field(default=())
     rule: str = ""
     distance_kind: str = "centre"
+    record_every: int = 1
+    """Every how many samples a row was recorded (1: every sample; the last sample reached is always a row)."""
+    pair_series: bool = True
+    """Whether every pair's series was recorded (else ``pairs`` is empty and the nearest series hold the distances)."""
+    nearest_distances: Array | None = None  # (N, n_agents) surface distance to the nearest other robot
+    nearest_centre_distances: Array | None = None  # (N, n_agents) centre distance to the nearest other robot
+    nearest_robot: NDArray[np.int32] | None = None  # (N, n_agents) index of that robot (surface), -1 none within range
+    yielded_to: NDArray[np.int32] | None = None  # (N, n_agents) the robot the avoidance term measured, -1 none
+    closest: ClosestApproach | None = None
+    """Exact closest approach over every sample (None when every pair's series is recorded at full rate)."""
+    cull_range_m: float = math.inf
+    """Avoidance distance (m) within which every pair was measured (inf: every pair, no culling)."""
+    cull_centre_m: float = math.inf
+    """Centre distance (m) within which pairs were measured (inf: every pair)."""
 
     @property
     def n_samples(self) -> int:
@@ -162,9 +271,22 @@ class SimulationResult:
 
 
 class Recorder:
-    """Preallocated per-sample buffers, truncated to what was filled."""
+    """Preallocated per-sample buffers, truncated to what was filled.
 
-    def __init__(self, agents: Sequence[Agent], channel_names: Sequence[tuple[str, ...]], n_samples: int, dim: int, n_pairs: int, n_obstacles: int) -> None:
+    ``pairs=False`` keeps per-robot nearest series instead of the per-pair ones (which get
+    zero columns); see the module docstring.
+    """
+
+    def __init__(
+        self, agents: Sequence[Agent], channel_names: Sequence[tuple[str, ...]], n_samples: int, dim: int, n_pairs: int, n_obstacles: int, *, pairs: bool = True
+    ) -> None:
+        self.pairs = pairs
+        n_pairs = n_pairs if pairs else 0
+        shape = (0 if pairs else n_samples, len(agents))
+        self.nearest = np.full(shape, np.inf)
+        self.nearest_centre = np.full(shape, np.inf)
+        self.nearest_robot = np.full(shape, -1, dtype=np.int32)
+        self.yielded_to = np.full(shape, -1, dtype=np.int32)
         self.t = np.full(n_samples, np.nan)
         self.x = [np.full((n_samples, len(a.x0)), np.nan) for a in agents]
         self.u = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
