@@ -346,3 +346,51 @@ def test_preferred_velocity_and_point_velocity_helpers():
     X = rng.normal(size=(5, 12))
     expected = np.array([point_dynamics(HexarotorHover(), x).v for x in X])
     np.testing.assert_allclose(hexarotor_point_velocities(X), expected, atol=1e-12)
+
+
+def _kinematic_swap(starts, goals, steps, *, reference=False, dtype=np.float64, dt=0.05):
+    """RVO2's own loop on single integrators: all robots choose, then all move by v dt; (trajectory (steps+1, N, 3), fallbacks)."""
+    n = len(starts)
+    pos, vel = starts.astype(dtype), np.zeros((n, 3), dtype=dtype)
+    goals64 = goals.astype(np.float64)
+    traj, fallbacks = [pos.copy()], 0
+    for _ in range(steps):
+        pref = preferred_velocities(pos.astype(np.float64), goals64, 2.0, 0.5).astype(dtype)
+        if reference:
+            vel = _rvo23d(pos, vel, pref).astype(dtype)
+        else:
+            vel, status = orca_lp.team_velocities(*_team_args(pos, vel, pref, dtype), **OPTIONS)
+            fallbacks += int(status.sum())
+        pos = pos + vel * dtype(dt)  # float32: the reference's position_ += velocity_ * timeStep
+        traj.append(pos.copy())
+    return np.array(traj), fallbacks
+
+
+def test_kinematic_trajectories_follow_rvo23d():
+    pytest.importorskip("rvo23d")
+    starts, goals = _ring(16, 4.0, 0.01)
+    ref, _ = _kinematic_swap(starts.astype(np.float32), goals, 60, reference=True, dtype=np.float32)
+    ours32, _ = _kinematic_swap(starts.astype(np.float32), goals, 60, dtype=np.float32)
+    np.testing.assert_array_equal(ours32, ref)  # the float32 path is RVO2-3D's arithmetic, step after step
+    # float64 on a sparse scene: apart by float32's rounding of the positions only (on the dense,
+    # near-symmetric ring the LP switches planes at step 7 and the two part by millimetres)
+    rng = np.random.default_rng(4)
+    starts, goals = rng.uniform(0.0, 10.0, (16, 3)), rng.uniform(0.0, 10.0, (16, 3))
+    ref, _ = _kinematic_swap(starts.astype(np.float32), goals, 60, reference=True, dtype=np.float32)
+    ours64, _ = _kinematic_swap(starts.astype(np.float32), goals, 60)
+    gap = np.max(np.linalg.norm(ours64 - ref, axis=2), axis=1)
+    print(f"\nkinematic sparse N=16: float64 kernel vs rvo23d after 10 / 60 steps: {gap[10]:.3g} / {gap[60]:.3g} m")
+    assert gap[60] <= 60 * np.spacing(np.float32(16.0))  # one float32 ulp at 16 m per step
+
+
+def test_kinematic_swap_of_100_arrives_and_penetrates_through_the_fallback():
+    starts, goals = _ring(100, 15.0, 0.01)
+    traj, fallbacks = _kinematic_swap(starts, goals, 800)
+    d = np.linalg.norm(traj[:, :, None, :] - traj[:, None, :, :], axis=3)
+    d[:, np.arange(100), np.arange(100)] = np.inf
+    d_min = d.min()
+    arrived = np.all(np.linalg.norm(traj - goals, axis=2) < 0.05, axis=1)
+    print(f"\nkinematic N=100 jitter: all arrived at {np.argmax(arrived) * 0.05 if arrived.any() else None} s, d_min {d_min:.4f} m, {fallbacks} fallbacks")
+    assert arrived.any()  # within 40 s (ideal 15 s)
+    # the notes' band: infeasible LPs at this density (dt 0.05 s, 10 neighbours) cut into 2r = 0.65 m
+    assert fallbacks > 0 and d_min < 0.95 * 2 * RADIUS
