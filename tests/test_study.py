@@ -78,6 +78,12 @@ def test_the_grid_expands_scenario_by_size_by_method_by_seed_with_paired_seeds(t
     assert [s.run_id for s in st.plan_study(study, tmp_path)] == [s.run_id for s in specs]
     other = st.plan_study(study.model_copy(update={"seeds": st.SeedSection(count=2, root=8)}), tmp_path)
     assert not {s.run_id for s in other} & {s.run_id for s in specs}
+    # the shared expansion of a team gives what loading the scenario with every override gives
+    from sdreapf.config.scenario import load_scenario
+
+    spec = specs[-1]
+    overrides = ["simulation.t_final_s=0.1", "generator.agents=3", "avoidance.velocity_gain_s_per_m=0.5", f"generator.seed={spec.labels['generator_seed']}"]
+    assert spec.document == load_scenario("random-encounters", overrides).model_dump(mode="json", exclude_none=True)
     # the method's override reached the document, the study's too
     assert {s.document["avoidance"]["velocity_gain_s_per_m"] for s in specs if s.labels["method"] == "velocity"} == {0.5}
     assert {s.document["simulation"]["t_final_s"] for s in specs} == {0.1}

@@ -191,11 +191,27 @@ def _base_path(base: str, study_dir: Path) -> str:
     return base
 
 
+_BEFORE_EXPANSION = ("generator", "agent_template", "agents", "obstacles", "generated")
+"""Sections a generator reads or writes: their overrides apply before it runs, the others' after (same result)."""
+
+
+def _split(assignments: Sequence[str]) -> tuple[list[str], list[str]]:
+    before = [a for a in assignments if a.partition("=")[0].strip().split(".")[0] in _BEFORE_EXPANSION]
+    return before, [a for a in assignments if a not in before]
+
+
+def _patched(document: Mapping[str, Any], assignments: Sequence[str]) -> dict[str, Any]:
+    """``apply_overrides`` copying only the sections the assignments touch (the team is shared, not copied)."""
+    touched = {a.partition("=")[0].strip().split(".")[0] for a in assignments}
+    return {**document, **apply_overrides({k: document[k] for k in touched if k in document}, assignments)}
+
+
 def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = None) -> list[RunSpec]:
     """Expand a study into its runs (see the module docstring); ConfigError on a bad combination.
 
     Every combination of scenario, team size and method is built once (its first seed) so that
-    a typo in an override fails here, before anything runs.
+    a typo in an override fails here, before anything runs. A generated team is expanded once
+    per scenario, team size and seed (:data:`_BEFORE_EXPANSION`) and shared by the methods.
     """
     total = sum(len(e.agents) or 1 for e in study.scenarios) * len(study.methods) * study.seeds.count
     if total == 0:
@@ -208,6 +224,7 @@ def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = Non
         base = _base_path(entry.base, study_dir)
         raw, source = read_document(base)
         generated = "generator" in raw
+        expanded: dict[str, dict[str, Any]] = {}
         if entry.agents and not generated:
             raise ConfigError([ConfigIssue("agents", f"{entry.base} has no [generator]: team sizes cannot be set")], f"{study.name}: scenario {entry.label}")
         team_sizes: list[int | None] = list(entry.agents) or [None]
@@ -218,11 +235,15 @@ def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = Non
                 common += _assignments(overrides)
                 for index in range(study.seeds.count):
                     sequence, seed = seed_of(study.seeds.root, index)
-                    assignments = common + ([f"generator.seed={seed}"] if generated else [])
+                    before, after = _split(common + ([f"generator.seed={seed}"] if generated else []))
                     try:
-                        scenario = validate_document(expand_document(apply_overrides(raw, assignments), source), where)
+                        key = json.dumps(before)
+                        if key not in expanded:  # the team of this size and seed, shared by the methods
+                            expanded[key] = expand_document(apply_overrides(raw, before), source)
+                        scenario = validate_document(_patched(expanded[key], after), where)
                         if index == 0:
-                            build(scenario)
+                            with single_blas_thread():  # small CAREs: threaded BLAS only slows them
+                                build(scenario)
                     except ConfigError as err:
                         raise ConfigError(err.issues, where) from None
                     document = scenario.model_dump(mode="json", exclude_none=True)
