@@ -18,9 +18,9 @@ import pytest
 
 from sdreapf.control import orca_lp
 from sdreapf.control.limits import InputLimits
-from sdreapf.control.orca import ORCAParams, hexarotor_point_velocities, orca_team, preferred_velocities
+from sdreapf.control.orca import ORCAParams, hexarotor_point_velocities, obstacle_anchors, orca_team, preferred_velocities
 from sdreapf.errors import InputError
-from sdreapf.models.geometry import SphereAtPoint, SphereObstacle
+from sdreapf.models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, SphereAtPoint, SphereObstacle
 from sdreapf.models.hexarotor import HexarotorHover
 from sdreapf.models.planar_arm import PlanarArm
 from sdreapf.sim.config import Agent, SimulationConfig, World
@@ -168,13 +168,41 @@ def test_exactly_head_on_pair():
 
 def test_sphere_obstacle_is_a_zero_velocity_neighbour_avoided_alone():
     pos, vel, pref = np.zeros((1, 3)), np.array([[2.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]])
-    centre, radius = np.array([[3.0, 0.0, 0.0]]), np.array([0.5])
+    centre, radius = np.array([[[3.0, 0.0, 0.0]]]), np.array([0.5])  # (N, M, 3): robot 0's view of obstacle 0
     new, status = orca_lp.team_velocities(*_team_args(pos, vel, pref), obstacle_centres=centre, obstacle_radii=radius, **OPTIONS)
     assert not status.any() and np.linalg.norm(new[0, 1:]) > 0.1
     # with the full responsibility the new velocity is outside the obstacle's truncated VO: no contact within tau
     t = np.linspace(0.0, OPTIONS["time_horizon"], 2001)
-    gap = np.linalg.norm(t[:, None] * new[0] - centre[0], axis=1) - radius[0] - RADIUS
+    gap = np.linalg.norm(t[:, None] * new[0] - centre[0, 0], axis=1) - radius[0] - RADIUS
     assert gap.min() >= -1e-9
+
+
+def test_obstacle_anchors():
+    positions = np.array([[0.0, 0.0, 1.0], [5.0, 2.0, 4.0]])
+    obstacles = [
+        SphereObstacle("s", centre_m=(1.0, 2.0, 3.0), radius_m=0.5),
+        CylinderObstacle("c", centre_m=(2.0, 0.0), radius_m=0.3, z_min_m=0.0, z_max_m=3.0),
+        BoxObstacle("b", min_m=(1.0, 1.0, 0.0), max_m=(2.0, 3.0, 2.0)),
+        GroundObstacle("g", z_m=0.0),
+    ]
+    centres, radii = obstacle_anchors(obstacles, positions)
+    np.testing.assert_array_equal(radii, [0.5, 0.3, 0.0, 0.0])
+    np.testing.assert_array_equal(centres[0], [[1, 2, 3], [2, 0, 1], [1, 1, 1], [0, 0, 0]])
+    np.testing.assert_array_equal(centres[1], [[1, 2, 3], [2, 0, 3], [2, 2, 2], [5, 2, 0]])
+
+
+def test_a_robot_flies_around_a_pillar():
+    model = HexarotorHover()
+    pillar = CylinderObstacle("pillar", centre_m=(0.0, 0.05), radius_m=0.3, z_min_m=0.0, z_max_m=3.0)
+    goal = _state([3.0, 0.0, 1.0])
+    ctrl = orca_team([model], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[pillar])[0]
+    agent = Agent("r", model, ctrl, _state([-3.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS))
+    result = simulate([agent], SimulationConfig(t_final_s=6.0, dt_s=0.005), world=World(obstacles=(pillar,)))
+    clearance = result.obstacle_distances.min()
+    to_goal = np.linalg.norm(result.agents[0].states[-1, :3] - goal[:3])
+    print(f"\npillar: clearance {clearance:.4f} m, {to_goal:.3g} m from the goal at 6 s")
+    assert result.first_collision_s is None and clearance > -0.01 * RADIUS
+    assert to_goal < 0.05
 
 
 def test_neighbor_table_kdtree_and_all_pairs_agree():

@@ -13,7 +13,7 @@ of the control period) and at every control period respectively:
        v^{pref}_i = \frac{g_i - p_i}{\|g_i - p_i\|}\,\min\!\Big(v_{max}, \frac{\|g_i - p_i\|}{\tau_g}\Big)
 
    (``max_speed_m_s``, ``goal_time_constant_s``; zero at the goal) and one half-space per
-   neighbour give the command :math:`v^*_i`, the velocity closest to :math:`v^{pref}_i` in the ball
+   neighbour (and one per static obstacle, see :func:`obstacle_anchors`) give the command :math:`v^*_i`, the velocity closest to :math:`v^{pref}_i` in the ball
    :math:`\|v\| \le v_{max}` and in every half-space (or the 4-D fallback's least violation, channel
    ``orca.lp`` = 1, counted as ``lp_fallbacks``). :math:`v^*_i` is held until the next ORCA sample.
 2. **Velocity tracker**: a constant-gain LQR of the hexarotor hover model's attitude, body velocity
@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 
 from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions, sdc_function
-from ..models.geometry import Obstacle, SphereObstacle
+from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
 from ..models.hexarotor import HexarotorHover, HexarotorRigidBody, rotation_zyx
 from ..models.kinematics import point_dynamics
 from ..riccati.core import ScipyCareSolver
@@ -80,7 +80,7 @@ class ORCAParams:
     max_neighbors                   --       at most this many nearest neighbours (integer >= 0)
     max_speed_m_s                   m/s      radius of the velocity ball
     responsibility                  --       each robot's share of a pair's avoidance (0.5 reciprocal, in [0, 1])
-    obstacle_responsibility         --       share for static sphere obstacles (1: avoided alone)
+    obstacle_responsibility         --       share for static obstacles (1: avoided alone)
     goal_time_constant_s            s        tau_g of the preferred speed min(v_max, d / tau_g)
     replan_period_s                 s        ORCA period (a multiple of the control period; 0 = every period)
     head_on                         --       "right": exactly head-on pairs turn right; "reference": ignored as RVO2-3D
@@ -152,6 +152,32 @@ def hexarotor_point_velocities(X: Array) -> Array:
     return out
 
 
+def obstacle_anchors(obstacles: Sequence[Obstacle], positions: Array) -> tuple[Array, Array]:
+    """Each robot's zero-velocity sphere for each obstacle: centres (N, M, 3) m, radii (M,) m.
+
+    A sphere is itself; a vertical cylinder is a sphere of its radius at the axis point nearest the
+    robot (exact for motion at a height within the cylinder's, the usual pillar); a box and the
+    ground are their nearest point (radius 0): a half-space that is refreshed every ORCA period,
+    a local approximation of a large flat face.
+    """
+    n = positions.shape[0]
+    centres, radii = np.empty((n, len(obstacles), 3)), np.empty(len(obstacles))
+    for k, ob in enumerate(obstacles):
+        if isinstance(ob, SphereObstacle):
+            centres[:, k], radii[k] = ob.centre_m, ob.radius_m
+        elif isinstance(ob, CylinderObstacle):
+            centres[:, k, 0:2], radii[k] = ob.centre_m, ob.radius_m
+            centres[:, k, 2] = np.clip(positions[:, 2], ob.z_min_m, ob.z_max_m)
+        elif isinstance(ob, BoxObstacle):
+            centres[:, k], radii[k] = np.clip(positions, ob.min_m, ob.max_m), 0.0
+        elif isinstance(ob, GroundObstacle):
+            centres[:, k, 0:2], radii[k] = positions[:, 0:2], 0.0
+            centres[:, k, 2] = ob.z_m
+        else:  # checked by ORCATeam
+            raise InputError(f"obstacles[{k}]", ob.describe(), "not an obstacle ORCA can avoid")
+    return centres, radii
+
+
 class ORCATeam:
     """The ORCA layer of a team: every robot's command v* from one sample, recomputed every ORCA period.
 
@@ -192,14 +218,11 @@ class ORCATeam:
         self.max_speed = np.full(n, params.max_speed_m_s)
         self.responsibility = np.full((n, n), params.responsibility)
         np.fill_diagonal(self.responsibility, 0.0)
-        centres, obstacle_radii = [], []
         for k, ob in enumerate(obstacles):
-            if not isinstance(ob, SphereObstacle) or len(ob.centre_m) != 3:
-                raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D sphere obstacles only")
-            centres.append(ob.centre_m)
-            obstacle_radii.append(ob.radius_m)
-        self.obstacle_centres = np.array(centres, dtype=np.float64).reshape(-1, 3)
-        self.obstacle_radii = np.array(obstacle_radii, dtype=np.float64)
+            supported = isinstance(ob, CylinderObstacle | GroundObstacle) or (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (3,))
+            if not supported:
+                raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D spheres, vertical cylinders, 3-D boxes and the ground")
+        self.obstacles = tuple(obstacles)
         self.reset()
 
     def reset(self) -> None:
@@ -233,6 +256,7 @@ class ORCATeam:
                 point = point_dynamics(model, x)
                 positions[i], velocities[i] = point.p, point.v
         preferred = preferred_velocities(positions, self.goal_points, p.max_speed_m_s, p.goal_time_constant_s)
+        obstacle_centres, obstacle_radii = obstacle_anchors(self.obstacles, positions)
         dtype = np.float32 if p.precision == "float32" else np.float64
         arrays: tuple[NDArray[Any], ...] = (np.ascontiguousarray(positions), velocities, preferred, self.radii, self.max_speed, self.responsibility)
         if dtype is np.float32:
@@ -243,8 +267,8 @@ class ORCATeam:
             max_neighbors=p.max_neighbors,
             time_horizon=p.time_horizon_s,
             time_step=self.period_s,
-            obstacle_centres=self.obstacle_centres.astype(dtype, copy=False),
-            obstacle_radii=self.obstacle_radii.astype(dtype, copy=False),
+            obstacle_centres=obstacle_centres.astype(dtype, copy=False),
+            obstacle_radii=obstacle_radii.astype(dtype, copy=False),
             obstacle_responsibility=p.obstacle_responsibility,
             head_on=1 if p.head_on == "right" else 0,
         )
@@ -355,7 +379,8 @@ def orca_team(
 
     ``goals`` are goal states (n,) of the models; ``radii_m`` the robots' protective sphere radii;
     ``limits`` one entry (or None) per robot; ``dt_s`` the control period; ``obstacles`` static
-    3-D spheres (avoided with ``obstacle_responsibility``). Raises :class:`InputError` for
+    obstacles (spheres, vertical cylinders, boxes, the ground; :func:`obstacle_anchors`), avoided
+    with ``obstacle_responsibility``. Raises :class:`InputError` for
     inconsistent inputs, :class:`~sdreapf.errors.RiccatiError` if a tracker design is rejected.
     """
     if len(limits) != len(models):

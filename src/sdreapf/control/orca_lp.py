@@ -44,8 +44,9 @@ Two implementations of the same code:
 
 Shapes: ``positions``, ``velocities``, ``preferred`` (N, 3) (m, m/s); ``radii``, ``max_speed``
 (N,) (m, m/s); ``responsibility`` (N, N), entry (i, j) robot i's share of pair (i, j);
-``neighbors`` (N, K) int indices (-1 pads) from :func:`neighbor_table`; ``obstacle_centres`` (M, 3),
-``obstacle_radii`` (M,) static spheres. Outputs: new velocities (N, 3), status (N,) int8
+``neighbors`` (N, K) int indices (-1 pads) from :func:`neighbor_table`; ``obstacle_centres`` (N, M, 3)
+(each robot's own view of the M static obstacles: a sphere's centre, or the point of another shape
+that stands in for it, see :func:`sdreapf.control.orca.obstacle_anchors`), ``obstacle_radii`` (M,). Outputs: new velocities (N, 3), status (N,) int8
 (0 feasible, 1 fallback).
 """
 
@@ -292,7 +293,7 @@ def _agent_velocity(
     r_a = radii[i]
     n_planes = 0
     for k in range(obstacle_radii.shape[0]):
-        c = (obstacle_centres[k, 0], obstacle_centres[k, 1], obstacle_centres[k, 2])
+        c = (obstacle_centres[i, k, 0], obstacle_centres[i, k, 1], obstacle_centres[i, k, 2])
         p = _sub(c, p_a)
         reach = neighbor_dist + obstacle_radii[k]
         if _dot(p, p) >= reach * reach:
@@ -455,7 +456,7 @@ def team_velocities(
     """
     dtype = positions.dtype
     if obstacle_centres is None or obstacle_radii is None:
-        obstacle_centres, obstacle_radii = np.zeros((0, 3), dtype=dtype), np.zeros(0, dtype=dtype)
+        obstacle_centres, obstacle_radii = np.zeros((positions.shape[0], 0, 3), dtype=dtype), np.zeros(0, dtype=dtype)
     neighbors = neighbor_table(positions, neighbor_dist, max_neighbors, compiled=compiled)
     out = np.empty_like(positions)
     status = np.zeros(positions.shape[0], dtype=np.int8)
