@@ -283,8 +283,9 @@ def _deadlock_time(result, speeds, to_goal) -> float | None:
     return float(result.t[np.argmax(stuck)]) if stuck.any() else None
 
 
-def test_exact_symmetry_deadlocks_on_the_circle_swap():
-    result, controllers, goals = _swap(16, 0.0, 18.0)
+@pytest.mark.parametrize("dt_s", [0.005, pytest.param(0.001, marks=pytest.mark.slow, id="1kHz")])
+def test_exact_symmetry_deadlocks_on_the_circle_swap(dt_s):
+    result, controllers, goals = _swap(16, 0.0, 18.0, dt_s=dt_s)
     assert result.status.value == "completed"
     speeds, to_goal = _speeds_and_distances(result, goals)
     t_dead = _deadlock_time(result, speeds, to_goal)
