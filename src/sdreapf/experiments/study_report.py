@@ -196,25 +196,41 @@ def _generators(rows: Sequence[Row]) -> list[str]:
     return list(dict.fromkeys(str(r["generator"]) for r in rows))
 
 
-def _axes_grid(n: int, width: float = 5.0, height: float = 3.4) -> tuple[Any, list[Any]]:
+def _axes_grid(n: int, width: float = 5.0, height: float = 3.4, *, stacked: bool = False) -> tuple[Any, list[Any]]:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, n, figsize=(width * n, height), squeeze=False)
-    return fig, list(axes[0])
+    rows, cols = (n, 1) if stacked else (1, n)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    return fig, [ax for line in axes for ax in line]
 
 
-def _x_offsets(n_methods: int, spread: float) -> list[float]:
-    if n_methods == 1:
-        return [0.0]
-    return list(np.linspace(-spread / 2, spread / 2, n_methods))
+class _SizeAxis:
+    """x positions of team sizes: log 2 for several sizes, methods side by side around each size."""
 
+    def __init__(self, sizes: Sequence[int], n_methods: int) -> None:
+        self.sizes = list(sizes)
+        self.log = len(sizes) > 1 and min(sizes) > 0
+        gaps = np.diff(np.log2(self.sizes)) if self.log else np.array([1.0])
+        spread = 0.3 * float(np.min(gaps)) if self.log else 0.3
+        self.offsets = [0.0] if n_methods == 1 else list(np.linspace(-spread / 2, spread / 2, n_methods))
 
-def _log2_x(ax: Any, sizes: Sequence[int]) -> None:
-    if len(sizes) > 1 and min(sizes) > 0 and max(sizes) / min(sizes) >= 4:
-        ax.set_xscale("log", base=2)
-    ax.set_xticks(list(sizes))
-    ax.set_xticklabels([str(n) for n in sizes])
-    ax.minorticks_off()
+    def x(self, n: int, method_index: int) -> float:
+        """Where method ``method_index`` draws team size ``n``."""
+        dx = self.offsets[method_index]
+        return float(n * 2.0**dx if self.log else n + dx)
+
+    def style(self, ax: Any) -> None:
+        """Ticks at the sizes."""
+        if self.log:
+            ax.set_xscale("log", base=2)
+            lo, hi = min(self.sizes), max(self.sizes)
+            pad = 2.0 ** (max(abs(o) for o in self.offsets) + 0.08 * math.log2(hi / lo))
+            ax.set_xlim(lo / pad, hi * pad)
+        else:
+            ax.set_xlim(self.sizes[0] - 0.5, self.sizes[0] + 0.5)
+        ax.set_xticks(self.sizes)
+        ax.set_xticklabels([str(n) for n in self.sizes])
+        ax.minorticks_off()
 
 
 def _legend(fig: Any, axes: list[Any]) -> None:
@@ -222,7 +238,7 @@ def _legend(fig: Any, axes: list[Any]) -> None:
     if labels:
         fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 4), bbox_to_anchor=(0.5, 0.0))
         rows = math.ceil(len(labels) / 4)
-        fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 1))
+        fig.tight_layout(rect=(0, (0.3 + 0.2 * rows) / fig.get_figheight(), 1, 1))  # the legend's height in inches
     else:
         fig.tight_layout()
 
@@ -233,9 +249,8 @@ def success_figure(rows: Sequence[Row]) -> Any:
     fig, axes = _axes_grid(len(gens))
     all_groups = groups(rows)
     for ax, gen in zip(axes, gens, strict=True):
-        sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
-        log = len(sizes) > 1 and max(sizes) / min(sizes) >= 4
-        for m, (method, dx) in enumerate(zip(methods, _x_offsets(len(methods), 0.25 if log else 0.3), strict=True)):
+        axis = _SizeAxis(sorted({g.n_agents for g in all_groups if g.generator == gen}), len(methods))
+        for m, method in enumerate(methods):
             gs = [g for g in all_groups if g.generator == gen and g.method == method]
             if not gs:
                 continue
@@ -243,10 +258,9 @@ def success_figure(rows: Sequence[Row]) -> Any:
             k = [g.count("success") for g in gs]
             p = np.array([ki / ni for ki, ni in zip(k, n_runs, strict=True)])
             ci = np.array([wilson(ki, ni) for ki, ni in zip(k, n_runs, strict=True)])
-            x = np.array([g.n_agents for g in gs], dtype=float)
-            x = x * 2.0**dx if log else x + dx
+            x = [axis.x(g.n_agents, m) for g in gs]
             ax.errorbar(x, p, yerr=[p - ci[:, 0], ci[:, 1] - p], marker="o", ms=4, capsize=3, lw=1.2, label=method, color=f"C{m % 10}")
-        _log2_x(ax, sizes)
+        axis.style(ax)
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("team size N")
         ax.set_ylabel("success rate (runs)")
@@ -258,8 +272,9 @@ def success_figure(rows: Sequence[Row]) -> Any:
 def separation_figure(rows: Sequence[Row]) -> Any:
     """Minimum surface separation per run: a box per (N, method), contact (0 m) marked; one panel per generator."""
     gens, methods = _generators(rows), _methods(rows)
-    fig, axes = _axes_grid(len(gens), width=max(5.0, 0.35 * len(methods) * 3 + 2))
     all_groups = groups(rows)
+    most = max(len({g.n_agents for g in all_groups if g.generator == gen}) for gen in gens)
+    fig, axes = _axes_grid(len(gens), width=min(14.0, max(5.0, 0.2 * most * len(methods) + 1.5)), stacked=True)
     width = 0.8 / len(methods)
     for ax, gen in zip(axes, gens, strict=True):
         sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
@@ -287,12 +302,23 @@ def separation_figure(rows: Sequence[Row]) -> Any:
             )
             ax.plot([], [], color=color, lw=6, alpha=0.45, label=method)
         ax.axhline(0.0, color="crimson", lw=0.8, ls="--")
+        ax.annotate(
+            "contact",
+            (1.0, 0.0),
+            xycoords=("axes fraction", "data"),
+            xytext=(-2, 2),
+            textcoords="offset points",
+            ha="right",
+            va="bottom",
+            color="crimson",
+            fontsize=7,
+        )
         ax.set_xticks(range(len(sizes)))
         ax.set_xticklabels([str(n) for n in sizes])
         ax.set_xlim(-0.6, len(sizes) - 0.4)
         ax.set_xlabel("team size N")
         ax.set_ylabel("minimum surface separation (m)")
-        ax.set_title(f"{gen}: closest approach per run (below 0: contact)")
+        ax.set_title(f"{gen}: closest approach per run")
     _legend(fig, axes)
     return fig
 
@@ -303,21 +329,22 @@ def makespan_figure(rows: Sequence[Row]) -> Any:
     fig, axes = _axes_grid(len(gens))
     all_groups = groups(rows)
     for ax, gen in zip(axes, gens, strict=True):
-        sizes = sorted({g.n_agents for g in all_groups if g.generator == gen})
-        log = len(sizes) > 1 and max(sizes) / min(sizes) >= 4
-        for m, (method, dx) in enumerate(zip(methods, _x_offsets(len(methods), 0.25 if log else 0.3), strict=True)):
+        axis = _SizeAxis(sorted({g.n_agents for g in all_groups if g.generator == gen}), len(methods))
+        for m, method in enumerate(methods):
             xs, med, lo, hi = [], [], [], []
             for g in (g for g in all_groups if g.generator == gen and g.method == method):
                 v = g.values("makespan_s")
                 if v.size:
                     q1, q2, q3 = np.percentile(v, [25, 50, 75])
-                    xs.append(g.n_agents * 2.0**dx if log else g.n_agents + dx)
+                    xs.append(axis.x(g.n_agents, m))
                     med.append(q2)
                     lo.append(q2 - q1)
                     hi.append(q3 - q2)
             if xs:
                 ax.errorbar(xs, med, yerr=[lo, hi], marker="o", ms=4, capsize=3, lw=1.2, label=method, color=f"C{m % 10}")
-        _log2_x(ax, sizes)
+        if not ax.lines:
+            ax.text(0.5, 0.5, "no run in which every robot arrived", transform=ax.transAxes, ha="center", va="center", color="0.4")
+        axis.style(ax)
         ax.set_xlabel("team size N")
         ax.set_ylabel("makespan (s)")
         ax.set_title(f"{gen}: time to goal (runs where all arrived)")
