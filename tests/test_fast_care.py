@@ -173,7 +173,7 @@ def test_compiled_and_pure_paths_agree_along_a_trajectory():
         assert np.abs(a.K - b.K).max() <= 1e-7 * np.abs(b.K).max()
         assert a.forward_error <= 1e-8 and b.forward_error <= 1e-8
         assert normalized_residual(A, B, Q_HEX, R_HEX, a.K) <= 1e-9
-    assert compiled._compiled.K is not None  # the compiled path really ran
+    assert compiled._compiled.seeded  # the compiled path really ran
 
 
 @pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")

@@ -55,8 +55,6 @@ def weight_matrix(value: object) -> Array:
     return np.diag(M) if M.ndim == 1 else M
 
 
-
-
 @dataclass(frozen=True)
 class RepulsiveTerm:
     """One named APF term: ``L q(d) diag(w)`` over the robots yielded to, or over the obstacles.
@@ -136,6 +134,11 @@ class StateWeight:
         self.has_obstacle_term = obstacle_law is not None
         self.channel_names = ("apf.q",) + (("apf.obstacles",) if self.has_obstacle_term else ())
         self.uses_closing_speed = any(term.law.uses_velocity for term in terms)
+        self.diagonal_weights = np.zeros((len(terms), n))
+        """Row t: the entries w of term t on Q's diagonal, (terms, n) (for compiled Q assembly)."""
+        for t, term in enumerate(terms):
+            self.diagonal_weights[t] = term.entry_weights
+        self.diagonal_weights.setflags(write=False)
         self.floor_activations = 0
         self.cap_activations = 0
 
@@ -171,6 +174,37 @@ class StateWeight:
             self.cap_activations += cap_active
             channels[slot] = q
             Q.flat[term._flat_diagonal] += (term.law.gain * q) * term._w
+        return Q
+
+    def coefficients(self, nearest_m: float, closing_m_s: float, obstacle_m: float, obstacle_closing_m_s: float, channels: Array, out: Array) -> None:
+        """Like :meth:`evaluate` without forming Q: ``out[t]`` = L_t q_t for each term (0 when inactive).
+
+        Then Q = Q0 + sum_t out[t] diag(diagonal_weights[t]) on the entries where w_t > 0, which
+        is what :meth:`evaluate` returns (same operations, so the same bits); guards are counted
+        and ``channels`` filled the same way.
+        """
+        channels[0] = 1.0
+        for t, term in enumerate(self.terms):
+            if term.against == "agents":
+                d, closing, slot = nearest_m, closing_m_s, 0
+            else:
+                d, closing, slot = obstacle_m, obstacle_closing_m_s, 1
+            if d == math.inf:
+                channels[slot] = 1.0
+                out[t] = 0.0
+                continue
+            q, floor_active, cap_active = term.law.q(d, closing)
+            self.floor_activations += floor_active
+            self.cap_activations += cap_active
+            channels[slot] = q
+            out[t] = term.law.gain * q
+
+    def assemble(self, coefficients: Array) -> Array:
+        """Q from the coefficients of :meth:`coefficients`, (n, n) (a new array)."""
+        Q = self.Q0.copy()
+        for term, c in zip(self.terms, coefficients, strict=True):
+            if c != 0.0:
+                Q.flat[term._flat_diagonal] += c * term._w
         return Q
 
     def __call__(self, nearest_distance_m: float, obstacle_distance_m: float = math.inf) -> WeightSample:

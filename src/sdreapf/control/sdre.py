@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from ..avoidance.scene import Scene
 from ..avoidance.weights import StateWeight, weight_matrix
 from ..errors import ControlFailure, InputError, RiccatiError
 from ..models.base import Array, SDCModel, dimensions, sdc_function
+from ..riccati import compiled
 from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
 from .base import ControllerReport, ControlOutput
 
@@ -43,6 +45,27 @@ SAMPLING_RATIO_LIMIT = 1.0
 ``||G_K B||_F dt`` (an estimate from above, tight at high gain, of the fastest pole the feedback
 sets) exceeds this limit are counted, and the first one is reported as an event: the run is then
 not a faithful picture of the continuous design."""
+
+
+CompiledStep = Callable[..., int]
+"""A model's compiled control step: ``(x, p, goal, Q0, weights, coefs, dt, <the solver's compiled
+warm state>, u, u_ff, info) -> code``, which forms A(x), B(x) and u_ff(x) and calls
+:func:`sdreapf.riccati.compiled.control_step` (e.g. :func:`sdreapf.models.hexarotor_kernels.sdre_step`)."""
+
+
+def compiled_step_of(model: object) -> tuple[CompiledStep, Array] | None:
+    """The model's compiled control step and its parameter vector, or None (the general path).
+
+    Declared by the model as ``compiled_sdre_step`` (``(kernel, params)`` or None). The hover
+    hexarotor, which does not declare it yet, is recognized by its compiled kernel module.
+    """
+    declared: tuple[CompiledStep, Array] | None = getattr(model, "compiled_sdre_step", None)
+    if declared is not None:
+        return declared
+    kernels = getattr(model, "_kernels", None)
+    step = getattr(kernels, "sdre_step", None)
+    params = getattr(model, "_kernel_params", None)
+    return (step, params) if step is not None and params is not None else None
 
 
 def _frobenius(M: Array) -> float:
@@ -107,6 +130,23 @@ class SDREController:
         self._sdc = sdc_function(model)
         self._last_gain: Array | None = None
         self._tally = _Tally()
+        self._m = m
+        self._x_shape = (n,)
+        self._coefs = np.zeros(len(weight.terms))
+        # The compiled step (weights, SDC, warm solve, feedback in one call) needs a model kernel
+        # and a solver that exposes its compiled warm state; anything else takes the general path.
+        step = compiled_step_of(model)
+        warm_state = getattr(self.solver, "compiled_warm_state", None)
+        self._kernel: CompiledStep | None = None
+        self._kernel_params: Array | None = None
+        if step is not None and warm_state is not None:
+            self._kernel, self._kernel_params = step
+        self._warm_state = warm_state
+        self._goal_c = np.ascontiguousarray(goal)
+        self._Q0_c = np.ascontiguousarray(weight.Q0, dtype=np.float64)
+        self._diagonal = np.ascontiguousarray(weight.diagonal_weights)
+        self._dt_or_0 = float(dt_s) if dt_s is not None else 0.0
+        self._info = np.zeros(compiled.STEP_INFO)
 
     def reset(self) -> None:
         """Forget the held gain, the solver's warm start and the counters."""
@@ -118,17 +158,42 @@ class SDREController:
     def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
         """The input at state x; raises ControlFailure when the policy cannot absorb a failed solve."""
         weight = self.weight
-        # .item() gives Python floats: the scalar law below is cheaper on them than on NumPy scalars
+        coefs = self._coefs
+        # .item() gives Python floats: the scalar law is cheaper on them than on NumPy scalars
         if weight.uses_closing_speed:  # the rates are computed on first use: only then
             d, d_obstacle = scene.nearest.item(i), scene.nearest_obstacle.item(i)
-            Q = weight.evaluate(d, scene.nearest_closing.item(i), d_obstacle, scene.nearest_obstacle_closing.item(i), channels)
+            weight.coefficients(d, scene.nearest_closing.item(i), d_obstacle, scene.nearest_obstacle_closing.item(i), channels, coefs)
         else:
-            Q = weight.evaluate(scene.nearest.item(i), 0.0, scene.nearest_obstacle.item(i), 0.0, channels)
+            weight.coefficients(scene.nearest.item(i), 0.0, scene.nearest_obstacle.item(i), 0.0, channels, coefs)
+        after_compiled = False
+        if self._kernel is not None and x.dtype.type is np.float64 and x.shape == self._x_shape and x.flags.c_contiguous:
+            c = self._warm_state()  # type: ignore[misc]
+            if c is not None:
+                u, u_ff, info = np.empty(self._m), np.empty(self._m), self._info
+                code = self._kernel(
+                    x, self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, coefs, self._dt_or_0, c.ix, c.Rinv, c.Kst, c.Cst,
+                    c.states, c.settings, c.out, c.K_out, c.gain_out, u, u_ff, info,
+                )  # fmt: skip
+                if code == 0:
+                    self.solver.compiled_step_done()  # type: ignore[attr-defined]
+                    self._last_gain = c.gain_out  # rewritten only by the next accepted compiled solve
+                    tally = self._tally
+                    tally.solves += 1
+                    tally.methods["newton-kleinman"] = tally.methods.get("newton-kleinman", 0) + 1
+                    residual = info.item(0)
+                    if residual > tally.max_residual:
+                        tally.max_residual = residual
+                    channels[self._residual_slot] = residual
+                    if self.dt_s is not None:
+                        self._sampling(scene, info.item(4))
+                    return ControlOutput(u, u_ff)
+                after_compiled = True  # the solver continues as after its own compiled attempt
+        Q = weight.assemble(coefs)
         e = x - self.goal
         A, B = self._sdc(x)
         tally = self._tally
         try:
-            result = self._solve(A, B, Q)
+            result = self._solve(A, B, Q, after_compiled)
         except RiccatiError as err:
             tally.failure(err)
             if self.failure_policy is FailurePolicy.HOLD and self._last_gain is not None:
@@ -144,12 +209,15 @@ class SDREController:
             self._last_gain = gain = result.gain
         u_ff = self.model.feedforward(x)
         if self.dt_s is not None:
-            ratio = _frobenius(gain @ B) * self.dt_s
-            if ratio > tally.max_ratio:
-                tally.max_ratio = ratio
-            if ratio > SAMPLING_RATIO_LIMIT:
-                tally.undersampled_sample(scene, ratio)
+            self._sampling(scene, _frobenius(gain @ B) * self.dt_s)
         return ControlOutput(u_ff - gain @ e, u_ff)
+
+    def _sampling(self, scene: Scene, ratio: float) -> None:
+        tally = self._tally
+        if ratio > tally.max_ratio:
+            tally.max_ratio = ratio
+        if ratio > SAMPLING_RATIO_LIMIT:
+            tally.undersampled_sample(scene, ratio)
 
     def report(self) -> ControllerReport:
         """Solves, failures, held gains, guard activations, sampling; the first of each trouble as an event."""
@@ -169,9 +237,11 @@ class SDREController:
             events=tuple(t.events),
         )
 
-    def _solve(self, A: Array, B: Array, Q: Array) -> RiccatiResult:
+    def _solve(self, A: Array, B: Array, Q: Array, after_compiled: bool = False) -> RiccatiResult:
         """The solver's checked result; any other exception from it becomes a diagnosed RiccatiError."""
         try:
+            if after_compiled:
+                return self.solver.continue_after_compiled_failure(A, B, Q, self.R)  # type: ignore[attr-defined]
             return self.solver.solve(A, B, Q, self.R)
         except RiccatiError:
             raise

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from ..accel import njit
+from ..riccati.compiled import control_step
 from .base import Array
 
 
@@ -153,3 +154,40 @@ def hover_rk4(x: Array, u: Array, dt: float, substeps: int, p: Array) -> Array:
         for i in range(12):
             x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x
+
+
+@njit
+def sdre_step(
+    x: Array,
+    p: Array,
+    goal: Array,
+    Q0: Array,
+    weights: Array,
+    coefs: Array,
+    dt: float,
+    ix: np.ndarray,
+    Rinv: Array,
+    Kst: Array,
+    Cst: np.ndarray,
+    states: Array,
+    settings: Array,
+    out: Array,
+    K_out: Array,
+    gain_out: Array,
+    u: Array,
+    u_ff: Array,
+    info: Array,
+) -> int:
+    """One SDRE control step of the hover model in one compiled call (:func:`sdreapf.riccati.compiled.control_step`).
+
+    A(x), B(x) from :func:`hover_sdc`; the feed-forward ``u_ff`` = [m g R^T e3, 0] as
+    :meth:`~sdreapf.models.hexarotor.HexarotorHover.feedforward` (written into ``u_ff``).
+    """
+    A, B = hover_sdc(x, p)
+    mg = p[0] * p[1]
+    cth = math.cos(x[4])
+    u_ff[0] = mg * -math.sin(x[4])
+    u_ff[1] = mg * (cth * math.sin(x[3]))
+    u_ff[2] = mg * (cth * math.cos(x[3]))
+    u_ff[3] = u_ff[4] = u_ff[5] = 0.0
+    return control_step(A, B, x, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)

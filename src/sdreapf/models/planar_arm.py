@@ -58,12 +58,16 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import final
+from functools import partial
+from typing import Any, final
 
 import numpy as np
 
+from .. import accel
 from ..errors import InputError
+from . import planar_arm_kernels
 from .base import Array, ModelCapabilities, StateGroup, christoffel_coriolis
 from .mechanical import accelerations, second_order_sdc
 
@@ -154,8 +158,13 @@ class GravityTreatment(enum.Enum):
 
 
 def forward_kinematics(params: PlanarArmParams, q: Array) -> Array:
-    """End-effector position h(q), shape (2,), m."""
-    return link_points(params, q)[2]
+    """End-effector position h(q), shape (2,), m (the last row of :func:`link_points`, same operations)."""
+    a1, a2 = params.link_lengths_m
+    t1 = q[0]
+    t12 = t1 + q[1]
+    bx, by = params.base_m
+    # elementwise as in link_points: (base + a1 [c1, s1]) + a2 [c12, s12]
+    return np.array([(bx + a1 * math.cos(t1)) + a2 * math.cos(t12), (by + a1 * math.sin(t1)) + a2 * math.sin(t12)])
 
 
 def link_points(params: PlanarArmParams, q: Array) -> Array:
@@ -231,6 +240,9 @@ class PlanarArm(ModelCapabilities):
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
+    compiled: bool = True
+    """Use the compiled kernels of :mod:`.planar_arm_kernels` when numba is available (same
+    formulas; False forces this class's numpy reference code)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.gravity, GravityTreatment):
@@ -248,6 +260,30 @@ class PlanarArm(ModelCapabilities):
         # M = [[k0 + 2 k1 c2, k2 + k1 c2], [k2 + k1 c2, k2]]; g = [w1 c1 + w2 c12, w2 c12]
         object.__setattr__(self, "_k", (I1 + I2 + m1 * l1**2 + m2 * (a1**2 + l2**2), m2 * a1 * l2, I2 + m2 * l2**2))
         object.__setattr__(self, "_w", ((m1 * l1 + m2 * a1) * p.gravity_m_s2, m2 * l2 * p.gravity_m_s2))
+        q_goal = (0.0, 0.0) if self.goal is None else (float(self.goal[0]), float(self.goal[1]))
+        sdc_flag = 1.0 if self.gravity is GravityTreatment.SDC else 0.0
+        kernel_params = np.array([*self._k, *self._w, sdc_flag, float(eps), *q_goal], dtype=np.float64)  # type: ignore[attr-defined]
+        object.__setattr__(self, "_kernel_params", kernel_params)
+        object.__setattr__(self, "_kernels", planar_arm_kernels if (self.compiled and accel.AVAILABLE) else None)
+
+    @property
+    def uses_compiled_kernels(self) -> bool:
+        """Whether sdc, f, feedforward and compiled_rk4 run the compiled kernels."""
+        return self._kernels is not None  # type: ignore[attr-defined]
+
+    @property
+    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
+        """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
+        if self._kernels is None:  # type: ignore[attr-defined]
+            return None
+        return partial(self._kernels.arm_rk4, p=self._kernel_params)  # type: ignore[attr-defined]
+
+    @property
+    def compiled_sdre_step(self) -> tuple[Callable[..., Any], Array] | None:
+        """The compiled SDRE control step and its parameters (:func:`sdreapf.control.sdre.compiled_step_of`), or None."""
+        if self._kernels is None:  # type: ignore[attr-defined]
+            return None
+        return self._kernels.sdre_step, self._kernel_params  # type: ignore[attr-defined]
 
     def regulated_to(self, goal: Array) -> PlanarArm:
         """The same arm whose SDC design regulates to ``goal`` (4,)."""
@@ -298,6 +334,8 @@ class PlanarArm(ModelCapabilities):
     # --- Plant -----------------------------------------------------------------------------
     def f(self, x: Array, u: Array) -> Array:
         """State derivative [qdot; qddot], (4,)."""
+        if self._kernels is not None:  # type: ignore[attr-defined]
+            return self._kernels.arm_f(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64), self._kernel_params)  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         qdd = accelerations(self.mass_matrix(q), self.coriolis_matrix(q, qd), qd, self.gravity_vector(q), u)
         return np.concatenate([qd, qdd])
@@ -309,6 +347,8 @@ class PlanarArm(ModelCapabilities):
     # --- SDC design model ------------------------------------------------------------------
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (4, 4) and (4, 2), from one evaluation of M and C."""
+        if self._kernels is not None:  # type: ignore[attr-defined]
+            return self._kernels.arm_sdc(np.asarray(x, dtype=np.float64), self._kernel_params)  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
         return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)

@@ -68,14 +68,6 @@ def _is_positive_definite(M: Array) -> bool:
 
 
 @njit
-def _residual(A: Array, S: Array, Q: Array, K: Array) -> tuple[Array, Array, Array]:
-    SK = S @ K
-    KA = K @ A
-    KSK = K @ SK
-    return KA + KA.T - KSK + Q, SK, KSK
-
-
-@njit
 def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     r"""Cold start from the matrix sign function of the Hamiltonian; NaN if the iteration does not converge.
 
@@ -114,9 +106,32 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     return unbalanced_solution(np.ascontiguousarray(0.5 * (K + K.T)), d, scale)
 
 
+SMALL = 16
+"""Up to this size the products are explicit loops: a BLAS call costs more than the arithmetic."""
+
+
+@njit
+def _mm(A: Array, B: Array, C: Array) -> None:
+    """C = A @ B for C-contiguous real matrices."""
+    n, k = A.shape
+    m = B.shape[1]
+    if n > SMALL or m > SMALL or k > SMALL:
+        C[:, :] = A @ B
+        return
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for r in range(k):
+                acc += A[i, r] * B[r, j]
+            C[i, j] = acc
+
+
 @njit
 def _fro(M: Array) -> float:
-    return math.sqrt(np.sum(M * M))
+    acc = 0.0
+    for v in M.ravel():
+        acc += v * v
+    return math.sqrt(acc)
 
 
 @njit
@@ -131,36 +146,204 @@ def _normalized(res: Array, norm_X: float, norm_A: float, norm_S: float, norm_Q:
 
 
 @njit
-def _block(
-    A: Array, B: Array, Q: Array, Rinv: Array, K: Array, K_old: Array, lam: Array, V: Array, Vinv: Array, A_ref: Array,
-    state: Array, settings: Array, out: Array,
-) -> None:
-    """Warm Newton-Kleinman on one block; K, lam, V, Vinv, A_ref, state updated in place.
+def _residual(A: Array, S: Array, Q: Array, X: Array, res: Array, SK: Array, KSK: Array) -> None:
+    r"""``res`` = :math:`X A + A^\top X - X S X + Q`, ``SK`` = S X, ``KSK`` = X S X (in place)."""
+    n = A.shape[0]
+    _mm(S, X, SK)
+    _mm(X, SK, KSK)
+    _mm(X, A, res)  # X A, then symmetrized in place: (XA + (XA)^T - XSX) + Q entry by entry
+    for i in range(n):
+        for j in range(i, n):
+            s = res[i, j] + res[j, i]
+            res[i, j] = (s - KSK[i, j]) + Q[i, j]
+            if j != i:
+                res[j, i] = (s - KSK[j, i]) + Q[j, i]
 
-    ``K_old`` (3, n, n) holds the three previous solutions; ``A_ref`` the closed loop that lam, V,
-    Vinv factorize; ``state``: [has factorization, how many of K_old are valid, last exact
-    lambda_min(W) of the certificate, observed chord contraction, drift ||A_cl - A_ref||_F when
-    it was observed] (the calibration of :func:`~sdreapf.riccati.kernels.predicted_contraction`).
-    ``settings`` as in :func:`warm_solve`. ``out`` receives [status, iterations, factorizations,
-    ||R||^2, ||A||^2, ||S||^2, ||Q||^2, ||K||^2, abscissa bound, ||last correction||^2,
-    forward-error estimate].
+
+@njit
+def _pattern(A: Array, S: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where A and S are exactly non-zero, for :func:`_residual_sparse` (constant along a solve).
+
+    Returns ``(a_ptr, a_row, s_ptr, s_col, support)``: the rows of A's non-zero entries column by
+    column (``a_row[a_ptr[j]:a_ptr[j + 1]]``), the columns of S's row by row, and the rows of S
+    with any non-zero entry. Second-order SDC forms have half of A's columns and most of S zero.
+    """
+    n = A.shape[0]
+    a_ptr = np.zeros(n + 1, dtype=np.int64)
+    a_row = np.empty(n * n, dtype=np.int64)
+    s_ptr = np.zeros(n + 1, dtype=np.int64)
+    s_col = np.empty(n * n, dtype=np.int64)
+    support = np.empty(n, dtype=np.int64)
+    na = ns = nsup = 0
+    for j in range(n):
+        for i in range(n):
+            if A[i, j] != 0.0:
+                a_row[na] = i
+                na += 1
+        a_ptr[j + 1] = na
+    for i in range(n):
+        for j in range(n):
+            if S[i, j] != 0.0:
+                s_col[ns] = j
+                ns += 1
+        s_ptr[i + 1] = ns
+        if s_ptr[i + 1] > s_ptr[i]:
+            support[nsup] = i
+            nsup += 1
+    return a_ptr, a_row, s_ptr, s_col, support[:nsup]
+
+
+@njit
+def _residual_sparse(
+    A: Array,
+    S: Array,
+    Q: Array,
+    X: Array,
+    res: Array,
+    SK: Array,
+    KSK: Array,
+    a_ptr: np.ndarray,
+    a_row: np.ndarray,
+    s_ptr: np.ndarray,
+    s_col: np.ndarray,
+    support: np.ndarray,
+) -> None:
+    r"""As :func:`_residual`, skipping the exact zeros of A and S (same sums without the zero terms); KSK symmetric."""
+    n = A.shape[0]
+    if n > SMALL:
+        _residual(A, S, Q, X, res, SK, KSK)
+        return
+    SK[:, :] = 0.0
+    for i in support:  # S X: rows of S outside the support are zero
+        for j in range(n):
+            acc = 0.0
+            for p in range(s_ptr[i], s_ptr[i + 1]):
+                acc += S[i, s_col[p]] * X[s_col[p], j]
+            SK[i, j] = acc
+    for i in range(n):  # X (S X): only the support rows of S X are non-zero; symmetric
+        for j in range(i, n):
+            acc = 0.0
+            for r in support:
+                acc += X[i, r] * SK[r, j]
+            KSK[i, j] = acc
+            KSK[j, i] = acc
+    for j in range(n):  # X A over A's non-zero entries, column by column
+        for i in range(n):
+            acc = 0.0
+            for p in range(a_ptr[j], a_ptr[j + 1]):
+                acc += X[i, a_row[p]] * A[a_row[p], j]
+            res[i, j] = acc
+    for i in range(n):
+        for j in range(i, n):
+            s = res[i, j] + res[j, i]
+            res[i, j] = (s - KSK[i, j]) + Q[i, j]
+            if j != i:
+                res[j, i] = (s - KSK[j, i]) + Q[j, i]
+
+
+@njit
+def _lyapunov_eigen(res: Array, V: Array, Vinv: Array, D: Array, delta: Array) -> None:
+    r"""Solve :math:`A_{ref}^\top \Delta + \Delta A_{ref} = -\mathcal{R}` from :math:`A_{ref} = V \Lambda V^{-1}`.
+
+    :math:`\Delta = \mathrm{Re}(V^{-\top} (D \circ V^\top \mathcal{R} V) V^{-1})`, symmetrized, with
+    :math:`D_{ij} = -1/(\lambda_i + \lambda_j)` stored at the factorization. About :math:`24 n^3`
+    real flops (four complex products of size n).
+    """
+    n = res.shape[0]
+    if n > SMALL:
+        M = (V.T @ res.astype(np.complex128) @ V) * D
+        full = (Vinv.T @ M @ Vinv).real
+        for i in range(n):
+            for j in range(n):
+                delta[i, j] = 0.5 * (full[i, j] + full[j, i])
+        return
+    P = np.empty((n, n), dtype=np.complex128)
+    for k in range(n):
+        for j in range(n):
+            acc = 0j
+            for r in range(n):
+                acc += res[k, r] * V[r, j]
+            P[k, j] = acc
+    M = np.empty((n, n), dtype=np.complex128)  # D o (V^T R V); V^T R V is symmetric
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0j
+            for k in range(n):
+                acc += V[k, i] * P[k, j]
+            M[i, j] = acc * D[i, j]
+            M[j, i] = acc * D[j, i]
+    for k in range(n):  # P = M Vinv
+        for j in range(n):
+            acc = 0j
+            for r in range(n):
+                acc += M[k, r] * Vinv[r, j]
+            P[k, j] = acc
+    for i in range(n):  # delta = Re(Vinv^T P), symmetrized
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                v, p = Vinv[k, i], P[k, j]
+                acc += v.real * p.real - v.imag * p.imag
+            delta[i, j] = acc
+    for i in range(n):
+        for j in range(i + 1, n):
+            s = 0.5 * (delta[i, j] + delta[j, i])
+            delta[i, j] = s
+            delta[j, i] = s
+
+
+@njit
+def _block(
+    A: Array,
+    S: Array,
+    Q: Array,
+    K: Array,
+    K1: Array,
+    K2: Array,
+    K3: Array,
+    A_ref: Array,
+    V: Array,
+    Vinv: Array,
+    D: Array,
+    state: Array,
+    settings: Array,
+    out: Array,
+) -> None:
+    """Warm Newton-Kleinman on one block; K, K1..K3, A_ref, V, Vinv, D, state updated in place.
+
+    ``K1, K2, K3`` are the three previous solutions (newest first); ``A_ref`` the closed loop that
+    V, Vinv factorize (``A_ref = V diag(lam) Vinv``, ``D_ij = -1/(lam_i + lam_j)``); ``state``:
+    [has factorization, how many of K1..K3 are valid, last exact lambda_min(W) of the
+    certificate, observed chord contraction, drift ||A_cl - A_ref||_F when it was observed] (the
+    calibration of :func:`~sdreapf.riccati.kernels.predicted_contraction`). ``settings`` as in
+    :func:`warm_core`. ``out`` receives [status, iterations, factorizations, ||R||^2, ||A||^2,
+    ||S||^2, ||Q||^2, ||K||^2, abscissa bound, ||last correction||^2, forward-error estimate].
     """
     n = A.shape[0]
     tol, max_iter, contraction, margin = settings[0], int(settings[1]), settings[2], settings[3]
     accuracy_tol, psd_tol, residual_only = settings[5], settings[6], settings[7] > 0.0
-    S = B @ (Rinv @ B.T)
     norm_A, norm_S, norm_Q = _fro(A), _fro(S), _fro(Q)
     # K(t) is smooth along a trajectory: extrapolate from the previous solutions (third order once
     # three are known: on paper-uav the starting residual drops from 1e-7 to about 4e-13).
-    if state[1] >= 3.0:
-        X = 4.0 * K - 6.0 * K_old[0] + 4.0 * K_old[1] - K_old[2]
-    elif state[1] >= 2.0:
-        X = 3.0 * K - 3.0 * K_old[0] + K_old[1]
-    elif state[1] >= 1.0:
-        X = 2.0 * K - K_old[0]
-    else:
-        X = K.copy()
-    res, SK, KSK = _residual(A, S, Q, X)
+    X = np.empty((n, n))
+    known = state[1]
+    for i in range(n):
+        for j in range(n):
+            if known >= 3.0:
+                X[i, j] = 4.0 * K[i, j] - 6.0 * K1[i, j] + 4.0 * K2[i, j] - K3[i, j]
+            elif known >= 2.0:
+                X[i, j] = 3.0 * K[i, j] - 3.0 * K1[i, j] + K2[i, j]
+            elif known >= 1.0:
+                X[i, j] = 2.0 * K[i, j] - K1[i, j]
+            else:
+                X[i, j] = K[i, j]
+    res = np.empty((n, n))
+    SK = np.empty((n, n))
+    KSK = np.empty((n, n))
+    A_cl = np.empty((n, n))
+    delta = np.empty((n, n))
+    a_ptr, a_row, s_ptr, s_col, support = _pattern(A, S)
+    _residual_sparse(A, S, Q, X, res, SK, KSK, a_ptr, a_row, s_ptr, s_col, support)
     previous = np.inf
     previous_estimate = np.inf
     previous_chord = np.nan  # norm of this call's previous correction if it was a chord step
@@ -182,16 +365,25 @@ def _block(
             break
         stalled = normalized > contraction * previous and (normalized > ROUNDING_FLOOR or residual_only)
         exact = state[0] == 0.0 or stalled or (ratio > CHORD_CONTRACTION and not residual_only)
-        A_cl = A - SK
+        for i in range(n):
+            for j in range(n):
+                A_cl[i, j] = A[i, j] - SK[i, j]
         if exact:
             values, vectors = np.linalg.eig(A_cl.astype(np.complex128))
             inverse = np.linalg.inv(vectors)
             # kappa_F(V)^2 eps bounds the relative error of the eigenbasis solve: refuse a nearly defective closed loop
             kappa = _cfro(vectors) * _cfro(inverse)
-            if not kappa * kappa * 2.220446049250313e-16 <= 1e-3:
+            singular = False
+            for i in range(n):
+                for j in range(n):
+                    if values[i] + values[j] == 0.0:
+                        singular = True
+            if singular or not kappa * kappa * 2.220446049250313e-16 <= 1e-3:
                 state[0] = 0.0
                 break  # the pure (Schur-based) path decides
-            lam[:] = values
+            for i in range(n):
+                for j in range(n):
+                    D[i, j] = -1.0 / (values[i] + values[j])
             V[:, :] = vectors
             Vinv[:, :] = inverse
             A_ref[:, :] = A_cl
@@ -199,12 +391,7 @@ def _block(
             state[3] = np.nan
             state[4] = np.nan
             factorizations += 1
-        M = V.T @ res.astype(np.complex128) @ V
-        for i in range(n):
-            for j in range(n):
-                M[i, j] = -M[i, j] / (lam[i] + lam[j])
-        delta = (Vinv.T @ M @ Vinv).real
-        delta = 0.5 * (delta + delta.T)
+        _lyapunov_eigen(res, V, Vinv, D, delta)
         norm_delta = _fro(delta)
         single = 1.0
         if exact:
@@ -214,7 +401,12 @@ def _block(
             state[3] = ratio
             state[4] = first_drift
         else:  # a first chord step: the contraction predicted from the last observation (nan: unknown)
-            first_drift = _fro(A_cl - A_ref)
+            acc = 0.0
+            for i in range(n):
+                for j in range(n):
+                    dd = A_cl[i, j] - A_ref[i, j]
+                    acc += dd * dd
+            first_drift = math.sqrt(acc)
             if first_drift == 0.0:
                 ratio = 0.0
             else:
@@ -229,10 +421,12 @@ def _block(
             estimate = norm_delta / (1.0 - ratio) / error_denominator(norm_X, norm_A, norm_S)
         else:
             estimate = np.inf
-        X = X + delta
+        for i in range(n):
+            for j in range(n):
+                X[i, j] += delta[i, j]
         previous = normalized
         iterations += 1
-        res, SK, KSK = _residual(A, S, Q, X)
+        _residual_sparse(A, S, Q, X, res, SK, KSK, a_ptr, a_row, s_ptr, s_col, support)
         norm_X = _fro(X)
         normalized = _normalized(res, norm_X, norm_A, norm_S, norm_Q)
         if estimate <= single * accuracy_tol and normalized <= tol and not residual_only:
@@ -255,7 +449,7 @@ def _block(
             for i in range(n):
                 shifted[i, i] -= tau
             if _is_positive_definite(shifted):
-                bound = -tau / (2.0 * _fro(X))
+                bound = -tau / (2.0 * norm_X)
                 if bound < -margin:
                     status = OK
         if status != OK:
@@ -272,61 +466,97 @@ def _block(
                 if bound < -margin:
                     status = OK
     if status != FAILED:
-        K_old[2] = K_old[1]
-        K_old[1] = K_old[0]
-        K_old[0] = K
+        K3[:, :] = K2
+        K2[:, :] = K1
+        K1[:, :] = K
         K[:, :] = X
         state[1] = min(state[1] + 1.0, 3.0)
     out[0], out[1], out[2] = status, iterations, factorizations
     out[3], out[4], out[5], out[6] = np.sum(res * res), norm_A * norm_A, norm_S * norm_S, norm_Q * norm_Q
-    out[7], out[8], out[9], out[10] = np.sum(X * X), bound, norm_delta * norm_delta, estimate
+    out[7], out[8], out[9], out[10] = norm_X * norm_X, bound, norm_delta * norm_delta, estimate
 
 
 PARTITION_BROKEN, INPUT_CHANGED = 3, 4
-"""Returned by :func:`warm_solve` when an off-block entry of A, B or Q is not zero, or when R
-differs from the validated one or an entry is not finite (the caller's full checks take over)."""
+"""Returned by :func:`warm_core` when an off-block entry of A, B or Q is not zero, or when an entry
+is not finite (and by :func:`warm_solve` when R differs from the validated one): the caller's full
+checks take over."""
+
+N_SETTINGS = 9
+"""``settings`` = [tol, max_iter, contraction, margin, cold, accuracy_tol, psd_tol, residual only, residual_tol]."""
+
+
+def layout_index(perm: np.ndarray, perm_u: np.ndarray, offsets: np.ndarray, input_offsets: np.ndarray) -> np.ndarray:
+    """The int64 index array of :func:`warm_core` for blocks listed by ``perm`` / ``perm_u`` with these offsets.
+
+    Layout: ``[nb, perm (n), perm_u (m), block of each state (n), block of each input (m),
+    offsets (nb + 1), input offsets (nb + 1), offsets of each block's n_b^2 entries in the
+    state rows (nb + 1), offsets of each block's m_b^2 entries of R^-1 (nb + 1)]``.
+    """
+    n, m, nb = perm.shape[0], perm_u.shape[0], offsets.shape[0] - 1
+    block_of_state = np.empty(n, dtype=np.int64)
+    block_of_input = np.full(m, -1, dtype=np.int64)
+    for b in range(nb):
+        block_of_state[perm[offsets[b] : offsets[b + 1]]] = b
+        block_of_input[perm_u[input_offsets[b] : input_offsets[b + 1]]] = b
+    sizes = np.diff(offsets)
+    input_sizes = np.diff(input_offsets)
+    square = np.concatenate([[0], np.cumsum(sizes * sizes)])
+    input_square = np.concatenate([[0], np.cumsum(input_sizes * input_sizes)])
+    parts = [[nb], perm, perm_u, block_of_state, block_of_input, offsets, input_offsets, square, input_square]
+    return np.concatenate([np.asarray(p, dtype=np.int64) for p in parts])
 
 
 @njit
-def warm_solve(
-    A: np.ndarray,
-    B: np.ndarray,
-    Q: np.ndarray,
-    R: np.ndarray,
-    R_seen: np.ndarray,
-    perm: np.ndarray,
-    perm_u: np.ndarray,
-    offsets: np.ndarray,
-    input_offsets: np.ndarray,
-    block_of_state: np.ndarray,
-    block_of_input: np.ndarray,
-    Rinv: np.ndarray,
-    K: np.ndarray,
-    K_old: np.ndarray,
-    lam: np.ndarray,
-    V: np.ndarray,
-    Vinv: np.ndarray,
-    A_ref: np.ndarray,
-    states: np.ndarray,
-    settings: np.ndarray,
-    K_out: np.ndarray,
-    gain_out: np.ndarray,
-    out: np.ndarray,
-) -> tuple[int, float, float, int, float]:
-    """Verify the partition, solve every block warm, and scatter K (n, n) and the gain (m, n) in the original order.
+def _gather(A: Array, B: Array, Q: Array, ix: np.ndarray, s0: int, s1: int, u0: int, u1: int) -> tuple[Array, Array, Array]:
+    """Block (s0:s1 states, u0:u1 inputs in block order) of A, B, Q as contiguous arrays."""
+    n = A.shape[0]
+    ns, nu = s1 - s0, u1 - u0
+    A_b = np.empty((ns, ns))
+    Q_b = np.empty((ns, ns))
+    B_b = np.empty((ns, nu))
+    for i in range(ns):
+        pi = ix[1 + s0 + i]
+        for j in range(ns):
+            pj = ix[1 + s0 + j]
+            A_b[i, j] = A[pi, pj]
+            Q_b[i, j] = Q[pi, pj]
+        for j in range(nu):
+            B_b[i, j] = B[pi, ix[1 + n + u0 + j]]
+    return A_b, B_b, Q_b
 
-    ``perm``/``perm_u`` list the states/inputs block by block; the warm-start arrays (K, K_old,
-    lam, V, Vinv, A_ref) are in that block order. ``settings`` = [tol, max_iter, contraction,
-    margin, cold, accuracy_tol, psd_tol, residual only]; cold > 0 ignores the warm start and starts every block
-    from :func:`_hamiltonian_sign`. Returns ``(code, normalized residual of the whole problem,
-    abscissa bound, iterations, forward-error estimate of the whole problem)`` with code OK,
-    FAILED (some block needs the pure path), PARTITION_BROKEN or INPUT_CHANGED.
+
+@njit
+def warm_core(
+    A: Array,
+    B: Array,
+    Q: Array,
+    ix: np.ndarray,
+    Rinv: Array,
+    Kst: Array,
+    Cst: np.ndarray,
+    states: Array,
+    settings: Array,
+    out: Array,
+    K_out: Array,
+    gain_out: Array,
+) -> tuple[int, float, float, int, float]:
+    """Verify the partition, solve every block warm; on success write K (n, n) and the gain (m, n) in the original order.
+
+    ``ix`` from :func:`layout_index`. Per block b, with ``o = ix`` offsets of its n_b^2 entries:
+    ``Kst`` (5, L) rows K, K_{k-1}, K_{k-2}, K_{k-3}, A_ref; ``Cst`` (3, L) complex rows V, V^-1,
+    D (see :func:`_block`); ``Rinv`` the blocks' R_b^-1 flattened one after the other. ``states``
+    (nb, 5), ``out`` (nb, 11) as in :func:`_block`. ``settings`` (:data:`N_SETTINGS`); cold > 0
+    ignores the warm start and starts every block from :func:`_hamiltonian_sign`. Returns
+    ``(code, normalized residual of the whole problem, abscissa bound, iterations, forward-error
+    estimate of the whole problem)`` with code OK, FAILED (some block needs the pure path, or the
+    whole problem's normalized residual exceeds ``residual_tol``), PARTITION_BROKEN or
+    INPUT_CHANGED. ``K_out`` and ``gain_out`` are written only with OK: they always hold the last
+    accepted solution.
     """
     n, m = B.shape
-    for i in range(m):
-        for j in range(m):
-            if R[i, j] != R_seen[i, j]:
-                return INPUT_CHANGED, np.inf, np.nan, 0, np.inf
+    nb = ix[0]
+    bos, boi = 1 + n + m, 1 + 2 * n + m
+    base = 1 + 2 * n + 2 * m
     for i in range(n):
         for j in range(n):
             if not (math.isfinite(A[i, j]) and math.isfinite(Q[i, j])):
@@ -335,59 +565,69 @@ def warm_solve(
             if not math.isfinite(B[i, j]):
                 return INPUT_CHANGED, np.inf, np.nan, 0, np.inf
     for i in range(n):
+        bi = ix[bos + i]
         for j in range(n):
-            if block_of_state[i] != block_of_state[j] and (A[i, j] != 0.0 or Q[i, j] != 0.0):
+            if bi != ix[bos + j] and (A[i, j] != 0.0 or Q[i, j] != 0.0):
                 return PARTITION_BROKEN, np.inf, np.nan, 0, np.inf
         for j in range(m):
-            if block_of_state[i] != block_of_input[j] and B[i, j] != 0.0:
+            if bi != ix[boi + j] and B[i, j] != 0.0:
                 return PARTITION_BROKEN, np.inf, np.nan, 0, np.inf
     cold = settings[4] > 0.0
-    K_out[:, :] = 0.0
-    gain_out[:, :] = 0.0
     iterations = 0
-    for b in range(offsets.shape[0] - 1):
-        s0, s1 = offsets[b], offsets[b + 1]
-        u0, u1 = input_offsets[b], input_offsets[b + 1]
+    K_full = np.zeros((n, n))
+    G_full = np.zeros((m, n))
+    for b in range(nb):
+        s0, s1 = ix[base + b], ix[base + b + 1]
+        u0, u1 = ix[base + nb + 1 + b], ix[base + nb + 2 + b]
+        k0, k1 = ix[base + 2 * nb + 2 + b], ix[base + 2 * nb + 3 + b]
+        r0, r1 = ix[base + 3 * nb + 3 + b], ix[base + 3 * nb + 4 + b]
         ns, nu = s1 - s0, u1 - u0
-        A_b = np.empty((ns, ns))
-        Q_b = np.empty((ns, ns))
-        B_b = np.empty((ns, nu))
-        for i in range(ns):
+        A_b, B_b, Q_b = _gather(A, B, Q, ix, s0, s1, u0, u1)
+        Rinv_b = Rinv[r0:r1].reshape((nu, nu))
+        RBt = np.empty((nu, ns))
+        for i in range(nu):
             for j in range(ns):
-                A_b[i, j] = A[perm[s0 + i], perm[s0 + j]]
-                Q_b[i, j] = Q[perm[s0 + i], perm[s0 + j]]
-            for j in range(nu):
-                B_b[i, j] = B[perm[s0 + i], perm_u[u0 + j]]
-        K_b = np.ascontiguousarray(K[s0:s1, s0:s1])
-        K_old_b = np.ascontiguousarray(K_old[:, s0:s1, s0:s1])
-        V_b = np.ascontiguousarray(V[s0:s1, s0:s1])
-        Vinv_b = np.ascontiguousarray(Vinv[s0:s1, s0:s1])
-        A_ref_b = np.ascontiguousarray(A_ref[s0:s1, s0:s1])
-        lam_b = lam[s0:s1].copy()
-        Rinv_b = np.ascontiguousarray(Rinv[u0:u1, u0:u1])
+                acc = 0.0
+                for r in range(nu):
+                    acc += Rinv_b[i, r] * B_b[j, r]
+                RBt[i, j] = acc
+        S_b = np.empty((ns, ns))
+        _mm(B_b, RBt, S_b)
+        K_b = Kst[0, k0:k1].reshape((ns, ns))
         if cold:
-            K_b = _hamiltonian_sign(A_b, B_b @ (Rinv_b @ B_b.T), Q_b)
+            K_b[:, :] = _hamiltonian_sign(A_b, S_b, Q_b)
             states[b, 0] = 0.0
             states[b, 1] = 0.0
             if not np.all(np.isfinite(K_b)):
                 out[b, 0] = FAILED
                 return FAILED, np.inf, np.nan, iterations, np.inf
-        _block(A_b, B_b, Q_b, Rinv_b, K_b, K_old_b, lam_b, V_b, Vinv_b, A_ref_b, states[b], settings, out[b])
+        _block(
+            A_b,
+            S_b,
+            Q_b,
+            K_b,
+            Kst[1, k0:k1].reshape((ns, ns)),
+            Kst[2, k0:k1].reshape((ns, ns)),
+            Kst[3, k0:k1].reshape((ns, ns)),
+            Kst[4, k0:k1].reshape((ns, ns)),
+            Cst[0, k0:k1].reshape((ns, ns)),
+            Cst[1, k0:k1].reshape((ns, ns)),
+            Cst[2, k0:k1].reshape((ns, ns)),
+            states[b],
+            settings,
+            out[b],
+        )
         if out[b, 0] != OK:
             return FAILED, np.inf, np.nan, iterations, out[b, 10]
         iterations += int(out[b, 1])
-        K[s0:s1, s0:s1] = K_b
-        K_old[:, s0:s1, s0:s1] = K_old_b
-        V[s0:s1, s0:s1] = V_b
-        Vinv[s0:s1, s0:s1] = Vinv_b
-        A_ref[s0:s1, s0:s1] = A_ref_b
-        lam[s0:s1] = lam_b
-        G_b = Rinv_b @ (B_b.T @ K_b)
+        G_b = np.empty((nu, ns))
+        _mm(RBt, K_b, G_b)
         for i in range(ns):
+            pi = ix[1 + s0 + i]
             for j in range(ns):
-                K_out[perm[s0 + i], perm[s0 + j]] = K_b[i, j]
+                K_full[pi, ix[1 + s0 + j]] = K_b[i, j]
             for j in range(nu):
-                gain_out[perm_u[u0 + j], perm[s0 + i]] = G_b[j, i]
+                G_full[ix[1 + n + u0 + j], pi] = G_b[j, i]
     # Frobenius norms of a block-diagonal matrix are root sums of the blocks' squares.
     sums = out.sum(axis=0)
     norm_K = math.sqrt(sums[7])
@@ -395,4 +635,101 @@ def warm_solve(
     residual = math.sqrt(sums[3]) / scale if scale > 0.0 else math.sqrt(sums[3])
     norm_delta = math.sqrt(sums[9])
     estimate = 0.0 if norm_delta == 0.0 else norm_delta / error_denominator(norm_K, math.sqrt(sums[4]), math.sqrt(sums[5]))
+    if not residual <= settings[8]:  # the whole problem's residual decides too (the caller's accept() takes over)
+        return FAILED, residual, np.nan, iterations, estimate
+    K_out[:, :] = K_full
+    gain_out[:, :] = G_full
     return OK, residual, np.max(out[:, 8]), iterations, estimate
+
+
+@njit
+def warm_solve(
+    A: Array,
+    B: Array,
+    Q: Array,
+    R: Array,
+    R_seen: Array,
+    ix: np.ndarray,
+    Rinv: Array,
+    Kst: Array,
+    Cst: np.ndarray,
+    states: Array,
+    settings: Array,
+    out: Array,
+    K_out: Array,
+    gain_out: Array,
+) -> tuple[int, float, float, int, float]:
+    """:func:`warm_core` after checking that R is the validated ``R_seen`` (INPUT_CHANGED otherwise)."""
+    m = R.shape[0]
+    for i in range(m):
+        for j in range(m):
+            if R[i, j] != R_seen[i, j]:
+                return INPUT_CHANGED, np.inf, np.nan, 0, np.inf
+    return warm_core(A, B, Q, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out)
+
+
+STEP_INFO = 5
+"""Length of ``info`` of :func:`control_step`: [normalized residual, abscissa bound, iterations,
+forward-error estimate, sampling ratio ||G_K B||_F dt]."""
+
+
+@njit
+def control_step(
+    A: Array,
+    B: Array,
+    x: Array,
+    goal: Array,
+    Q0: Array,
+    weights: Array,
+    coefs: Array,
+    dt: float,
+    ix: np.ndarray,
+    Rinv: Array,
+    Kst: Array,
+    Cst: np.ndarray,
+    states: Array,
+    settings: Array,
+    out: Array,
+    K_out: Array,
+    gain_out: Array,
+    u: Array,
+    u_ff: Array,
+    info: Array,
+) -> int:
+    r"""One SDRE control step after the model's kernel has formed A(x), B(x) and ``u_ff``: Q(x), the warm solve, the feedback.
+
+    :math:`Q = Q_0 + \sum_t c_t \mathrm{diag}(w_t)` over the rows ``weights[t]`` (entries with
+    :math:`w_{t,i} = 0` untouched) with ``coefs[t]`` :math:`= L_t q_t` (0 for an inactive term);
+    :func:`warm_core`; then :math:`u = u_{ff} - G_K (x - x_g)` and ``info`` (:data:`STEP_INFO`),
+    the sampling ratio only for ``dt > 0``. Returns the code of :func:`warm_core`; ``u`` and
+    ``info`` are meaningful only with OK.
+    """
+    n, m = B.shape
+    Q = Q0.copy()
+    for t in range(weights.shape[0]):
+        c = coefs[t]
+        for i in range(n):
+            w = weights[t, i]
+            if w != 0.0:
+                Q[i, i] += c * w
+    code, residual, abscissa, iterations, estimate = warm_core(A, B, Q, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out)
+    if code != OK:
+        return code
+    e = x - goal
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += gain_out[i, j] * e[j]
+        u[i] = u_ff[i] - acc
+    ratio = 0.0
+    if dt > 0.0:
+        acc = 0.0
+        for i in range(m):
+            for j in range(m):
+                g = 0.0
+                for k in range(n):
+                    g += gain_out[i, k] * B[k, j]
+                acc += g * g
+        ratio = math.sqrt(acc) * dt
+    info[0], info[1], info[2], info[3], info[4] = residual, abscissa, iterations, estimate, ratio
+    return OK

@@ -76,47 +76,46 @@ class _BlockSolution:
 
 
 class _CompiledState:
-    """Warm-start arrays of the compiled path, in block (permuted) order; K None = not seeded."""
+    """Warm-start arrays of the compiled path (layout of :func:`sdreapf.riccati.compiled.warm_core`); ``seeded`` False = no warm start."""
 
     def __init__(self) -> None:
-        self.K: Array | None = None
+        self.seeded = False
         self._layout: tuple[object, object] | None = None
 
     def seed(self, part: blk.Partition, K_full: Array | None, Rinv_parts: list[Array] | None, settings: tuple[float, ...]) -> None:
         """Start from an accepted full solution (zeros for a cold start), without a factorization or an older K."""
         if Rinv_parts is None:
-            self.K = None
+            self.seeded = False
             return
         if self._layout is None or self._layout[0] is not part or self._layout[1] is not Rinv_parts:
             self._allocate(part, Rinv_parts)
         self.settings[:4] = settings[:4]
         self.settings[5:] = settings[4:]
         self.states[:] = 0.0
-        self.K = np.zeros((part.n, part.n)) if K_full is None else np.ascontiguousarray(K_full[self._ix])
+        self.Kst[0] = 0.0
+        if K_full is not None:
+            for s, (k0, k1) in zip(self._block_states, self._square, strict=True):
+                self.Kst[0, k0:k1] = K_full[np.ix_(s, s)].ravel()
+        self.seeded = True
 
     def _allocate(self, part: blk.Partition, Rinv_parts: list[Array]) -> None:
         n, m, nb = part.n, part.m, len(part.blocks)
         index = part.index  # type: ignore[attr-defined]
-        self.perm = np.concatenate([s for s, _ in index]).astype(np.int64)
-        self.perm_u = np.concatenate([u for _, u in index]).astype(np.int64) if m else np.zeros(0, dtype=np.int64)
-        self._ix = np.ix_(self.perm, self.perm)
-        self.block_of_state = np.empty(n, dtype=np.int64)
-        self.block_of_input = np.full(m, -1, dtype=np.int64)
-        for b, (s, u) in enumerate(index):
-            self.block_of_state[s] = b
-            self.block_of_input[u] = b
-        self.K_old = np.zeros((3, n, n))  # the three previous solutions, for extrapolation
-        self.lam = np.zeros(n, dtype=np.complex128)
-        self.V = np.zeros((n, n), dtype=np.complex128)
-        self.Vinv = np.zeros((n, n), dtype=np.complex128)
-        self.A_ref = np.zeros((n, n))  # the closed loops that lam, V, Vinv factorize
+        perm = np.concatenate([s for s, _ in index]).astype(np.int64)
+        perm_u = np.concatenate([u for _, u in index]).astype(np.int64) if m else np.zeros(0, dtype=np.int64)
+        offsets = np.asarray(part.offsets, dtype=np.int64)  # type: ignore[attr-defined]
+        input_offsets = np.asarray(part.input_offsets, dtype=np.int64)  # type: ignore[attr-defined]
+        self.ix = compiled.layout_index(perm, perm_u, offsets, input_offsets)
+        sizes = np.diff(offsets)
+        square = np.concatenate([[0], np.cumsum(sizes * sizes)])
+        self._square = [(int(square[b]), int(square[b + 1])) for b in range(nb)]
+        self._block_states = [s for s, _ in index]
+        total = int(square[-1])
+        self.Kst = np.zeros((5, total))  # K, the three previous solutions (extrapolation), A_ref
+        self.Cst = np.zeros((3, total), dtype=np.complex128)  # V, V^-1, D of the factorized closed loops
+        self.Rinv = np.concatenate([np.ascontiguousarray(R_b, dtype=np.float64).ravel() for R_b in Rinv_parts]) if m else np.zeros(0)
         self.states = np.zeros((nb, 5))
-        self.Rinv = np.zeros((m, m))
-        offsets = part.input_offsets  # type: ignore[attr-defined]
-        for b, Rinv_b in enumerate(Rinv_parts):
-            self.Rinv[offsets[b] : offsets[b + 1], offsets[b] : offsets[b + 1]] = Rinv_b
-        self.settings = np.zeros(8)  # tol, max_iter, contraction, margin, cold start, accuracy_tol, psd_tol, residual only
-        self.offsets, self.input_offsets = part.offsets, part.input_offsets  # type: ignore[attr-defined]
+        self.settings = np.zeros(compiled.N_SETTINGS)  # see compiled.N_SETTINGS
         self.K_out = np.zeros((n, n))
         self.gain_out = np.zeros((m, n))
         self.out = np.zeros((nb, 11))
@@ -249,7 +248,7 @@ class FastCareSolver(CareSolver):
         self._factored = [None] * len(part.blocks)
         self._older = [None] * len(part.blocks)
         if self._compiled is not None:
-            self._compiled.K = None
+            self._compiled.seeded = False
 
     # ---- solving --------------------------------------------------------------------------
     def solve(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
@@ -257,7 +256,7 @@ class FastCareSolver(CareSolver):
         c = self._compiled
         if c is not None and _same_layout(A, B, Q, R, self._shape):
             # The kernel checks R, finiteness and the partition itself; None means "use the pure path".
-            if c.K is not None and self.warm:
+            if c.seeded and self.warm:
                 result = self._compiled_solve(A, B, Q, R)
             elif self._partition is not None and self._Rinv_parts is not None:
                 result = self._compiled_cold(A, B, Q, R, self._partition)
@@ -268,6 +267,11 @@ class FastCareSolver(CareSolver):
             tried_compiled = self._pure_warm_stale = self._partition is not None
         else:
             tried_compiled = False
+        return self._solve_uncompiled(A, B, Q, R, tried_compiled)
+
+    def _solve_uncompiled(self, A: Array, B: Array, Q: Array, R: Array, tried_compiled: bool) -> RiccatiResult:
+        """The rest of :meth:`solve` once the compiled warm path has declined (or was not tried)."""
+        c = self._compiled
         A, B, Q, R = self._inputs(A, B, Q, R)
         part = self._current_partition(A, B, Q, R)
         index = part.index  # type: ignore[attr-defined]
@@ -322,50 +326,55 @@ class FastCareSolver(CareSolver):
         result = self._compiled_solve(A, B, Q, R, "hamiltonian-sign")
         c.settings[4] = 0.0
         if result is not None and not self.warm:
-            c.K = None
+            c.seeded = False
         return result
 
     def _compiled_solve(self, A: Array, B: Array, Q: Array, R: Array, method: str = "newton-kleinman") -> RiccatiResult | None:
         """All blocks in one compiled call; None if any block needs the pure path."""
         c = self._compiled
-        assert c is not None and c.K is not None and self._R is not None  # noqa: S101 - checked by the caller
+        assert c is not None and c.seeded and self._R is not None  # noqa: S101 - checked by the caller
         code, residual, abscissa, iterations, estimate = compiled.warm_solve(
-            A,
-            B,
-            Q,
-            R,
-            self._R,
-            c.perm,
-            c.perm_u,
-            c.offsets,
-            c.input_offsets,
-            c.block_of_state,
-            c.block_of_input,
-            c.Rinv,
-            c.K,
-            c.K_old,
-            c.lam,
-            c.V,
-            c.Vinv,
-            c.A_ref,
-            c.states,
-            c.settings,
-            c.K_out,
-            c.gain_out,
-            c.out,
+            A, B, Q, R, self._R, c.ix, c.Rinv, c.Kst, c.Cst, c.states, c.settings, c.out, c.K_out, c.gain_out
         )
         if code != compiled.OK or not residual <= self.checks.residual_tol:
-            c.K = None
+            c.seeded = False
             return None
         K, gain = c.K_out.copy(), c.gain_out.copy()
         self._K_full = K
         return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations, forward_error=estimate)
 
+    # ---- the controller's compiled step (sdreapf.control.sdre) ----------------------------
+    def compiled_warm_state(self) -> _CompiledState | None:
+        """The compiled path's warm-start arrays when a compiled warm solve can run now, else None.
+
+        For a caller that runs :func:`~sdreapf.riccati.compiled.warm_core` itself inside a larger
+        compiled step (the SDRE controller). After its OK it must call :meth:`compiled_step_done`;
+        after any other code :meth:`continue_after_compiled_failure` with the same problem.
+        """
+        c = self._compiled
+        return c if c is not None and c.seeded and self.warm else None
+
+    def compiled_step_done(self) -> None:
+        """Record that a caller's compiled warm solve succeeded: ``K_out`` is the last accepted K."""
+        c = self._compiled
+        assert c is not None  # noqa: S101 - only after compiled_warm_state()
+        self._K_full = c.K_out
+
+    def continue_after_compiled_failure(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        """Solve (A, B, Q, R) as :meth:`solve` does after its own compiled warm attempt declined."""
+        c = self._compiled
+        assert c is not None  # noqa: S101 - only after compiled_warm_state()
+        c.seeded = False
+        self._pure_warm_stale = self._partition is not None
+        if self._K_full is c.K_out:  # K_out is rewritten by the next compiled success: keep the accepted K
+            self._K_full = c.K_out.copy()
+        return self._solve_uncompiled(A, B, Q, R, self._partition is not None)
+
     def _settings(self) -> tuple[float, ...]:
-        """Settings of the compiled kernel: tol, max_iter, contraction, margin, accuracy_tol, psd_tol, residual only."""
+        """Settings of the compiled kernel: tol, max_iter, contraction, margin, accuracy_tol, psd_tol, residual only, residual_tol."""
         checks = self.checks
         residual_only = 0.0 if self.accuracy_check else 1.0
-        return (self.tol, self.max_iter, self.contraction, checks.stability_margin, checks.accuracy_tol, checks.psd_tol, residual_only)
+        return (self.tol, self.max_iter, self.contraction, checks.stability_margin, checks.accuracy_tol, checks.psd_tol, residual_only, checks.residual_tol)
 
     def _solve_block(self, b: int, A: Array, B: Array, Q: Array, R: Array, S: Array) -> _BlockSolution | None:
         """Warm Newton-Kleinman, then balanced Schur, then SciPy, each refined and certified; None if all fail.
@@ -462,4 +471,4 @@ class FastCareSolver(CareSolver):
         self._warm, self._factored, self._older = [None] * count, [None] * count, [None] * count
         self._K_full = None
         if self._compiled is not None:
-            self._compiled.K = None
+            self._compiled.seeded = False
