@@ -103,11 +103,12 @@ def run(
     out: Annotated[Path, typer.Option("--out", "-o", help="Results folder (created; a folder of an earlier run is replaced).")] = Path("results"),
     set_: Annotated[list[str] | None, typer.Option("--set", help="Override a key: --set avoidance.power=5 (repeatable).")] = None,
     plot: Annotated[bool, typer.Option("--plot/--no-plot", help="Draw the figures after the run.")] = True,
+    view: Annotated[bool, typer.Option("--view/--no-view", help="Write view.html, the offline interactive 3-D page of the run.")] = True,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar (only on a terminal).")] = True,
     overwrite: Annotated[bool, typer.Option("--overwrite", help=OVERWRITE_HELP)] = False,
     arrival_tolerance: Annotated[float | None, typer.Option("--arrival-tolerance", metavar="M", help=TOLERANCE_HELP)] = None,
 ) -> None:
-    """Run a scenario and write summary.json, timeseries.csv, scenario.toml and figures to OUT.
+    """Run a scenario and write summary.json, timeseries.csv, scenario.toml, figures and view.html to OUT.
 
     Exit codes: 0 completed (also with a collision: it is a result), 1 the run failed (diverged,
     numerical, control or Riccati failure; its results are written), 2 bad input (also: OUT holds
@@ -155,8 +156,10 @@ def run(
     finally:
         signal.signal(signal.SIGTERM, previous)
     _print_summary(outcome.summary, out)
-    if plot and outcome.result.n_samples > 1:
-        _plot_folder(out)
+    if (plot or view) and outcome.result.n_samples > 1:
+        for path in _draw_folder(out, figures=plot, page=view):
+            if path.suffix == ".html":
+                out_console.print(f"  3-D page: {path} (open it in a browser; `sdreapf view --help`)", markup=False)
     if outcome.summary.interrupted:
         raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.summary.failed:
@@ -180,11 +183,21 @@ def _print_summary(summary: RunSummary, out: Path) -> None:
     out_console.print(f"  results in {out}", markup=False)
 
 
-def _plot_folder(folder: Path) -> list[Path]:
+def _draw_folder(folder: Path, *, figures: bool, page: bool) -> list[Path]:
+    """Figures and/or the viewer page of a results folder, reading it once; the paths written."""
     from .experiments.results import load_results
-    from .viz.figures import save_figures
 
-    return save_figures(load_results(folder), folder)
+    run = load_results(folder)
+    written: list[Path] = []
+    if figures:
+        from .viz.figures import save_figures
+
+        written += save_figures(run, folder)
+    if page:
+        from .viz.viewer import write_page
+
+        written.append(write_page(folder, run=run))
+    return written
 
 
 @app.command()
@@ -195,7 +208,7 @@ def plot(folder: Annotated[Path, typer.Argument(help="A results folder written b
         samples = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["samples"]
         if samples < 2:  # a run that failed at once: there is no curve to draw
             raise _fail(f"cannot plot {folder}: the run recorded {samples} sample(s)")
-        written = _plot_folder(folder)
+        written = _draw_folder(folder, figures=True, page=False)
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise _fail(f"cannot plot {folder}: {err}") from None
     for path in written:

@@ -1,0 +1,270 @@
+"""Video of any run: GIF (Pillow) or MP4 (imageio-ffmpeg, H.264, ``-pix_fmt yuv420p``), from a results folder.
+
+Planar-arm runs are animated by :func:`sdreapf.viz.arm.animate` (links in the workspace). Every
+other run is drawn like the 3-D paths figure (:func:`sdreapf.viz.figures.paths_figure`): a
+hexarotor as six arms with a rotor disc at each tip, turned by its recorded attitude
+(:func:`sdreapf.viz.scene.hexarotor_body`), any other robot as its protective sphere; the
+paths so far, starts (o), goals (x) and obstacles; a perspective view with a top view beside it
+(2-D runs: the plane only). A robot in collision (its distance below contact + safety margin,
+the distance of :func:`sdreapf.viz.common.distance_view`) is drawn red, and the closest pair is
+joined by a dashed segment.
+
+Timing: one frame every ``1/fps`` s of the clip; the clip lasts ``duration_s``, by default the
+simulated time up to :data:`MAX_DEFAULT_CLIP_S` (longer runs play faster than real time; the
+label gives the speed-up). Frames are the samples nearest to evenly spaced times.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib import animation
+from matplotlib.artist import Artist
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from ..errors import InputError
+from ..experiments.results import LoadedRun
+from . import scene
+from .arm import animate as animate_arms
+from .arm import is_arm_run
+from .common import distance_view, goal_point, split_pair, with_status
+from .style import STYLE, agent_colors, plt
+
+MAX_DEFAULT_CLIP_S = 20.0
+"""Without ``duration_s``, a clip lasts the simulated time, at most this long (s)."""
+
+SUFFIXES = (".gif", ".mp4")
+
+
+def _writer(path: Path, fps: int) -> animation.AbstractMovieWriter:
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return animation.PillowWriter(fps=fps)
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise InputError("out", str(path), "MP4 needs the optional extra: pip install 'sdreapf[video]'") from None
+        plt.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+        # yuv420p: the pixel format every player reads (ffmpeg's default for RGB input is yuv444p)
+        return animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+    raise InputError("out", str(path), "must end in .gif or .mp4")
+
+
+def frame_samples(t: np.ndarray, fps: int, duration_s: float | None) -> tuple[np.ndarray, float]:
+    """Sample indices of the frames and the clip's speed-up over real time."""
+    span = float(t[-1] - t[0]) if t.size else 0.0
+    clip = duration_s if duration_s is not None else min(max(span, 1.0 / fps), MAX_DEFAULT_CLIP_S)
+    n_frames = max(int(round(clip * fps)) + 1, 2)
+    times = np.linspace(t[0], t[-1], n_frames)
+    idx = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+    return np.unique(idx), (span / clip if clip > 0 else 1.0)
+
+
+def _outline(run: LoadedRun, agent: str, k: int, dim: int) -> list[np.ndarray]:
+    """Polylines of one body at sample k (empty when the state is not finite)."""
+    states = run.states(agent)
+    names = ("x", "y", "z", "phi", "theta", "psi")
+    if dim == 3 and scene.agent_model(run, agent) == scene.HEXAROTOR and all(s in states for s in names):
+        pose = np.array([states[s][k] for s in names], dtype=float)
+        if not np.all(np.isfinite(pose)):
+            return []
+        return scene.hexarotor_body(pose[:3], list(pose[3:]), scene.hexarotor_dims(run, agent), n_circle=16)
+    p = np.asarray(run.points(agent)[k], dtype=float)
+    radius = scene.protective_radius(run, agent) or 0.05
+    if not np.all(np.isfinite(p)):
+        return []
+    circles = scene.sphere_outline(np.pad(p, (0, 3 - p.size)), radius, n=24)
+    return [c[:, :dim] for c in (circles[:1] if dim == 2 else circles)]
+
+
+def _limits(run: LoadedRun, agents: list[str], dim: int) -> np.ndarray:
+    """Equal-scale limits (2, dim) around the paths, goals, bodies and bounded obstacles."""
+    pad = max((scene.protective_radius(run, a) or 0.05) for a in agents)
+    chunks = [np.asarray(run.points(a), float)[:, :dim] for a in agents]
+    chunks += [g[None, :dim] for a in agents if (g := goal_point(run, a)) is not None]
+    data = np.vstack(chunks)
+    data = data[np.all(np.isfinite(data), axis=1)]
+    lo, hi = data.min(axis=0) - pad, data.max(axis=0) + pad
+    bounds = scene.obstacle_bounds(scene.obstacles(run), dim)
+    if bounds is not None:
+        lo = np.where(np.isfinite(bounds[0]), np.minimum(lo, bounds[0]), lo)
+        hi = np.where(np.isfinite(bounds[1]), np.maximum(hi, bounds[1]), hi)
+    widest = max(float(np.max(hi - lo)), 1e-3)
+    want = np.maximum(hi - lo, 0.3 * widest) + 0.08 * widest
+    mid = (lo + hi) / 2
+    return np.vstack([mid - want / 2, mid + want / 2])
+
+
+def _collision_flags(run: LoadedRun, agents: list[str]) -> tuple[np.ndarray, np.ndarray | None, list[str] | None]:
+    """(agents, N) collision flags, the per-sample minimum distance and the pair attaining it."""
+    n = run.t.size
+    flags = np.zeros((len(agents), n), dtype=bool)
+    view = distance_view(run)
+    if view is None:
+        return flags, None, None
+    hit = view.contact_m + view.margin_m
+    for pair, d in view.series.items():
+        a, b = split_pair(pair, agents)
+        close = np.asarray(d, float) < hit
+        for name in (a, b):
+            if name in agents:
+                flags[agents.index(name)] |= close
+    low, who = view.minimum()
+    return flags, low, who
+
+
+def _figure(dim: int) -> tuple[Figure, list[tuple[Any, tuple[int, ...]]]]:
+    if dim == 3:
+        fig = plt.figure(figsize=(10.0, 5.0), dpi=100)
+        ax3 = fig.add_axes((0.0, 0.04, 0.58, 0.86), projection="3d")
+        top = fig.add_axes((0.64, 0.12, 0.33, 0.74))
+        return fig, [(ax3, (0, 1, 2)), (top, (0, 1))]
+    fig = plt.figure(figsize=(6.4, 5.0), dpi=100)
+    return fig, [(fig.add_axes((0.12, 0.1, 0.84, 0.78)), (0, 1))]
+
+
+def animate_run(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | None = None) -> Path:
+    """Write a GIF or MP4 of a run that is not (only) planar arms; see the module docstring.
+
+    Raises
+    ------
+    InputError
+        Bad ``fps`` or ``duration_s``, an unknown suffix, ``.mp4`` without imageio-ffmpeg, a run
+        without samples or without 2-D or 3-D collision points.
+    """
+    if not (isinstance(fps, int) and 1 <= fps <= 120):
+        raise InputError("fps", fps, "must be an integer in [1, 120]")
+    if duration_s is not None and not (np.isfinite(duration_s) and duration_s > 0):
+        raise InputError("duration", duration_s, "must be > 0 (s)")
+    writer = _writer(path, fps)
+    agents = run.agent_names()
+    t = run.t
+    if not agents or t.size == 0:
+        raise InputError("folder", run.summary.get("scenario"), "the run has no samples to animate")
+    dim = int(run.points(agents[0]).shape[1])
+    if dim not in (2, 3):
+        raise InputError("folder", run.summary.get("scenario"), f"collision points of dimension {dim}: only 2-D and 3-D runs are animated")
+    frames, speed = frame_samples(t, fps, duration_s)
+    pts = {a: np.asarray(run.points(a), float) for a in agents}
+    lim = _limits(run, agents, dim)
+    flags, low, who = _collision_flags(run, agents)
+    colors = agent_colors(len(agents))
+    obs = scene.obstacles(run)
+    with plt.rc_context(STYLE):
+        fig, axes = _figure(dim)
+        artists: list[dict[str, Any]] = []
+        for ax, plane in axes:
+            arts: dict[str, Any] = {"plane": plane, "ax": ax, "bodies": [], "paths": []}
+            three = len(plane) == 3
+            for ai, a in enumerate(agents):
+                c = colors[ai]
+                p = pts[a]
+                g = goal_point(run, a)
+                if three:
+                    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+                    arts["paths"].append(ax.plot([], [], [], color=c, lw=0.9)[0])
+                    ax.scatter(*p[0, :3], color=c, marker="o", s=14, depthshade=False)
+                    if g is not None:
+                        ax.scatter(*g[:3], color=c, marker="x", s=24, depthshade=False)
+                    body = Line3DCollection(_outline(run, a, int(frames[0]), dim) or [np.zeros((2, 3))], colors=[c], linewidths=0.8)
+                    ax.add_collection3d(body, autolim=False)
+                else:
+                    arts["paths"].append(ax.plot([], [], color=c, lw=0.9)[0])
+                    ax.plot(p[0, plane[0]], p[0, plane[1]], "o", color=c, ms=3.5)
+                    if g is not None:
+                        ax.plot(g[plane[0]], g[plane[1]], "x", color=c, ms=5, mew=1.3)
+                    body = LineCollection([], colors=[c], linewidths=0.8)
+                    ax.add_collection(body)
+                arts["bodies"].append(body)
+            arts["pair"] = ax.plot(*([[], [], []] if three else [[], []]), "k--", lw=0.9)[0]
+            if three:
+                ax.set_xlim(*lim[:, 0])
+                ax.set_ylim(*lim[:, 1])
+                ax.set_zlim(*lim[:, 2])
+                ax.set_box_aspect(tuple(np.ptp(lim, axis=0)))
+                ax.view_init(elev=24, azim=-58)
+                ax.tick_params(labelsize=7, pad=0)
+                for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                    axis.set_major_locator(MaxNLocator(4))
+                ax.set_xlabel("x [m]")
+                ax.set_ylabel("y [m]")
+                ax.set_zlabel("z [m]")
+                if obs:
+                    scene.draw_obstacles_3d(ax, obs, lim)
+            else:
+                ax.set_xlim(*lim[:, plane[0]])
+                ax.set_ylim(*lim[:, plane[1]])
+                ax.set_aspect("equal", adjustable="box")
+                ax.set_xlabel("x [m]")
+                ax.set_ylabel("y [m]")
+                if dim == 3:
+                    ax.set_title("top view (x-y)", fontsize=9)
+                if obs:
+                    scene.draw_obstacles_2d(ax, obs, (plane[0], plane[1]), vertical=dim == 2)
+            artists.append(arts)
+        name = run.summary.get("scenario", "")
+        fig.suptitle(with_status(str(name), run), x=0.02, ha="left", fontsize=10)
+        label = fig.text(0.02, 0.9, "", fontsize=9, va="top", family="monospace")
+        dist = distance_view(run)
+
+        def draw(k: int) -> list[Artist]:
+            changed: list[Artist] = [label]
+            for arts in artists:
+                plane = arts["plane"]
+                three = len(plane) == 3
+                for ai, a in enumerate(agents):
+                    lines = _outline(run, a, k, dim)
+                    color = "tab:red" if flags[ai, k] else colors[ai]
+                    body = arts["bodies"][ai]
+                    body.set_segments([ln[:, list(plane)] for ln in lines] if not three else lines)
+                    body.set_color(color)
+                    trail = arts["paths"][ai]
+                    p = pts[a][: k + 1]
+                    if three:
+                        trail.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
+                    else:
+                        trail.set_data(p[:, plane[0]], p[:, plane[1]])
+                    changed += [body, trail]
+                pair = arts["pair"]
+                if who is not None and low is not None and np.isfinite(low[k]):
+                    a, b = split_pair(who[k], agents)
+                    seg = np.vstack([pts[a][k], pts[b][k]])
+                    if three:
+                        pair.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
+                    else:
+                        pair.set_data(seg[:, plane[0]], seg[:, plane[1]])
+                changed.append(pair)
+            text = f"t = {t[k]:7.3f} s  ({speed:.3g}x real time)"
+            if dist is not None and low is not None and who is not None and np.isfinite(low[k]):
+                text += f"\nclosest {who[k]}: {dist.kind} distance {low[k]:.3f} m" + ("  COLLISION" if low[k] < dist.contact_m + dist.margin_m else "")
+            label.set_text(text)
+            return changed
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # the writer's own loop: FuncAnimation would draw each frame twice (draw_idle, then the grab)
+        try:
+            with writer.saving(fig, str(path), dpi=100):
+                for k in frames:
+                    draw(int(k))
+                    writer.grab_frame()
+        finally:
+            plt.close(fig)
+    return path
+
+
+def write_video(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | None = None) -> Path:
+    """GIF or MP4 of any run: the arms' animation for planar-arm runs, :func:`animate_run` otherwise."""
+    if is_arm_run(run):
+        return animate_arms(run, path, fps=fps, duration_s=duration_s)
+    return animate_run(run, path, fps=fps, duration_s=duration_s)
+
+
+def default_name(run: LoadedRun, suffix: str = ".gif") -> str:
+    """``arms.gif`` for an arm run (as before), ``run.gif`` otherwise."""
+    return ("arms" if is_arm_run(run) else "run") + suffix

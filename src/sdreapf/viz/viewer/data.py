@@ -1,0 +1,360 @@
+"""The data document of a viewer page, built from a results folder (:class:`LoadedRun`) alone.
+
+Thinning: a run of ``N`` samples is shown at ``F <= N`` frames, the samples
+``round(linspace(0, N - 1, F))`` plus the sample of the closest approach (of the distance the
+page shows) and the first sample in collision, so that thinning never hides the minimum or the
+first contact. ``F = min(N, max_frames)``, lowered further (down to :data:`MIN_FRAMES`) so
+that the page carries at most ``max_values`` numbers; the defaults (800 frames, 400 000 numbers,
+about 2.1 MB in base64) keep a 16-robot swap at 800 frames and a 100-robot one at ~440.
+
+Encoding: each array is little-endian float32, base64-encoded, with its shape
+(``{"shape": [...], "b64": "..."}``); positions are rounded to 1 mm, angles to 1e-4 rad and
+distances to 0.1 mm before the conversion (non-finite values stay NaN). Channels (``apf.q``,
+``cbf.h_min`` ...) keep float32 precision, since they may span decades.
+
+Bodies (``kind`` of each agent):
+
+* ``hexarotor``: ``position`` (F, 3) = ``x, y, z`` (None: the same as ``path``) and
+  ``attitude`` (F, 3) = ``phi, theta, psi``, drawn as six arms of
+  ``arm_length_m`` with a rotor ring of ``propeller_radius_m`` at each tip, turned by
+  ``R = Rz(psi) Ry(theta) Rx(phi)`` (as :func:`sdreapf.viz.scene.hexarotor_body`), inside the
+  protective sphere of ``radius_m``;
+* ``arm`` (planar arm): ``links`` (F, 3, 3) = base, elbow and end-effector in the x-y plane
+  (z = 0), links as cylinders of ``link_radius_m``, the end-effector a sphere of ``tip_radius_m``;
+* ``point`` (any other model): a sphere of ``radius_m`` at ``path``.
+
+Every agent has ``path`` (F, 3), its collision point (2-D runs get z = 0). Distances: the same
+choice as the figures (:func:`sdreapf.viz.common.distance_view`: centre distance for hexarotor
+teams with equal spheres, surface distance otherwise), per agent the distance to its nearest
+neighbour (``nearest``) and to the nearest obstacle (``nearest_obstacle``, surface distance),
+per frame the minimum over pairs and the pair attaining it, and the series of every pair up to
+:data:`MAX_PAIR_CURVES` pairs (beyond: the closest pair's series only).
+
+Colour cues: a robot is in *collision* at a frame when its nearest distance is below
+``contact_m + margin_m`` (or its obstacle distance below ``margin_m``), a *near miss* when below
+that plus ``near_m``; ``near_m`` defaults to a quarter of the smallest contact distance of two
+robots' shapes (:func:`near_miss_m`).
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from matplotlib.colors import to_hex
+
+from ..._version import __version__
+from ...experiments.results import LoadedRun
+from ...models.planar_arm import PlanarArmParams, link_points
+from .. import scene
+from ..common import agent_info, distance_view, goal_point, split_pair
+from ..style import agent_colors
+
+FORMAT = "sdreapf-view/1"
+"""Version tag of the data document (the page's script checks it)."""
+
+MAX_FRAMES = 800
+"""Default upper bound on the frames of a page."""
+
+MAX_VALUES = 400_000
+"""Default upper bound on the numbers a page carries (float32: 4 bytes each, 4/3 more in base64)."""
+
+MIN_FRAMES = 200
+"""The value budget never thins a run below this many frames (or its sample count)."""
+
+MAX_PAIR_CURVES = 6
+"""Teams with at most this many pairs get every pair's distance curve."""
+
+POSITION_STEP_M = 1e-3
+ANGLE_STEP_RAD = 1e-4
+DISTANCE_STEP_M = 1e-4
+
+HEXAROTOR_STATES = ("x", "y", "z", "phi", "theta", "psi")
+ARM_STATES = ("theta1", "theta2")
+ARM_MODEL = "planar-arm"
+
+
+def encode(values: np.ndarray, step: float | None = None) -> dict[str, Any]:
+    """``{"shape", "b64"}`` of ``values`` as little-endian float32, rounded to ``step`` first when given."""
+    a = np.asarray(values, dtype=np.float64)
+    if step is not None:
+        with np.errstate(invalid="ignore"):
+            a = np.round(a / step) * step
+    data = np.ascontiguousarray(a, dtype="<f4")
+    return {"shape": list(a.shape), "b64": base64.b64encode(data.tobytes()).decode("ascii")}
+
+
+def decode(entry: Mapping[str, Any]) -> np.ndarray:
+    """The array of an :func:`encode` entry (float32, its shape)."""
+    raw = np.frombuffer(base64.b64decode(entry["b64"]), dtype="<f4")
+    return raw.reshape(tuple(entry["shape"]))
+
+
+def frame_indices(n_samples: int, n_frames: int, keep: Sequence[int] = ()) -> np.ndarray:
+    """Sorted unique sample indices: ``n_frames`` evenly spaced (first and last included) plus ``keep``."""
+    if n_samples <= 0:
+        return np.zeros(0, dtype=int)
+    even = np.round(np.linspace(0, n_samples - 1, max(min(n_frames, n_samples), 1))).astype(int)
+    extra = np.array([k for k in keep if 0 <= k < n_samples], dtype=int)
+    return np.unique(np.concatenate([even, extra]))
+
+
+def _arm_params(run: LoadedRun, agent: str) -> PlanarArmParams:
+    """The arm's physical parameters from its scenario ``params`` (the other keys are control options)."""
+    names = {f.name for f in fields(PlanarArmParams)}
+    spec: dict[str, Any] = next((dict(s) for s in (run.scenario or {}).get("agents", []) if s.get("name") == agent), {})
+    raw = spec.get("params") or {}
+    kept: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in names}
+    return PlanarArmParams(**kept)
+
+
+def _pad3(points: np.ndarray) -> np.ndarray:
+    """(N, dim) points as (N, 3), z = 0 for planar runs."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2:
+        return np.zeros((0, 3))
+    return np.pad(points[:, :3], ((0, 0), (0, max(0, 3 - points.shape[1]))))
+
+
+def _radii(run: LoadedRun, agent: str) -> list[float]:
+    return [float(s["radius_m"]) for s in scene.agent_shapes(run, agent) if isinstance(s.get("radius_m"), int | float)]
+
+
+def near_miss_m(run: LoadedRun) -> float:
+    """A quarter of the smallest contact distance of two robots (sum of their smallest shape radii).
+
+    Robots without recorded shapes count with their protective radius; 0.05 m when nothing is known.
+    """
+    smallest = []
+    for a in run.agent_names():
+        radii = _radii(run, a)
+        r = min(radii) if radii else scene.protective_radius(run, a)
+        if r is not None and r > 0:
+            smallest.append(r)
+    smallest.sort()
+    if len(smallest) >= 2:
+        return 0.25 * (smallest[0] + smallest[1])
+    return 0.25 * 2 * smallest[0] if smallest else 0.05
+
+
+def _agent_entry(run: LoadedRun, agent: str, color: str, frames: np.ndarray) -> dict[str, Any]:
+    """Body description and per-frame arrays of one agent."""
+    states = run.states(agent)
+    model = scene.agent_model(run, agent) or "unknown"
+    path = _pad3(run.points(agent))[frames] if run.points(agent).size else np.full((frames.size, 3), np.nan)
+    goal = goal_point(run, agent)
+    entry: dict[str, Any] = {
+        "name": agent,
+        "model": model,
+        "color": color,
+        "goal": None if goal is None else [float(v) for v in np.pad(goal[:3], (0, max(0, 3 - goal.size)))],
+        "path": encode(path, POSITION_STEP_M),
+    }
+    radii = _radii(run, agent)
+    if model == scene.HEXAROTOR and all(s in states for s in HEXAROTOR_STATES):
+        dims = scene.hexarotor_dims(run, agent)
+        pose = np.column_stack([states[s][frames] for s in HEXAROTOR_STATES])
+        # the reference point of the built-in hexarotor is its position: not sent twice
+        same = bool(np.allclose(pose[:, :3], path, atol=POSITION_STEP_M / 2, equal_nan=True))
+        entry |= {
+            "kind": "hexarotor",
+            "arm_length_m": dims.arm_length_m,
+            "propeller_radius_m": dims.propeller_radius_m,
+            "radius_m": scene.protective_radius(run, agent) or dims.arm_length_m + dims.propeller_radius_m,
+            "position": None if same else encode(pose[:, :3], POSITION_STEP_M),
+            "attitude": encode(pose[:, 3:], ANGLE_STEP_RAD),
+        }
+    elif model == ARM_MODEL and all(s in states for s in ARM_STATES):
+        params = _arm_params(run, agent)
+        joints = np.column_stack([states[s][frames] for s in ARM_STATES])
+        links = np.array([_pad3(link_points(params, q)) if np.all(np.isfinite(q)) else np.full((3, 3), np.nan) for q in joints]).reshape(-1, 3, 3)
+        capsules = [float(s["radius_m"]) for s in scene.agent_shapes(run, agent) if s.get("kind") == "capsule"]
+        reach = float(sum(params.link_lengths_m))
+        entry |= {
+            "kind": "arm",
+            "link_radius_m": capsules[0] if capsules and capsules[0] > 0 else 0.015 * reach,
+            "link_collision": bool(capsules),
+            "tip_radius_m": radii[-1] if radii else 0.02 * reach,
+            "links": encode(links, POSITION_STEP_M),
+        }
+    else:
+        r = scene.protective_radius(run, agent)
+        entry |= {"kind": "point", "radius_m": r if r else (max(radii) if radii else 0.05)}
+    return entry
+
+
+def _nearest(view_series: Mapping[str, np.ndarray], agents: Sequence[str], frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Per agent the smallest distance of the pairs it belongs to, at the frames (inf without a pair)."""
+    out = {a: np.full(frames.size, np.inf) for a in agents}
+    for pair, d in view_series.items():
+        a, b = split_pair(pair, agents)
+        values = np.where(np.isfinite(d[frames]), d[frames], np.inf)
+        for name in (a, b):
+            if name in out:
+                out[name] = np.minimum(out[name], values)
+    return {a: np.where(np.isfinite(v), v, np.nan) for a, v in out.items()}
+
+
+def _first_collision(run: LoadedRun) -> int | None:
+    when = (run.summary or {}).get("first_collision_s")
+    if when is None or run.t.size == 0:
+        return None
+    return int(np.argmin(np.abs(run.t - float(when))))
+
+
+def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]]) -> list[list[float]]:
+    """Box (2, 3) around the paths, goals, bodies and bounded obstacle extents."""
+    chunks = []
+    for e in entries:
+        p = decode(e["path"]).reshape(-1, 3).astype(np.float64)
+        pad = float(e.get("radius_m") or e.get("tip_radius_m") or 0.0)
+        if e["kind"] == "arm":
+            p = decode(e["links"]).reshape(-1, 3).astype(np.float64)
+        chunks += [p - pad, p + pad]
+        if e["goal"] is not None:
+            chunks.append(np.asarray(e["goal"], dtype=np.float64)[None, :])
+    data = np.vstack(chunks) if chunks else np.zeros((1, 3))
+    data = data[np.all(np.isfinite(data), axis=1)]
+    if data.size == 0:
+        data = np.zeros((1, 3))
+    lo, hi = data.min(axis=0), data.max(axis=0)
+    extent = scene.obstacle_bounds(obstacles, 3) if obstacles else None
+    if extent is not None:
+        lo = np.where(np.isfinite(extent[0]), np.minimum(lo, extent[0]), lo)
+        hi = np.where(np.isfinite(extent[1]), np.maximum(hi, extent[1]), hi)
+    return [[float(v) for v in lo], [float(v) for v in hi]]
+
+
+def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]]) -> list[list[float]]:
+    """Box (2, 3) the cameras frame: starts, goals and bounded obstacles, padded by the bodies' sizes.
+
+    Not the whole paths: a run that diverges (robots thrown 100 m away) would otherwise shrink
+    the task to a dot; the user zooms out to see the excursion.
+    """
+    chunks = []
+    for e in entries:
+        p = decode(e["path"]).reshape(-1, 3).astype(np.float64)
+        p = p[np.all(np.isfinite(p), axis=1)][:1]
+        if e["kind"] == "arm":
+            links = decode(e["links"]).reshape(-1, 3).astype(np.float64)
+            p = np.vstack([p, links[np.all(np.isfinite(links), axis=1)][:3]])
+        pad = float(e.get("radius_m") or e.get("tip_radius_m") or 0.0)
+        chunks += [p - pad, p + pad]
+        if e["goal"] is not None:
+            g = np.asarray(e["goal"], dtype=np.float64)[None, :]
+            chunks += [g - pad, g + pad]
+    data = np.vstack(chunks) if chunks else np.zeros((1, 3))
+    data = data[np.all(np.isfinite(data), axis=1)]
+    if data.size == 0:
+        data = np.zeros((1, 3))
+    lo, hi = data.min(axis=0), data.max(axis=0)
+    extent = scene.obstacle_bounds(obstacles, 3) if obstacles else None
+    if extent is not None:
+        lo = np.where(np.isfinite(extent[0]), np.minimum(lo, extent[0]), lo)
+        hi = np.where(np.isfinite(extent[1]), np.maximum(hi, extent[1]), hi)
+    pad = 0.1 * float(np.max(hi - lo)) + 0.05
+    return [[float(v) for v in lo - pad], [float(v) for v in hi + pad]]
+
+
+def _summary_facts(run: LoadedRun) -> dict[str, Any]:
+    s = run.summary or {}
+    keys = ("scenario", "status", "outcome", "message", "collision", "contacts", "arrived_all", "min_distance_m", "t_min_distance_s",
+            "min_centre_distance_m", "first_collision_s", "t_end_s", "n_agents", "responsibility_rule", "dt_s")  # fmt: skip
+    facts = {k: s.get(k) for k in keys if k in s}
+    facts["controllers"] = sorted({str(a.get("controller", {}).get("kind", "")) for a in s.get("agents", {}).values()} - {""})
+    return facts
+
+
+def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int = MAX_VALUES, near_m: float | None = None) -> dict[str, Any]:
+    """The JSON-ready document the page's script draws (see the module docstring)."""
+    agents = run.agent_names()
+    t = np.asarray(run.t, dtype=np.float64)
+    n = int(t.size)
+    view = distance_view(run) if n else None
+    channel_names = list(dict.fromkeys(c for a in agents for c in agent_info(run, a).get("channel_names", [])))
+    obstacles = scene.obstacles(run)
+    # numbers per frame: body (attitude or link points) beyond the path, path, nearest, channels ...
+    per_frame = sum(3 if scene.agent_model(run, a) == scene.HEXAROTOR else 9 if scene.agent_model(run, a) == ARM_MODEL else 0 for a in agents)
+    per_frame += (
+        len(agents) * (4 + len(channel_names) + (1 if obstacles else 0)) + 3 + (len(view.series) if view and len(view.series) <= MAX_PAIR_CURVES else 1)
+    )
+    budget_frames = max(MIN_FRAMES, max_values // max(per_frame, 1))
+    keep: list[int] = []
+    closest = view.closest(t) if view is not None else None
+    if closest is not None:
+        keep.append(closest[0])
+    first = _first_collision(run)
+    if first is not None:
+        keep.append(first)
+    frames = frame_indices(n, min(max_frames, budget_frames), keep)
+    colors = [to_hex(c) for c in agent_colors(len(agents))]
+    entries = [_agent_entry(run, a, colors[i], frames) for i, a in enumerate(agents)]
+    for e in entries:
+        a = e["name"]
+        channels = run.channels(a)
+        e["channels"] = {c: encode(np.asarray(channels[c], float)[frames]) for c in channel_names if c in channels}
+        od = [np.asarray(v, float)[frames] for v in run.obstacle_distances(a).values()] if obstacles else []
+        if od:
+            stacked = np.vstack([np.where(np.isfinite(v), v, np.inf) for v in od]).min(axis=0)
+            e["nearest_obstacle"] = encode(np.where(np.isfinite(stacked), stacked, np.nan), DISTANCE_STEP_M)
+    distance: dict[str, Any] | None = None
+    if view is not None:
+        nearest = _nearest(view.series, agents, frames)
+        for e in entries:
+            e["nearest"] = encode(nearest[e["name"]], DISTANCE_STEP_M)
+        low, who = view.minimum()
+        pair_names = list(view.series)
+        index = {p: i for i, p in enumerate(pair_names)}
+        pair_agents = [split_pair(p, agents) for p in pair_names]
+        distance = {
+            "kind": view.kind,
+            "label": view.label,
+            "contact_m": view.contact_m,
+            "contact_label": view.contact_label,
+            "margin_m": view.margin_m,
+            "near_m": near_miss_m(run) if near_m is None else float(near_m),
+            "pair_count": len(pair_names),
+            "minimum": encode(low[frames], DISTANCE_STEP_M),
+            "closest_pair": encode(np.array([index[who[k]] for k in frames], dtype=np.float64)),
+            "pairs": [{"name": p, "a": agents.index(a), "b": agents.index(b)} for p, (a, b) in zip(pair_names, pair_agents, strict=True)],
+            "curves": {},
+        }
+        shown = pair_names if len(pair_names) <= MAX_PAIR_CURVES else ([closest[1]] if closest is not None else [])
+        distance["curves"] = {p: encode(view.series[p][frames], DISTANCE_STEP_M) for p in shown}
+        if closest is not None:
+            k, pair, value = closest
+            distance["closest"] = {"pair": pair, "t_s": float(t[k]), "value_m": value, "frame": int(np.searchsorted(frames, k))}
+    document = {
+        "format": FORMAT,
+        "sdreapf_version": __version__,
+        "title": str((run.summary or {}).get("scenario", "run")),
+        "summary": _summary_facts(run),
+        "dim": int(run.points(agents[0]).shape[1]) if agents and n else 3,
+        "samples": n,
+        "frames": int(frames.size),
+        "sample_index": [int(k) for k in frames],
+        "t": encode(t[frames]),
+        "agents": entries,
+        "channels": channel_names,
+        "obstacles": obstacles,
+        "distance": distance,
+        "bounds": _bounds(entries, obstacles),
+        "focus": _focus(entries, obstacles),
+        "rounding": {"position_m": POSITION_STEP_M, "angle_rad": ANGLE_STEP_RAD, "distance_m": DISTANCE_STEP_M},
+    }
+    return dict(_json_safe(document))
+
+
+def _json_safe(value: Any) -> Any:
+    """``value`` with non-finite numbers as None (JSON has no inf or NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value

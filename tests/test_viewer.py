@@ -1,0 +1,291 @@
+"""The offline viewer page, the index page and the video of any run (no browser here: tests/test_viewer_browser.py)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sdreapf.config.scenario import load_scenario
+from sdreapf.errors import InputError
+from sdreapf.experiments.results import load_results
+from sdreapf.experiments.runner import run_scenario
+from sdreapf.models.planar_arm import link_points
+from sdreapf.viz.common import distance_view
+from sdreapf.viz.viewer import decode, page_data, render_page, write_index, write_page
+from sdreapf.viz.viewer.data import MAX_FRAMES, frame_indices
+
+from .helpers import run_cli
+
+MB = 1_000_000
+
+
+def make_run(folder: Path, scenario: str, *overrides: str) -> Path:
+    run_scenario(load_scenario(scenario, list(overrides)), folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """paper-uav in full (4001 samples), a 16-robot circle swap (1 s), paper-arms-2 (1 s)."""
+    tmp = tmp_path_factory.mktemp("viewer")
+    return {
+        "uav": make_run(tmp / "uav", "paper-uav"),
+        "swap16": make_run(tmp / "swap16", "circle-swap", "generator.agents=16", "simulation.t_final_s=1.0"),
+        "arms": make_run(tmp / "arms", "paper-arms-2", "simulation.t_final_s=1.0"),
+    }
+
+
+@pytest.fixture(scope="module")
+def pages(runs):
+    return {name: write_page(folder) for name, folder in runs.items()}
+
+
+class _Refs(HTMLParser):
+    """Every tag, its URL-valued attributes, and whether each script is inline."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags: list[str] = []
+        self.urls: list[str] = []
+        self.scripts: list[dict[str, str | None]] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        a = dict(attrs)
+        for key in ("src", "href", "srcset", "data", "poster", "action"):
+            if a.get(key):
+                self.urls.append(str(a[key]))
+        if tag == "script":
+            self.scripts.append(a)
+
+
+def data_of(page: Path) -> dict:
+    text = page.read_text(encoding="utf-8")
+    found = re.search(r'<script type="application/json" id="sdreapf-data">(.*?)</script>', text, re.S)
+    assert found is not None
+    return json.loads(found.group(1).replace("<\\/", "</"))
+
+
+def test_page_is_self_contained(pages):
+    for name, page in pages.items():
+        refs = _Refs()
+        refs.feed(page.read_text(encoding="utf-8"))
+        assert refs.urls == [], f"{name}: the page references {refs.urls}"
+        assert "link" not in refs.tags and "iframe" not in refs.tags and "img" not in refs.tags
+        assert len(refs.scripts) == 3 and all("src" not in s for s in refs.scripts)
+        text = page.read_text(encoding="utf-8")
+        assert "@import" not in text and "url(http" not in text
+        assert not re.search(r"""\b(fetch|XMLHttpRequest|importScripts)\s*\(""", text.split('id="sdreapf-data"')[0] + text.split("<script>")[-1])
+
+
+def test_page_sizes_within_budget(pages):
+    sizes = {name: page.stat().st_size for name, page in pages.items()}
+    print("page sizes (bytes):", sizes)
+    assert sizes["uav"] <= 3 * MB
+    assert sizes["swap16"] <= 6 * MB
+    # the three.js bundle alone is ~0.53 MB: the data of these runs stays within the same order
+    assert sizes["swap16"] <= 1.5 * MB
+
+
+def test_data_decodes_to_the_positions_within_the_rounding(runs, pages):
+    run = load_results(runs["uav"])
+    doc = data_of(pages["uav"])
+    frames = np.array(doc["sample_index"])
+    assert doc["frames"] == frames.size <= MAX_FRAMES + 2 and doc["samples"] == run.t.size
+    np.testing.assert_allclose(decode(doc["t"]), run.t[frames], rtol=1e-6)
+    for entry in doc["agents"]:
+        states = run.states(entry["name"])
+        assert entry["kind"] == "hexarotor"
+        xyz = np.column_stack([states[s][frames] for s in ("x", "y", "z")])
+        att = np.column_stack([states[s][frames] for s in ("phi", "theta", "psi")])
+        # position rounded to 1 mm (half a step off at most), plus float32's own rounding
+        path = decode(entry["path"]).astype(float)
+        assert path.shape == (frames.size, 3)
+        assert np.max(np.abs(path - xyz)) <= 0.5e-3 + 1e-6
+        assert entry["position"] is None  # the hexarotor's reference point is its position
+        assert np.max(np.abs(decode(entry["attitude"]) - att)) <= 0.5e-4 + 1e-6
+        near = decode(entry["nearest"]).astype(float)
+        centre = next(iter(run.centre_distances().values()))[frames]
+        assert np.max(np.abs(near - centre)) <= 0.5e-4 + 1e-6
+
+
+def test_arm_links_are_the_kinematics(runs, pages):
+    run = load_results(runs["arms"])
+    doc = data_of(pages["arms"])
+    frames = np.array(doc["sample_index"])
+    specs = {a["name"]: a for a in run.scenario["agents"]}
+    from sdreapf.models.planar_arm import PlanarArmParams
+
+    for entry in doc["agents"]:
+        assert entry["kind"] == "arm"
+        links = decode(entry["links"]).astype(float)
+        base = specs[entry["name"]]["params"]["base_m"]
+        params = PlanarArmParams(base_m=tuple(base))
+        states = run.states(entry["name"])
+        expect = np.array([link_points(params, np.array([states["theta1"][k], states["theta2"][k]])) for k in frames])
+        assert links.shape == (frames.size, 3, 3)
+        assert np.max(np.abs(links[:, :, :2] - expect)) <= 0.5e-3 + 1e-6
+        assert np.all(links[:, :, 2] == 0)
+        # the tip is the collision point drawn as the path
+        assert np.max(np.abs(decode(entry["path"])[:, :2] - run.points(entry["name"])[frames])) <= 0.5e-3 + 1e-6
+    assert doc["dim"] == 2
+
+
+def test_thinning_keeps_the_ends_and_the_closest_approach(runs):
+    run = load_results(runs["uav"])
+    doc = page_data(run, max_frames=50)
+    k = np.array(doc["sample_index"])
+    view = distance_view(run)
+    assert view is not None
+    closest = view.closest(run.t)
+    assert closest is not None
+    assert k[0] == 0 and k[-1] == run.t.size - 1 and closest[0] in k
+    assert np.all(np.diff(k) > 0) and 50 <= k.size <= 51
+    assert doc["distance"]["closest"]["frame"] == int(np.searchsorted(k, closest[0]))
+    # the value budget thins further, never below 200 frames
+    many = page_data(run, max_frames=4000, max_values=1000)
+    assert len(many["sample_index"]) in (200, 201)
+
+
+def test_frame_indices_edge_cases():
+    assert frame_indices(0, 10).size == 0
+    assert list(frame_indices(1, 10)) == [0]
+    assert list(frame_indices(5, 10)) == [0, 1, 2, 3, 4]
+    assert list(frame_indices(101, 3, keep=[7, 500])) == [0, 7, 50, 100]
+
+
+def test_collision_cues_are_in_the_data(runs, pages):
+    doc = data_of(pages["swap16"])
+    dist = doc["distance"]
+    assert dist["pair_count"] == 120 and len(dist["curves"]) == 1  # beyond 6 pairs: the closest pair only
+    hit = dist["contact_m"] + dist["margin_m"]
+    low = decode(dist["minimum"])
+    summary = json.loads((runs["swap16"] / "summary.json").read_text())
+    # the swap collides (docs/teams.md): the page's minimum goes below contact where the summary says
+    assert summary["collision"] is True
+    assert np.nanmin(low) < hit
+    first = np.array(doc["sample_index"])[np.argmax(low < hit)]
+    assert abs(load_results(runs["swap16"]).t[first] - summary["first_collision_s"]) <= 1.5e-3
+
+
+def test_inlined_text_cannot_end_a_script_early(runs):
+    doc = page_data(load_results(runs["uav"]))
+    doc["title"] = "evil</script><script>alert(1)</script>"
+    html = render_page(doc)
+    assert html.count("</script>") == 3
+    assert "evil&lt;/script&gt;" in html  # the <title>
+
+
+def test_write_page_refuses_what_is_not_a_run(tmp_path):
+    with pytest.raises(InputError, match="not a results folder"):
+        write_page(tmp_path)
+    with pytest.raises(InputError, match="holds no runs"):
+        write_index(tmp_path)
+
+
+def test_index_of_a_sweep(tmp_path, capsys):
+    args = ["sweep", "paper-uav", "--grid", "avoidance.power=[5, 7]", "--set", "simulation.t_final_s=0.2", "--out", str(tmp_path / "sw")]
+    code, _, err = run_cli(args, capsys)
+    assert code == 0, err
+    index = write_index(tmp_path / "sw")
+    text = index.read_text(encoding="utf-8")
+    assert index == tmp_path / "sw" / "index.html"
+    for k in ("run-0000", "run-0001"):
+        assert (tmp_path / "sw" / k / "view.html").is_file()
+        assert f'href="{k}/view.html"' in text
+    assert "avoidance.power" in text and "not-arrived" in text
+    refs = _Refs()
+    refs.feed(text)
+    assert all(not re.match(r"[a-z]+://", u) for u in refs.urls)
+
+
+def test_index_of_a_folder_of_runs_and_of_a_study(runs, tmp_path):
+    shutil.copytree(runs["uav"], tmp_path / "group" / "a")
+    shutil.copytree(runs["arms"], tmp_path / "group" / "deeper" / "b")
+    (tmp_path / "group" / "notes").mkdir()
+    for page in (tmp_path / "group").rglob("view.html"):
+        page.unlink()
+    text = write_index(tmp_path / "group", pages=False).read_text(encoding="utf-8")
+    assert 'href="a/">a</a>' in text and 'href="deeper/b/">deeper/b</a>' in text and "paper-arms-2" in text
+    assert not list((tmp_path / "group").rglob("view.html"))  # pages=False writes no page
+    write_index(tmp_path / "group")
+    assert (tmp_path / "group" / "a" / "view.html").is_file() and (tmp_path / "group" / "deeper" / "b" / "view.html").is_file()
+    # a study: records under runs/*.json, one with its run folder
+    study = tmp_path / "study"
+    (study / "runs").mkdir(parents=True)
+    shutil.copytree(runs["uav"], study / "runs" / "m0-s0")
+    (study / "runs" / "m0-s0.json").write_text(json.dumps({"method": "sdre", "seed": 0, "status": "completed", "nested": {"x": 1}}))
+    (study / "runs" / "m1-s0.json").write_text(json.dumps({"method": "orca", "seed": 0, "status": "unfinished"}))
+    text = write_index(study).read_text(encoding="utf-8")
+    assert 'href="runs/m0-s0/view.html"' in text and (study / "runs" / "m0-s0" / "view.html").is_file()
+    assert ">m1-s0<" in text and "orca" in text and "nested" not in text
+
+
+def test_cli_view(runs, tmp_path, capsys):
+    out = tmp_path / "page.html"
+    code, stdout, err = run_cli(["view", str(runs["uav"]), "--out", str(out), "--max-frames", "100"], capsys)
+    assert code == 0, err
+    assert stdout.strip() == str(out) and data_of(out)["frames"] <= 102
+    code, _, err = run_cli(["view", str(tmp_path / "missing")], capsys)
+    assert code == 2 and "not a folder" in err
+    code, _, err = run_cli(["view", str(tmp_path)], capsys)
+    assert code == 2 and "holds no runs" in err
+
+
+def test_video_of_a_hexarotor_team(runs, tmp_path, capsys):
+    from PIL import Image
+
+    from sdreapf.viz.video import animate_run
+
+    run = load_results(runs["uav"])
+    gif = animate_run(run, tmp_path / "uav.gif", fps=4, duration_s=1.0)
+    with Image.open(gif) as im:
+        assert im.n_frames == 5
+        im.seek(0)
+        first = np.asarray(im.convert("RGB"), dtype=float)
+        im.seek(4)
+        last = np.asarray(im.convert("RGB"), dtype=float)
+    assert first.std() > 0 and np.abs(first - last).mean() > 0  # the bodies move
+    with pytest.raises(InputError, match="gif or .mp4"):
+        animate_run(run, tmp_path / "uav.avi")
+    with pytest.raises(InputError, match="fps"):
+        animate_run(run, tmp_path / "uav.gif", fps=0)
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    code, stdout, err = run_cli(["animate", str(runs["uav"]), "--out", str(tmp_path / "uav.mp4"), "--fps", "4", "--duration", "0.75"], capsys)
+    assert code == 0, err
+    reader = imageio_ffmpeg.read_frames(str(tmp_path / "uav.mp4"))
+    try:
+        meta = next(reader)
+    finally:
+        reader.close()  # ends the ffmpeg process and its pipes
+    assert meta["pix_fmt"].startswith("yuv420p") and meta["codec"] == "h264"
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "uav.mp4"))[0] == 4
+
+
+def test_animate_default_names(runs, tmp_path, capsys):
+    target = tmp_path / "uav"
+    shutil.copytree(runs["uav"], target)
+    code, stdout, err = run_cli(["animate", str(target), "--fps", "2", "--duration", "0.5"], capsys)
+    assert code == 0, err
+    assert stdout.strip() == str(target / "run.gif") and (target / "run.gif").is_file()
+    from sdreapf.viz.video import default_name
+
+    assert default_name(load_results(runs["arms"])) == "arms.gif"
+
+
+def test_run_writes_the_page_unless_told_not_to(tmp_path, capsys):
+    args = ["run", "paper-uav", "--set", "simulation.t_final_s=0.05", "--no-plot"]
+    code, stdout, err = run_cli([*args, "--out", str(tmp_path / "with")], capsys)
+    assert code == 0, err
+    page = tmp_path / "with" / "view.html"
+    assert f"3-D page: {page}" in stdout and data_of(page)["samples"] == 51
+    assert not list((tmp_path / "with").glob("fig_*"))
+    code, stdout, err = run_cli([*args, "--no-view", "--out", str(tmp_path / "without")], capsys)
+    assert code == 0, err
+    assert not (tmp_path / "without" / "view.html").exists() and "3-D page" not in stdout
