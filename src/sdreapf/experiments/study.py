@@ -616,6 +616,8 @@ def run_study(
 
         def on_row(spec: RunSpec, row: dict[str, Any]) -> None:
             nonlocal done
+            if row["status"] == "interrupted":  # a worker's run cut short by a signal: not a result, it runs again
+                return
             atomic_write_text(row_path(out_dir, spec.run_id), json.dumps(study_metrics.typed(row), allow_nan=False) + "\n")
             done += 1
             counts[str(row["status"])] += 1
