@@ -1,4 +1,4 @@
-"""Smoke run of the benchmark code path (tiny sizes; no timing is asserted)."""
+"""Smoke runs of the benchmark code paths (tiny sizes; no timing is asserted, only the report's shape)."""
 
 import json
 
@@ -7,7 +7,8 @@ import pytest
 
 from sdreapf.cli import main
 from sdreapf.config.scenario import build, load_scenario
-from sdreapf.experiments.bench import circle_team, densified, format_tables, run_benchmark, stacked, trajectory_problems
+from sdreapf.experiments import bench_team
+from sdreapf.experiments.bench import PARTS, circle_team, densified, format_tables, run_benchmark, stacked, trajectory_problems
 
 
 def test_problem_transforms_keep_the_solution():
@@ -30,19 +31,67 @@ def test_circle_team_builds_n_agents():
 
 
 def test_benchmark_smoke_run_and_cli(tmp_path, capsys):
-    report = run_benchmark(steps=3, repeats=1, t_final_s=0.005, team_counts=(2,), team_t_final_s=0.003)
-    assert set(report) >= {"machine", "per_solve", "end_to_end", "scaling"}
+    report = run_benchmark(steps=3, repeats=1, t_final_s=0.005, team_counts=(2, 34), team_t_final_s=0.003, parts=("solve", "end-to-end", "scaling"))
+    assert set(report) >= {"machine", "per_solve", "end_to_end", "scaling"} and "team" not in report
+    assert report["machine"]["cores"] >= 1 and report["machine"]["cpu"]
     for methods in report["per_solve"].values():
         assert methods["scipy"]["speedup_vs_scipy"] == 1.0
         assert all(r["max_residual"] < 1e-8 for r in methods.values())
     assert [r["scenario"] for r in report["end_to_end"]] == ["paper-uav", "paper-arms-2"]
     assert all(r["max_state_difference"] < 1e-6 for r in report["end_to_end"])
+    assert [(r["agents"], r["default"]) for r in report["scaling"]] == [(2, "full"), (34, "culled")]
     lines = format_tables(report)
-    assert len(lines) == 2 + sum(len(m) for m in report["per_solve"].values()) + 3 + 2 + 3 + 1
+    assert lines[0].startswith("machine: ")
+    assert len(lines) == 2 + (2 + sum(len(m) for m in report["per_solve"].values()) + 1) + (2 + 2 + 1) + (2 + 2 + 1)
     json.dumps(report, default=float)
     out = tmp_path / "b" / "bench.json"
     with pytest.raises(SystemExit) as info:
-        main(["bench", "--quick", "--out", str(out)])
+        main(["bench", "--quick", "--parts", "scaling", "--out", str(out)])
     assert info.value.code == 0
-    assert json.loads(out.read_text())["scaling"][0]["agents"] == 2
-    assert "x vs scipy" in capsys.readouterr().out
+    written = json.loads(out.read_text())
+    assert [r["agents"] for r in written["scaling"]] == [2, 4, 40] and written["parts"] == ["scaling"]
+    assert "culling gain" in capsys.readouterr().out
+
+
+def test_unknown_parts_are_refused(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["bench", "--parts", "scaling,nope"])
+    assert info.value.code == 2
+    assert "nope" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="nope"):
+        run_benchmark(parts=("nope",))
+    assert set(PARTS) >= {"scaling", "team", "study", "compile", "user", "memory"}
+
+
+def test_team_parts_report_their_ratios():
+    team = bench_team.team_vs_paper(0.003, agents=34, paper_t_final_s=0.01)
+    assert team["culled"] and not team["pair_series"] and team["x_vs_paper_uav"] > 0
+    study = bench_team.study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
+    assert set(study) >= {"processes_1", "processes_2", "x_most_vs_1_process", "scipy_loop_run_s_estimate", "x_throughput_vs_scipy_loop"}
+    memory = bench_team.memory(t_final_s=0.05, agents=34, reports=0)
+    assert memory["status"] == "interrupted" and memory["samples_run"] == 1
+    assert memory["record_bytes_every_pair"] > memory["record_bytes_estimate"] > 0 and memory["peak_rss_bytes"] > 0
+    report = {
+        "machine": {"cpu": "x", "cores": 2, "load_average": (1.0, 1.0, 1.0)},
+        "team": team,
+        "study": study,
+        "memory": memory,
+        "compile": {
+            "first_process_s": 30.0,
+            "cached_process_s": 2.0,
+            "first_run_extra_s": 28.0,
+            "paper_uav_loop_s": 0.5,
+            "extra_in_paper_uav_runs": 56.0,
+            "progress_notice_shown": True,
+        },
+        "user": {
+            "process_s": {"run paper-uav": 6.0, "sdreapf list": 0.3, "sdreapf --help": 0.4, "library import": 1.5, "python -c pass": 0.05},
+            "loop_s": {"run paper-uav": 0.5},
+            "sdreapf list: x library import": 0.2,
+            "sdreapf --help: x library import": 0.27,
+        },
+    }
+    lines = format_tables(report)
+    tables = [line for line in lines if line.startswith("| ")]
+    assert len(tables) == 2 + 3 + 2 + 2 + 6  # headers and rows: team, study (2 rows), memory, compile, user (5 rows)
+    assert any("12.0" in line and "its loop 0.50 s" in line for line in lines)

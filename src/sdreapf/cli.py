@@ -330,20 +330,48 @@ def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Tiny sizes: checks the code path in seconds, the numbers mean nothing.")] = False,
     steps: Annotated[int, typer.Option("--steps", min=2, help="Trajectory steps per per-solve problem set.")] = 400,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Timed passes per method (the best counts).")] = 5,
+    parts: Annotated[
+        str | None,
+        typer.Option(
+            "--parts",
+            help="Comma-separated parts: solve, end-to-end, scaling, team, study, compile, user, memory (default all; --quick: not compile, user).",
+        ),
+    ] = None,
+    big_team_t_final: Annotated[float, typer.Option("--team-t-final", min=0.001, help="Simulated s of the 100-robot circle-swap (its scenario: 10).")] = 1.0,
+    study_runs: Annotated[int, typer.Option("--study-runs", min=1, help="Runs of the random-encounters study per process count.")] = 8,
+    memory_t_final: Annotated[float, typer.Option("--memory-t-final", min=0.001, help="Simulated s of the 100-robot run whose memory is measured.")] = 10.0,
 ) -> None:
-    """Benchmark the fast path against single-thread SciPy (per solve, end to end, scaling); print tables, write JSON."""
+    """Benchmark the fast path: per solve, end to end, scaling to 128 robots, studies, compile, waiting, memory; print tables, write JSON."""
     import json
 
-    from .experiments.bench import format_tables, run_benchmark
+    from .experiments.bench import PARTS, format_tables, run_benchmark
 
+    chosen = tuple(p.strip() for p in parts.split(",") if p.strip()) if parts else None
+    unknown = sorted(set(chosen or ()) - set(PARTS))
+    if unknown:
+        raise _fail(f"--parts: unknown {', '.join(unknown)}; known: {', '.join(PARTS)}")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise _fail(f"cannot create {out.parent}: {err.strerror}") from None
     if quick:
-        report = run_benchmark(steps=5, repeats=1, t_final_s=0.01, team_counts=(2, 4), team_t_final_s=0.005)
+        report = run_benchmark(
+            steps=5,
+            repeats=1,
+            t_final_s=0.01,
+            team_counts=(2, 4, 40),
+            team_t_final_s=0.005,
+            parts=chosen or tuple(p for p in PARTS if p not in ("compile", "user")),
+            big_team=40,
+            big_team_t_final_s=0.005,
+            study_runs=2,
+            study_t_final_s=0.01,
+            memory_t_final_s=0.2,
+        )
     else:
-        report = run_benchmark(steps=steps, repeats=repeats)
+        report = run_benchmark(
+            steps=steps, repeats=repeats, parts=chosen or PARTS, big_team_t_final_s=big_team_t_final, study_runs=study_runs, memory_t_final_s=memory_t_final
+        )
     for line in format_tables(report):
         out_console.print(line, markup=False)
     try:

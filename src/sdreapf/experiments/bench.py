@@ -22,9 +22,14 @@ the ratios are the result):
    numpy model code), with the largest state difference between the two runs, and the share of
    the fast run's wall time that the forward-error check costs (against the same fast run with
    the residual-only acceptance).
-3. **Scaling**: cost per step and per agent for 2 to 32 hexarotors on a circle swapping to the
-   antipodes (every agent responsible), plus the cost of the pairwise distances, the only
-   :math:`N^2` part.
+3. **Team scale** (:mod:`.bench_team`): cost per agent-step of ``circle-swap`` teams of 2 to 128
+   hexarotors with and without neighbour culling, the 100-robot ``circle-swap`` against
+   ``paper-uav``, study throughput at 1 and 2 processes, the first run's compile cost, what a
+   user waits for (whole ``sdreapf run`` processes, ``list``, ``--help``), and the peak memory
+   of a 100-robot run.
+
+The report starts with the machine (CPU model from ``lscpu``, cores, load average, library
+versions); ``parts`` chooses what runs.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
+import subprocess
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -41,12 +47,12 @@ import scipy
 import scipy.linalg as sla
 
 from .. import accel
-from ..avoidance.scene import pairwise_centre
 from ..config.scenario import BuiltScenario, build, load_scenario
 from ..control.sdre import SDREController
 from ..riccati.core import Array, CareSolver, RiccatiResult, ScipyCareSolver, normalized_residual, single_blas_thread
 from ..riccati.fast import FastCareSolver
 from ..sim.simulate import Agent, simulate
+from . import bench_team
 from .runner import warm_up_kernels
 
 Problem = tuple[Array, Array, Array, Array]
@@ -216,22 +222,12 @@ def circle_team(n_agents: int, t_final_s: float) -> list[str]:
     return [f"simulation.t_final_s={t_final_s}", "solver.method=auto", f"agents=[{', '.join(agents)}]", f"avoidance.responsible=[{responsible}]"]
 
 
-def scaling(counts: Sequence[int], t_final_s: float) -> list[dict[str, Any]]:
-    """Fast-path cost per step and per agent-step for teams of ``counts`` hexarotors."""
-    rows = []
-    for n in counts:
-        built = build(load_scenario("paper-uav", circle_team(n, t_final_s)))
-        result = built.simulate()
-        steps = result.n_samples
-        points = np.random.default_rng(0).normal(size=(n, 3))
-        distances = np.empty((n, n))
-        started = time.perf_counter()
-        for _ in range(200):
-            pairwise_centre(points, distances)
-        pair_us = (time.perf_counter() - started) / 200 * 1e6
-        per_step = result.wall_time_s / steps * 1e6
-        rows.append({"agents": n, "status": result.status.value, "us_per_step": per_step, "us_per_agent_step": per_step / n, "pairwise_us_per_step": pair_us})
-    return rows
+def _lscpu() -> dict[str, str]:
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in text.splitlines()) if v}
 
 
 def machine() -> dict[str, Any]:
@@ -244,6 +240,8 @@ def machine() -> dict[str, Any]:
             cpu = next((line.split(":", 1)[1].strip() for line in handle if line.startswith("model name")), cpu)
     except OSError:
         pass
+    lscpu = _lscpu()
+    cpu = lscpu.get("Model name", cpu)
     blas = [f"{i.get('internal_api')} {i.get('version')} ({i.get('num_threads')} threads)" for i in threadpool_info() if i.get("user_api") == "blas"]
     try:
         import numba
@@ -254,6 +252,8 @@ def machine() -> dict[str, Any]:
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
+        "threads_per_core": lscpu.get("Thread(s) per core"),
+        "hypervisor": lscpu.get("Hypervisor vendor"),
         "load_average": os.getloadavg(),
         "python": platform.python_version(),
         "numpy": np.__version__,
@@ -265,48 +265,87 @@ def machine() -> dict[str, Any]:
     }
 
 
+PARTS = ("solve", "end-to-end", "scaling", "team", "study", "compile", "user", "memory")
+"""What ``run_benchmark`` can measure (``parts``); all by default."""
+
+
 def run_benchmark(
-    *, steps: int = 400, repeats: int = 5, t_final_s: float | None = None, team_counts: Sequence[int] = (2, 4, 8, 16, 32), team_t_final_s: float = 0.2
+    *,
+    steps: int = 400,
+    repeats: int = 5,
+    t_final_s: float | None = None,
+    team_counts: Sequence[int] = bench_team.SCALING_COUNTS,
+    team_t_final_s: float = 0.2,
+    parts: Sequence[str] = PARTS,
+    big_team_t_final_s: float = 1.0,
+    study_runs: int = 8,
+    study_t_final_s: float = 4.0,
+    memory_t_final_s: float = 10.0,
+    big_team: int = 100,
 ) -> dict[str, Any]:
-    """Run the three parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own)."""
+    """Run the chosen parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own)."""
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"unknown benchmark parts {unknown}; known: {', '.join(PARTS)}")
     started = time.perf_counter()
-    report: dict[str, Any] = {"machine": machine()}
+    report: dict[str, Any] = {"machine": machine(), "parts": list(parts)}
     with single_blas_thread():
         report["warm_up_s"] = warm_up_kernels(load_scenario("paper-uav"))
-        uav = {name: trajectory_problems("paper-uav", name, steps) for name in ("uav1", "uav2")}
-        sets = {"n=4 (paper-arms-2 right arm)": trajectory_problems("paper-arms-2", "right", steps)}
-        sets["n=12 (paper-uav uav2)"] = uav["uav2"]
-        sets["n=12 dense"] = densified(uav["uav2"])
-        sets["n=24 dense (both UAVs)"] = densified(stacked(uav["uav1"], uav["uav2"]))
-        report["per_solve"] = {label: time_solves(problems, repeats) for label, problems in sets.items()}
-        shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
-        report["end_to_end"] = [end_to_end(name, shorten, repeats=3 if t_final_s is None else 1) for name in ("paper-uav", "paper-arms-2")]
-        report["scaling"] = scaling(team_counts, team_t_final_s)
+        if "solve" in parts:
+            uav = {name: trajectory_problems("paper-uav", name, steps) for name in ("uav1", "uav2")}
+            sets = {"n=4 (paper-arms-2 right arm)": trajectory_problems("paper-arms-2", "right", steps)}
+            sets["n=12 (paper-uav uav2)"] = uav["uav2"]
+            sets["n=12 dense"] = densified(uav["uav2"])
+            sets["n=24 dense (both UAVs)"] = densified(stacked(uav["uav1"], uav["uav2"]))
+            report["per_solve"] = {label: time_solves(problems, repeats) for label, problems in sets.items()}
+        if "end-to-end" in parts:
+            shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
+            report["end_to_end"] = [end_to_end(name, shorten, repeats=3 if t_final_s is None else 1) for name in ("paper-uav", "paper-arms-2")]
+        if "scaling" in parts:
+            report["scaling"] = bench_team.scaling(team_counts, team_t_final_s, repeats=min(repeats, 2))
+        if "team" in parts:
+            report["team"] = bench_team.team_vs_paper(big_team_t_final_s, big_team)
+        if "study" in parts:
+            report["study"] = bench_team.study_throughput(study_runs, study_t_final_s)
+    # the parts below time whole processes: outside this process's BLAS limit
+    if "compile" in parts:
+        report["compile"] = bench_team.compile_cost()
+    if "user" in parts:
+        report["user"] = bench_team.user_wait(repeats=min(repeats, 3))
+    if "memory" in parts:
+        report["memory"] = bench_team.memory(memory_t_final_s, big_team)
     report["bench_wall_s"] = time.perf_counter() - started
     return report
 
 
+def _machine_line(m: dict[str, Any]) -> str:
+    load = ", ".join(f"{v:.2f}" for v in m.get("load_average", ()))
+    return f"machine: {m['cpu']}, {m['cores']} cores ({m.get('hypervisor') or 'no hypervisor reported'}), load average {load} at the start"
+
+
 def format_tables(report: dict[str, Any]) -> list[str]:
     """Markdown tables of a report (what ``sdreapf bench`` prints and docs/performance.md shows)."""
-    lines = ["| problem | method | us/solve | x vs scipy | max residual | max rel. K error |", "|---|---|---|---|---|---|"]
-    for label, methods in report["per_solve"].items():
-        for method, r in methods.items():
+    lines = [_machine_line(report["machine"]), ""]
+    if "per_solve" in report:
+        lines += ["| problem | method | us/solve | x vs scipy | max residual | max rel. K error |", "|---|---|---|---|---|---|"]
+        for label, methods in report["per_solve"].items():
+            for method, r in methods.items():
+                lines.append(
+                    f"| {label} | {method} | {r['us_per_solve']:.1f} | {r['speedup_vs_scipy']:.1f} | {r['max_residual']:.1e} | {r['max_rel_K_error']:.1e} |"
+                )
+        lines.append("")
+    if "end_to_end" in report:
+        lines += [
+            "| scenario | agents | simulated s | scipy loop wall s | fast wall s | x | RTF scipy | RTF fast | max state diff "
+            "| fast, residual only wall s | accuracy check share of the fast wall |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in report["end_to_end"]:
             lines.append(
-                f"| {label} | {method} | {r['us_per_solve']:.1f} | {r['speedup_vs_scipy']:.1f} | {r['max_residual']:.1e} | {r['max_rel_K_error']:.1e} |"
+                f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['scipy_loop_wall_s']:.2f} | {r['fast_wall_s']:.2f} | {r['speedup']:.1f} "
+                f"| {r['real_time_factor_scipy_loop']:.2f} | {r['real_time_factor_fast']:.2f} | {r['max_state_difference']:.1e} "
+                f"| {r['fast_residual_only_wall_s']:.2f} | {100 * r['accuracy_check_share']:.0f} % |"
             )
-    lines += [
-        "",
-        "| scenario | agents | simulated s | scipy loop wall s | fast wall s | x | RTF scipy | RTF fast | max state diff "
-        "| fast, residual only wall s | accuracy check share of the fast wall |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in report["end_to_end"]:
-        lines.append(
-            f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['scipy_loop_wall_s']:.2f} | {r['fast_wall_s']:.2f} | {r['speedup']:.1f} "
-            f"| {r['real_time_factor_scipy_loop']:.2f} | {r['real_time_factor_fast']:.2f} | {r['max_state_difference']:.1e} "
-            f"| {r['fast_residual_only_wall_s']:.2f} | {100 * r['accuracy_check_share']:.0f} % |"
-        )
-    lines += ["", "| agents | us/step | us/agent-step | pairwise us/step |", "|---|---|---|---|"]
-    for r in report["scaling"]:
-        lines.append(f"| {r['agents']} | {r['us_per_step']:.0f} | {r['us_per_agent_step']:.0f} | {r['pairwise_us_per_step']:.1f} |")
+        lines.append("")
+    lines += bench_team.format_team_tables(report)
     return lines
