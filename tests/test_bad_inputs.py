@@ -354,3 +354,10 @@ def test_loader_raises_only_config_error_on_random_documents(doc):
 def test_every_shipped_scenario_builds():
     for name in SHIPPED:
         assert build(load_scenario(name)).agents
+
+
+def test_a_shared_controller_table_reports_its_bad_field_once():
+    # the scenario's [controller] table is read by each of the 8 robots: one issue, not 8
+    with pytest.raises(ConfigError) as err:
+        build(load_scenario("circle-swap", ["controller.kind=orca", "controller.orca.time_horizon_s=-1"]))
+    assert [str(i) for i in err.value.issues] == ["controller.orca.time_horizon_s: -1: must be > 0"]

@@ -50,10 +50,14 @@ class ConfigIssue:
 
 
 class ConfigError(SdreapfError, ValueError):
-    """A scenario document is invalid; carries every issue found, not only the first."""
+    """A scenario document is invalid; carries every issue found, not only the first.
+
+    An issue found more than once (a shared ``[controller]`` table checked for every robot that
+    reads it) is kept once, in the order first found.
+    """
 
     def __init__(self, issues: Sequence[ConfigIssue], source: str = "scenario") -> None:
-        self.issues = tuple(issues)
+        self.issues = tuple(dict.fromkeys(issues))
         self.source = source
         joined = "; ".join(str(i) for i in self.issues)
         plural = "s" if len(self.issues) != 1 else ""
