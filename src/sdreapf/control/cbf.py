@@ -1,0 +1,618 @@
+r"""CBF-QP safety filter around any nominal controller (``controller.kind = "cbf-qp"``).
+
+Each robot i is a protective sphere of radius :math:`r_i` at its reference point :math:`p_i`, whose
+acceleration is affine in the input through the design model (:mod:`sdreapf.models.kinematics`):
+:math:`\ddot p_i = a_{0,i} + B_{p,i} u_i`, with the exact velocity :math:`v_i` from the state.
+
+**Barrier** (Wang, Ames & Egerstedt, "Safety barrier certificates for collisions-free multirobot
+systems", IEEE T-RO 2017, arXiv 1609.00651). For a pair, :math:`\Delta p = p_i - p_j`,
+:math:`d = \|\Delta p\|`, :math:`n = \Delta p / d`, :math:`s = d - D_s` with
+:math:`D_s = r_i + r_j + \text{margin}`, :math:`\dot d = n^\top \Delta v`:
+
+.. math::
+
+    h = \psi(s) + \dot d, \qquad \psi(s) = \operatorname{sign}(s)\sqrt{2\alpha|s|}, \quad \alpha = \alpha_{sum} .
+
+:math:`h \ge 0` says the closing speed :math:`-\dot d` can still be cancelled within the gap
+:math:`s` by a relative braking of :math:`\alpha_{sum}` (each robot :math:`\alpha_{sum}/2`); the set
+:math:`\{h \ge 0, s \ge 0\}` is forward invariant under :math:`\dot h \ge -\gamma h`. Why this one and
+not a high-order CBF on :math:`d^2 - D_s^2`: its safe set is built from the braking the robots can
+actually do, so with :math:`\alpha_{sum}/2 \le a_{max}` a pair's row is feasible inside the
+acceleration limits (checked by :class:`CBFParams`); an HOCBF's gains ignore the limits and
+its rows become infeasible at speed once the limits are rows of the same QP. With
+:math:`\ddot d = n^\top \Delta a + \kappa`, :math:`\kappa = (\|\Delta v\|^2 - \dot d^2)/d \ge 0`:
+
+.. math::
+
+    \dot h + \gamma h \ge 0 \iff n^\top (a_i - a_j) \ge c, \qquad
+    c = -\gamma h - \psi'(s)\,\dot d - \kappa, \quad \psi'(s) = \alpha / \sqrt{2\alpha\max(|s|, s_\epsilon)} .
+
+:math:`\psi` is extended to :math:`s < 0` (inside the safety distance) by odd symmetry, so that a
+robot found inside gets rows that push it out; :math:`s_\epsilon` (:data:`S_FLOOR_M`) only bounds
+:math:`\psi'` at contact (where :math:`h \ge 0` already gives :math:`\psi' \dot d \ge -\alpha`).
+Obstacles (the robot is fully responsible): :math:`s = \phi_o(p_i) - r_i - \text{margin}` (the scene's
+``obstacle_surface`` minus the margin for sphere robots), :math:`n = \nabla\phi_o` (exact for spheres
+and the ground, central differences otherwise), :math:`\alpha = \alpha_{sum}/2`,
+:math:`\kappa = v^\top \nabla^2\phi_o v` (exact for spheres, 0 otherwise: conservative, since every
+shipped obstacle is convex); row :math:`n^\top a_i \ge c`.
+
+**Rows** (all in m/s^2 of the point's acceleration :math:`a_i = a_{0,i} + B_{p,i} u_i`):
+
+* barrier rows of the pairs and obstacles with :math:`s <` ``range_m`` (the others are far from
+  active: :math:`h \ge \sqrt{2\alpha\,\text{range}} - 2 v_{max}`);
+* the speed barrier :math:`h_v = v_{max}^2 - \|v_i\|^2`, :math:`\dot h_v \ge -\gamma_v h_v`:
+  :math:`\hat v^\top a_i \le \gamma_v h_v / (2\|v_i\|)`;
+* the acceleration box :math:`-a_{max} \le a_i \le a_{max}` (per axis: it contains the ball of
+  radius :math:`a_{max}`, so braking at :math:`a_{max}` is possible in any direction) and the input
+  box of :class:`~sdreapf.control.limits.InputLimits` (bounds of the variables). Every limit is
+  inside the QP: clipping afterwards would break the barrier's promise.
+
+**QP**: :math:`\min_u \tfrac12 (u - u_{nom})^\top H (u - u_{nom})` subject to the rows, solved by
+DAQP (:mod:`.qp`). :math:`H` is the nominal controller's input weight :math:`R` (``cost =
+"nominal-R"``: the smallest change in the nominal's own input cost; the identity if it has none)
+or the identity (``cost = "identity"``). When :math:`H` is diagonal, inputs whose column of
+:math:`B_p` is zero (the hexarotor's torques) do not enter any row: they keep their nominal value
+clipped to their limits and the QP is over the others (the problem separates exactly).
+
+* ``decentralized``: robot i solves its own QP with its half of every pair row,
+  :math:`n^\top a_i \ge c/2` (robot j takes :math:`-n^\top a_j \ge c/2`; the two add up to the pair
+  row). No assumption about the other's acceleration is needed: each robot's half involves its own
+  input only; the pair is safe if both comply (a robot without the filter breaks it).
+* ``centralized``: one QP over every robot's input at each sample, with the full pair rows; the
+  first ``step`` of a sample (``scene.k`` changes) runs every nominal controller and solves for the
+  whole team from ``scene.states``; each robot then returns its slice.
+
+**Infeasibility** (status of the channel ``cbf.status``): 0 solved; 1 relaxed: the barrier and
+speed rows are shifted by one slack :math:`\delta \ge 0` (all by the same amount, so :math:`\delta`
+is the largest violation) with cost :math:`\tfrac12 w \delta^2`, ``w = relaxation_weight``, the limits
+stay hard; 2 fallback: even that failed (the input and acceleration boxes contradict each other):
+maximum braking :math:`a^* = -\min(a_{max}, \|v\|/\Delta t)\,\hat v` by least squares on
+:math:`B_p`, clipped to the input limits.
+
+**Sampled data**: the rows hold at the sample instant, for :math:`a_{0,i}` and :math:`B_{p,i}` of
+the measured state; the input is then held for :math:`\Delta t` while :math:`a_{0,i}` drifts. For the
+hover model at level attitude :math:`a_0` holds the drag :math:`-(D/m) v`, so a robot braking at the box
+:math:`a_{max}` brakes on average at :math:`a_{max}(1 - (D/m)\Delta t/2)` over the sample
+(:math:`\approx 10^{-4}` relative at 1 ms): a pair held at the box for a whole stop stops after
+:math:`v^2 / (2\alpha_{sum}(1 - D\Delta t/(2m)))`, :math:`4.2\cdot10^{-5}` m more than
+:math:`v^2/(2\alpha_{sum})` from 4 m/s (tests/test_cbf.py). The box is not violated (the drag only
+lowers :math:`|a|`); where the barrier rows are feasible the gap stays within one sample's
+:math:`\sqrt3\,a_{max}\Delta t^2` of :math:`D_s` (measured: :math:`-6\cdot10^{-7}` m on circle swaps).
+
+Channels: ``cbf.status``, ``cbf.h_min`` (smallest barrier value of the robot's pair and obstacle
+barriers at the sample, m/s, before the filter acts: negative means the previous step left the safe
+set; nan without any), ``cbf.active`` (rows and bounds of the robot active at the solution). Report
+counts (per agent-step: in the centralized mode one team QP counts once for each robot):
+``qp_solves``, ``qp_infeasible``, ``qp_relaxed``, ``qp_fallbacks``, ``h_negative_samples``; maxima
+``max_qp_time_us`` (the QP solves of the step, the team's in the centralized mode) and
+``max_slack_m_s2``; the nominal's report is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+from ..models.base import Array, SDCModel, dimensions
+from ..models.geometry import GroundObstacle, Obstacle, SphereObstacle
+from ..models.kinematics import point_dynamics
+from .base import Controller, ControllerReport, ControlOutput
+from .limits import InputLimits
+from .qp import QPSolution, require_daqp, solve_qp
+
+if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
+
+IntArray = NDArray[np.intp]
+Mode = Literal["decentralized", "centralized"]
+Cost = Literal["nominal-R", "identity"]
+
+S_FLOOR_M = 1e-4
+"""Smallest |s| (m) in psi'(s): psi' is unbounded at contact; where h >= 0 the product psi' d' stays >= -alpha."""
+
+SOLVED, RELAXED, FALLBACK = 0, 1, 2
+CHANNELS = ("cbf.status", "cbf.h_min", "cbf.active")
+_FD_STEP_M = 1e-6  # central differences of an obstacle's signed distance (smooth at this scale away from edges)
+
+
+@dataclass(frozen=True)
+class CBFParams:
+    r"""Settings of the CBF-QP filter (``[controller.cbf]``); see the module docstring for the symbols.
+
+    Attributes
+    ----------
+    mode
+        ``"decentralized"`` (each robot its own QP, half of each pair row) or ``"centralized"``.
+    alpha_sum_m_s2
+        :math:`\alpha_{sum}`, the pair's relative braking in the barrier (each robot half), m/s^2.
+    margin_m
+        Added to the combined radii: :math:`D_s = r_i + r_j + \text{margin}`, m.
+    barrier_gain_1_s
+        :math:`\gamma` of :math:`\dot h \ge -\gamma h`, 1/s.
+    speed_limit_m_s, speed_gain_1_s
+        :math:`v_{max}` (inf: no speed row) and :math:`\gamma_v` of the speed barrier.
+    accel_limit_m_s2
+        :math:`a_{max}`, per axis of the point's acceleration (inf: no rows); must be >= alpha_sum / 2.
+    range_m
+        Pairs and obstacles with :math:`s` beyond it get no row (their barrier value is still recorded).
+    relaxation_weight
+        :math:`w` of the slack in the relaxed QP (input units squared per (m/s^2)^2).
+    cost
+        ``"nominal-R"`` (H = the nominal's R) or ``"identity"``.
+    """
+
+    mode: Mode = "decentralized"
+    alpha_sum_m_s2: float = 20.0
+    margin_m: float = 0.05
+    barrier_gain_1_s: float = 10.0
+    speed_limit_m_s: float = 2.0
+    speed_gain_1_s: float = 10.0
+    accel_limit_m_s2: float = 10.0
+    range_m: float = 5.0
+    relaxation_weight: float = 1e6
+    cost: Cost = "nominal-R"
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("decentralized", "centralized"):
+            raise InputError("mode", self.mode, "must be 'decentralized' or 'centralized'")
+        if self.cost not in ("nominal-R", "identity"):
+            raise InputError("cost", self.cost, "must be 'nominal-R' or 'identity'")
+        for name in ("alpha_sum_m_s2", "barrier_gain_1_s", "speed_gain_1_s", "relaxation_weight"):
+            _number(name, getattr(self, name), positive=True, finite=True)
+        _number("margin_m", self.margin_m, positive=False, finite=True)
+        for name in ("speed_limit_m_s", "accel_limit_m_s2", "range_m"):
+            _number(name, getattr(self, name), positive=True, finite=False)
+        if self.alpha_sum_m_s2 > 2.0 * self.accel_limit_m_s2:
+            raise InputError(
+                "alpha_sum_m_s2", self.alpha_sum_m_s2, f"must be <= 2 accel_limit_m_s2 = {2.0 * self.accel_limit_m_s2:g} (each robot brakes at alpha_sum / 2)"
+            )
+
+
+def _number(name: str, value: object, *, positive: bool, finite: bool) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and not math.isnan(value)
+    if ok and finite and not math.isfinite(float(value)):  # type: ignore[arg-type]
+        ok = False
+    if ok:
+        v = float(value)  # type: ignore[arg-type]
+        ok = v > 0 if positive else v >= 0
+    if not ok:
+        what = ("a finite number" if finite else "a number (inf allowed)") + (" > 0" if positive else " >= 0")
+        raise InputError(name, value, f"must be {what}")
+
+
+def _psi(s: Array, alpha: float) -> tuple[Array, Array]:
+    """psi(s) = sign(s) sqrt(2 alpha |s|) and psi'(s) with |s| floored at S_FLOOR_M."""
+    root = np.sqrt(2.0 * alpha * np.abs(s))
+    return np.copysign(root, s), alpha / np.sqrt(2.0 * alpha * np.maximum(np.abs(s), S_FLOOR_M))
+
+
+def _obstacle_geometry(ob: Obstacle, P: Array, V: Array) -> tuple[Array, Array, Array]:
+    """For every robot's point (N, dim): signed distance phi (N,), unit gradient n (N, dim), curvature term v' Hess(phi) v (N,)."""
+    if isinstance(ob, SphereObstacle):
+        diff = P - np.asarray(ob.centre_m)
+        dist = np.maximum(np.sqrt(np.einsum("id,id->i", diff, diff)), 1e-12)
+        n = diff / dist[:, None]
+        vn = np.einsum("id,id->i", n, V)
+        return dist - ob.radius_m, n, (np.einsum("id,id->i", V, V) - vn**2) / dist
+    if isinstance(ob, GroundObstacle):
+        n = np.zeros_like(P)
+        n[:, -1] = 1.0
+        return P[:, -1] - ob.z_m, n, np.zeros(P.shape[0])
+    steps = np.eye(P.shape[1]) * _FD_STEP_M
+    grad = (ob.signed_distance(P[:, None, :] + steps) - ob.signed_distance(P[:, None, :] - steps)) / (2.0 * _FD_STEP_M)
+    size = np.sqrt(np.einsum("id,id->i", grad, grad))
+    return ob.signed_distance(P), grad / np.where(size > 0, size, 1.0)[:, None], np.zeros(P.shape[0])
+
+
+class _Team:
+    """What the filters of one team share: settings, per-sample point dynamics, barriers and rows, the team QP.
+
+    Layout: robot i's QP variables are its inputs ``idx[i]`` (k of them; the columns of B_p that
+    are not zero, or all of them when H is not diagonal), padded to the team's largest k with
+    variables fixed at 0 (``real[i]`` False) so that every robot's rows are one (N, R, k) array.
+    Rows of robot i: N pair rows (its half; inactive, bound inf, for itself and robots out of
+    range), then ``own``: one per obstacle, the speed row, ``dim`` acceleration rows.
+    """
+
+    def __init__(
+        self,
+        nominals: Sequence[Controller],
+        models: Sequence[SDCModel],
+        radii_m: Sequence[float],
+        limits: Sequence[InputLimits | None],
+        params: CBFParams,
+        obstacles: Sequence[Obstacle],
+    ) -> None:
+        self.nominals, self.models, self.params, self.obstacles = list(nominals), list(models), params, list(obstacles)
+        self.radii = np.asarray(radii_m, dtype=np.float64)
+        self.n = len(self.nominals)
+        self.sizes = [dimensions(m)[1] for m in models]
+        self.m_max = max(self.sizes)
+        self.u_lower = [np.full(m, -np.inf) if lim is None else np.asarray(lim.lower) for m, lim in zip(self.sizes, limits, strict=True)]
+        self.u_upper = [np.full(m, np.inf) if lim is None else np.asarray(lim.upper) for m, lim in zip(self.sizes, limits, strict=True)]
+        self.H = [_cost_matrix(nom, m, params.cost) for nom, m in zip(self.nominals, self.sizes, strict=True)]
+        self.diagonal = [bool(np.count_nonzero(H - np.diag(np.diag(H))) == 0) for H in self.H]
+        self.scratch = [np.empty(len(nom.channel_names)) for nom in self.nominals]
+        self.not_self = ~np.eye(self.n, dtype=bool)
+        self.qp_time_s = 0.0
+        self.dt_s = 1e-3
+        self._used: NDArray[np.bool_] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self.measured_at: tuple[int, float] | None = None
+        self.solved_at: tuple[int, float] | None = None
+        self.outputs: list[ControlOutput] = []
+        self.answers: list[_Answer] = []
+
+    # --- once per sample: point dynamics, barriers, rows ---------------------------------------
+
+    def measure(self, scene: Scene) -> None:
+        """Point dynamics of every robot, every barrier and every robot's rows at this sample."""
+        key = (scene.k, scene.t)
+        if self.measured_at == key:
+            return
+        self.dt_s = scene.dt_s
+        dyn = [point_dynamics(model, x) for model, x in zip(self.models, scene.states, strict=True)]
+        self.P = np.array([d.p for d in dyn])
+        self.V = np.array([d.v for d in dyn])
+        self.A0 = np.array([d.a0 for d in dyn])
+        self.dim = self.P.shape[1]
+        Bp = np.zeros((self.n, self.dim, self.m_max + 1))  # the last column stays zero: the padding's
+        for i, d in enumerate(dyn):
+            Bp[i, :, : self.sizes[i]] = d.Bp
+        self.Bp = Bp
+        self._select_columns(Bp)
+        self.G = np.take_along_axis(Bp, self.idx[:, None, :], axis=2)  # (N, dim, k)
+        self._pairs()
+        self._measure_obstacles(scene)
+        self._own_rows()
+        if self.params.mode == "decentralized":
+            self._decentralized_rows()
+        self.measured_at = key
+
+    def _select_columns(self, Bp: Array) -> None:
+        """QP columns of each robot (cached while the pattern of B_p's nonzero columns holds)."""
+        used = np.any(Bp[:, :, : self.m_max] != 0.0, axis=1)
+        for i, m in enumerate(self.sizes):
+            used[i, m:] = False
+            if not self.diagonal[i]:
+                used[i, :m] = True
+        if self._used is not None and np.array_equal(used, self._used):
+            return
+        self._used = used
+        self.cols = [np.flatnonzero(row) for row in used]
+        k = max(1, max(len(c) for c in self.cols))
+        self.k = k
+        self.idx = np.full((self.n, k), self.m_max, dtype=np.intp)
+        self.real = np.zeros((self.n, k), dtype=bool)
+        self.H_r = np.zeros((self.n, k, k))
+        self.z_lower, self.z_upper = np.zeros((self.n, k)), np.zeros((self.n, k))
+        for i, c in enumerate(self.cols):
+            r = len(c)
+            self.idx[i, :r], self.real[i, :r] = c, True
+            self.H_r[i, :r, :r] = self.H[i][np.ix_(c, c)]
+            self.H_r[i, np.arange(r, k), np.arange(r, k)] = 1.0
+            self.z_lower[i, :r], self.z_upper[i, :r] = self.u_lower[i][c], self.u_upper[i][c]
+        self.H_team = np.zeros((self.n * k, self.n * k))
+        for i in range(self.n):
+            self.H_team[i * k : (i + 1) * k, i * k : (i + 1) * k] = self.H_r[i]
+
+    def _pairs(self) -> None:
+        prm = self.params
+        dP = self.P[:, None, :] - self.P[None, :, :]
+        dV = self.V[:, None, :] - self.V[None, :, :]
+        d = np.sqrt(np.einsum("ijk,ijk->ij", dP, dP))
+        np.fill_diagonal(d, np.inf)
+        safe_d = np.maximum(d, 1e-12)
+        self.normal = dP / safe_d[:, :, None]  # (N, N, dim): unit vector from j to i (zero on the diagonal)
+        s = d - (self.radii[:, None] + self.radii[None, :] + prm.margin_m)
+        d_dot = np.einsum("ijk,ijk->ij", self.normal, dV)
+        kappa = (np.einsum("ijk,ijk->ij", dV, dV) - d_dot**2) / safe_d
+        psi, dpsi = _psi(s, prm.alpha_sum_m_s2)
+        self.h = psi + d_dot  # inf on the diagonal
+        with np.errstate(invalid="ignore"):
+            self.c = -prm.barrier_gain_1_s * self.h - dpsi * d_dot - kappa
+        self.near = s < prm.range_m  # False on the diagonal
+
+    def _measure_obstacles(self, scene: Scene) -> None:
+        prm, n_obs = self.params, len(self.obstacles)
+        if tuple(o.name for o in self.obstacles) != tuple(scene.obstacle_names):
+            names = [o.name for o in self.obstacles]
+            raise InputError("obstacles", list(scene.obstacle_names), f"the cbf-qp filter knows {names}: use cbf_team(obstacles=world.obstacles)")
+        self.ob_normal = np.zeros((self.n, n_obs, self.dim))
+        self.ob_h = np.full((self.n, n_obs), np.inf)
+        self.ob_c = np.full((self.n, n_obs), -np.inf)
+        self.ob_near = np.zeros((self.n, n_obs), dtype=bool)
+        for o, ob in enumerate(self.obstacles):
+            phi, normal, kappa = _obstacle_geometry(ob, self.P, self.V)
+            surface = scene.obstacle_surface[:, o] if scene.spheres_only else phi - self.radii
+            s = surface - prm.margin_m
+            psi, dpsi = _psi(s, prm.alpha_sum_m_s2 / 2.0)
+            s_dot = np.einsum("id,id->i", normal, self.V)
+            self.ob_normal[:, o] = normal
+            self.ob_h[:, o] = psi + s_dot
+            self.ob_c[:, o] = -prm.barrier_gain_1_s * self.ob_h[:, o] - dpsi * s_dot - kappa
+            self.ob_near[:, o] = s < prm.range_m
+        h_pairs = np.min(self.h, axis=1, initial=np.inf, where=self.not_self)
+        self.h_min = np.minimum(h_pairs, np.min(self.ob_h, axis=1, initial=np.inf))
+        if self.n == 1 and not n_obs:
+            self.h_min[:] = math.nan
+
+    def _own_rows(self) -> None:
+        """Every robot's obstacle, speed and acceleration rows: ``own_A`` (N, R_own, k), bounds (N, R_own)."""
+        prm, G, A0, V, n_obs = self.params, self.G, self.A0, self.V, len(self.obstacles)
+        r_own = n_obs + 1 + self.dim
+        A = np.empty((self.n, r_own, self.k))
+        lower, upper = np.full((self.n, r_own), -np.inf), np.empty((self.n, r_own))
+        A[:, :n_obs] = -np.einsum("iod,idk->iok", self.ob_normal, G)
+        upper[:, :n_obs] = np.where(self.ob_near, np.einsum("iod,id->io", self.ob_normal, A0) - self.ob_c, np.inf)
+        speed = np.sqrt(np.einsum("id,id->i", V, V))
+        moving = speed > 1e-9
+        e = V / np.where(moving, speed, 1.0)[:, None]
+        A[:, n_obs] = np.einsum("id,idk->ik", e, G)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = prm.speed_gain_1_s * (prm.speed_limit_m_s**2 - speed**2) / (2.0 * speed) - np.einsum("id,id->i", e, A0)
+        upper[:, n_obs] = np.where(moving & math.isfinite(prm.speed_limit_m_s), bound, np.inf)
+        A[:, n_obs + 1 :] = G
+        lower[:, n_obs + 1 :] = -prm.accel_limit_m_s2 - A0
+        upper[:, n_obs + 1 :] = prm.accel_limit_m_s2 - A0
+        self.own_A, self.own_lower, self.own_upper = A, lower, upper
+        self.own_soft = np.array([1.0] * (n_obs + 1) + [0.0] * self.dim)
+
+    def _decentralized_rows(self) -> None:
+        """Every robot's own QP: its half of each pair row, then its own rows; bounds in DAQP's layout."""
+        pair_A = -np.einsum("ijd,idk->ijk", self.normal, self.G)
+        with np.errstate(invalid="ignore"):
+            pair_upper = np.where(self.near, np.einsum("ijd,id->ij", self.normal, self.A0) - 0.5 * self.c, np.inf)
+        self.dec_A = np.concatenate([pair_A, self.own_A], axis=1)
+        self.dec_upper = np.concatenate([self.z_upper, pair_upper, self.own_upper], axis=1)
+        self.dec_lower = np.concatenate([self.z_lower, np.full((self.n, self.n), -np.inf), self.own_lower], axis=1)
+        self.dec_soft = np.concatenate([np.ones(self.n), self.own_soft])
+
+    # --- solving ------------------------------------------------------------------------------
+
+    def padded(self, i: int, u: Array) -> Array:
+        """Robot i's input at its QP columns, (k,) (0 in the padding)."""
+        ext = np.zeros(self.m_max + 1)
+        ext[: u.shape[0]] = u
+        return ext[self.idx[i]]
+
+    def unpadded(self, i: int, u_nom: Array, z: Array) -> Array:
+        """The full input: z at robot i's QP columns, the others nominal within their limits."""
+        u = np.clip(u_nom, self.u_lower[i], self.u_upper[i])
+        u[self.cols[i]] = z[self.real[i]]
+        return u
+
+    def solve_one(self, i: int, u_nom: Array) -> _Answer:
+        """Robot i's own QP (decentralized)."""
+        H = self.H_r[i]
+        z, status, slack, sol = self._solve(H, H @ -self.padded(i, u_nom), self.dec_A[i], self.dec_upper[i], self.dec_lower[i], self.dec_soft)
+        if z is None:
+            return _Answer(self._fallback(i, u_nom), FALLBACK, 0, slack, sol)
+        active = int(np.count_nonzero(sol.multipliers[: self.k][self.real[i]])) + int(np.count_nonzero(sol.multipliers[self.k :]))
+        return _Answer(self.unpadded(i, u_nom, z), status, active, slack, sol)
+
+    def solve_all(self, u_noms: Sequence[Array]) -> list[_Answer]:
+        """One QP over every robot's input (centralized), with the full pair rows."""
+        n, k, r_own = self.n, self.k, self.own_A.shape[1]
+        size = n * k
+        f = -np.einsum("ikl,il->ik", self.H_r, np.array([self.padded(i, u) for i, u in enumerate(u_noms)])).ravel()
+        every = np.arange(n)
+        own = np.zeros((n, r_own, n, k))
+        own[every, :, every, :] = self.own_A
+        pi, pj = np.nonzero(np.triu(self.near, 1))
+        normal = self.normal[pi, pj]  # (P, dim)
+        pairs = np.zeros((pi.size, n, k))
+        pairs[np.arange(pi.size), pi] = -np.einsum("pd,pdk->pk", normal, self.G[pi])
+        pairs[np.arange(pi.size), pj] = np.einsum("pd,pdk->pk", normal, self.G[pj])
+        A = np.vstack([own.reshape(n * r_own, size), pairs.reshape(pi.size, size)])
+        upper = np.concatenate([self.z_upper.ravel(), self.own_upper.ravel(), np.einsum("pd,pd->p", normal, self.A0[pi] - self.A0[pj]) - self.c[pi, pj]])
+        lower = np.concatenate([self.z_lower.ravel(), self.own_lower.ravel(), np.full(pi.size, -np.inf)])
+        soft = np.concatenate([np.tile(self.own_soft, n), np.ones(pi.size)])
+        z, status, slack, sol = self._solve(self.H_team, f, A, upper, lower, soft)
+        if z is None:
+            return [_Answer(self._fallback(i, u), FALLBACK, 0, slack, sol) for i, u in enumerate(u_noms)]
+        active = sol.multipliers[size:] != 0.0
+        first, second = np.concatenate([np.repeat(every, r_own), pi]), np.concatenate([np.full(n * r_own, -1), pj])
+        per_robot = np.bincount(first[active], minlength=n) + np.bincount(second[active & (second >= 0)], minlength=n)
+        per_robot += np.count_nonzero((sol.multipliers[:size].reshape(n, k) != 0.0) & self.real, axis=1)
+        Z = z.reshape(n, k)
+        return [_Answer(self.unpadded(i, u, Z[i]), status, int(per_robot[i]), slack, sol) for i, u in enumerate(u_noms)]
+
+    def _solve(self, H: Array, f: Array, A: Array, upper: Array, lower: Array, soft: Array) -> tuple[Array | None, int, float, QPSolution]:
+        """The hard QP; if infeasible the relaxed one (slack last). Returns (z or None, status, slack, last solution)."""
+        size = f.shape[0]
+        sol = solve_qp(H, f, A, upper, lower)
+        self.qp_time_s = sol.solve_time_s
+        if sol.z is not None:
+            return sol.z, SOLVED, 0.0, sol
+        # relaxed: every soft row gets -delta, delta >= 0 costs w delta^2 / 2; the limits stay hard
+        H_r = np.zeros((size + 1, size + 1))
+        H_r[:size, :size] = H
+        H_r[size, size] = self.params.relaxation_weight
+        A_r = np.hstack([A, -soft[:, None]])
+        upper_r = np.concatenate([upper[:size], [np.inf], upper[size:]])
+        lower_r = np.concatenate([lower[:size], [0.0], lower[size:]])
+        relaxed = solve_qp(H_r, np.append(f, 0.0), A_r, upper_r, lower_r)
+        self.qp_time_s += relaxed.solve_time_s
+        z = relaxed.z
+        if z is None:
+            return None, FALLBACK, math.nan, relaxed
+        # drop the slack's bound multiplier: the layout is then [variables, rows] as for the hard QP
+        relaxed = replace(relaxed, multipliers=np.delete(relaxed.multipliers, size))
+        return z[:size], RELAXED, float(z[size]), relaxed
+
+    def _fallback(self, i: int, u_nom: Array) -> Array:
+        """Maximum braking within the limits: a* = -min(a_max, |v| / dt) v / |v| by least squares on Bp, clipped."""
+        v, a0, Bp = self.V[i], self.A0[i], self.Bp[i, :, : self.sizes[i]]
+        speed = float(np.linalg.norm(v))
+        target = np.zeros_like(v)
+        if speed > 0.0:
+            target = -min(self.params.accel_limit_m_s2, speed / self.dt_s) * v / speed
+        correction = np.linalg.lstsq(Bp, target - a0 - Bp @ u_nom, rcond=None)[0]
+        return np.clip(u_nom + correction, self.u_lower[i], self.u_upper[i])
+
+    def run_centralized(self, scene: Scene) -> None:
+        """At the first step of a sample: every nominal input, then the team QP."""
+        key = (scene.k, scene.t)
+        if self.solved_at == key:
+            return
+        self.outputs = [nom.step(j, scene.states[j], scene, self.scratch[j]) for j, nom in enumerate(self.nominals)]
+        self.answers = self.solve_all([out.u for out in self.outputs])
+        self.solved_at = key
+
+
+def _cost_matrix(nominal: Controller, m: int, cost: Cost) -> Array:
+    R = getattr(nominal, "R", None) if cost == "nominal-R" else None
+    if R is not None and np.shape(R) == (m, m):
+        return np.array(R, dtype=np.float64)
+    return np.eye(m)
+
+
+@dataclass(frozen=True, slots=True)
+class _Answer:
+    u: Array
+    status: int
+    active: int
+    slack: float
+    solution: QPSolution
+
+
+class CBFController:
+    """One robot's CBF-QP filter around its nominal controller (a :class:`~sdreapf.control.base.Controller`).
+
+    Made by :func:`cbf_team`; ``kind = "cbf-qp"``, ``goal`` and the first channels are the nominal's,
+    then :data:`CHANNELS`. ``u_ff`` is the nominal's feed-forward.
+    """
+
+    kind = "cbf-qp"
+
+    def __init__(self, team: _Team, index: int) -> None:
+        self.team = team
+        self.index = index
+        self.nominal = team.nominals[index]
+        self.model = team.models[index]
+        self.goal = self.nominal.goal
+        self.channel_names = (*self.nominal.channel_names, *CHANNELS)
+        self._slot = len(self.nominal.channel_names)
+        self._tally = _CBFTally()
+
+    def reset(self) -> None:
+        """Reset the nominal controller, the team's per-sample state and the counters."""
+        self.nominal.reset()
+        self.team.reset()
+        self._tally = _CBFTally()
+
+    def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
+        """The nominal input, filtered; fills the nominal's channels and ``cbf.*``."""
+        if i != self.index:
+            raise InputError("agents", i, f"the cbf-qp filter of robot {self.index} called as robot {i}: the team's controllers must be the agents in order")
+        team = self.team
+        team.measure(scene)
+        slot = self._slot
+        if team.params.mode == "centralized":
+            team.run_centralized(scene)
+            channels[:slot] = team.scratch[i]
+            out, answer = team.outputs[i], team.answers[i]
+        else:
+            out = self.nominal.step(i, x, scene, channels[:slot])
+            answer = team.solve_one(i, out.u)
+        h_min = float(team.h_min[i])
+        channels[slot] = answer.status
+        channels[slot + 1] = h_min
+        channels[slot + 2] = answer.active
+        self._tally.add(scene.t, answer, h_min, team.qp_time_s)
+        return ControlOutput(answer.u, out.u_ff)
+
+    def report(self) -> ControllerReport:
+        """The nominal's report with the filter's counts, maxima and first events added."""
+        inner, t = self.nominal.report(), self._tally
+        counts = {
+            **inner.counts,
+            "qp_solves": t.solves,
+            "qp_infeasible": t.relaxed + t.fallbacks,
+            "qp_relaxed": t.relaxed,
+            "qp_fallbacks": t.fallbacks,
+            "h_negative_samples": t.h_negative,
+        }
+        maxima = {**inner.maxima, "max_qp_time_us": t.max_time_s * 1e6, "max_slack_m_s2": t.max_slack}
+        return ControllerReport(kind=self.kind, counts=counts, maxima=maxima, breakdown=inner.breakdown, events=(*inner.events, *t.events))
+
+
+class _CBFTally:
+    def __init__(self) -> None:
+        self.solves = self.relaxed = self.fallbacks = self.h_negative = 0
+        self.max_time_s = self.max_slack = 0.0
+        self.events: list[str] = []
+
+    def add(self, t: float, answer: _Answer, h_min: float, qp_time_s: float) -> None:
+        self.solves += 1
+        self.max_time_s = max(self.max_time_s, qp_time_s)
+        if h_min < 0.0:
+            self.h_negative += 1
+        if answer.status == RELAXED:
+            if not self.relaxed:
+                self.events.append(f"CBF-QP infeasible at t = {t:.6g} s: barrier rows relaxed by {answer.slack:.3g} m/s^2")
+            self.relaxed += 1
+            self.max_slack = max(self.max_slack, answer.slack)
+        elif answer.status == FALLBACK:
+            if not self.fallbacks:
+                self.events.append(f"CBF-QP relaxation failed at t = {t:.6g} s (DAQP exit flag {answer.solution.exitflag}): maximum braking")
+            self.fallbacks += 1
+
+
+def cbf_team(
+    nominals: Sequence[Controller],
+    models: Sequence[SDCModel],
+    radii_m: Sequence[float],
+    limits: Sequence[InputLimits | None],
+    params: CBFParams,
+    *,
+    obstacles: Sequence[Obstacle] = (),
+) -> list[Controller]:
+    """The team's CBF-QP filters, one per robot in the agents' order, around their nominal controllers.
+
+    Parameters
+    ----------
+    nominals
+        Each robot's nominal controller (the SDRE by default).
+    models
+        Each robot's design model (its point dynamics give the rows).
+    radii_m
+        Each robot's protective sphere radius (m).
+    limits
+        Each robot's input limits, or None.
+    params
+        The filter's settings.
+    obstacles
+        The world's static obstacles, in the world's order (the scene's ``obstacle_names``).
+
+    Raises
+    ------
+    InputError
+        Lengths that differ, a radius that is not finite and >= 0, limits of the wrong size, or
+        daqp not installed.
+    """
+    require_daqp()
+    n = len(nominals)
+    if n < 1:
+        raise InputError("nominals", n, "need at least one robot")
+    for name, seq in (("models", models), ("radii_m", radii_m), ("limits", limits)):
+        if len(seq) != n:
+            raise InputError(name, len(seq), f"must have one entry per robot ({n})")
+    for i, r in enumerate(radii_m):
+        if not (isinstance(r, int | float) and math.isfinite(r) and r >= 0):
+            raise InputError(f"radii_m[{i}]", r, "must be a finite number >= 0 (m)")
+    for i, (model, lim) in enumerate(zip(models, limits, strict=True)):
+        m = dimensions(model)[1]
+        if lim is not None and lim.size != m:
+            raise InputError(f"limits[{i}]", lim.size, f"has {lim.size} entries, the model has {m} inputs")
+    team = _Team(nominals, models, radii_m, limits, params, obstacles)
+    return [CBFController(team, i) for i in range(n)]
