@@ -121,9 +121,8 @@ def test_bad_cbf_field_in_a_scenario_is_a_config_error_naming_field_and_value(se
     scenario = load_scenario("circle-swap", ['controller.kind="cbf-qp"', "generator.agents=2", setting])
     with pytest.raises(ConfigError) as info:
         build(scenario)
-    issues = info.value.issues
-    assert {i.path for i in issues} == {path}  # (build.py repeats it once per robot of the team)
-    assert all(shown in i.message for i in issues)
+    (issue,) = info.value.issues  # one issue, though both robots of the team read the shared [controller.cbf]
+    assert issue.path == path and shown in issue.message
     assert path in str(info.value)
 
 
