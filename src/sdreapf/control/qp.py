@@ -8,8 +8,8 @@ r"""A small dense QP interface on DAQP (MIT), the solver of the CBF-QP safety fi
 with ``H`` (n, n) symmetric positive definite, ``f`` (n,), bounds on every variable (``l_z``,
 ``u_z``, (n,)) and two-sided rows (``A`` (r, n), ``l_A``, ``u_A`` (r,)); an infinite bound is
 passed to DAQP as :data:`INFINITY` (its own convention). DAQP is a dual active-set method: on
-small dense problems (6 variables, 15 rows) it took 14-39 us here, the fastest of the maintained
-solvers measured (``../shared/docs/teams-baselines-notes.md``, section f). It is imported on first
+small dense problems (6 variables, 15 rows) it took 14-39 us on these 2-core machines, the fastest
+of the maintained solvers measured (the filter's own solves: docs/baselines.md, section cbf-qp). It is imported on first
 use, so that the package works without the optional extra ``qp``; :func:`require_daqp` says how
 to install it.
 """
