@@ -104,7 +104,9 @@ def _hexarotor(model: HexarotorHover | HexarotorRigidBody, x: Array) -> PointDyn
     v1, omega = x[6:9], x[9:12]
     Bp = np.zeros((3, 6))
     if isinstance(model, HexarotorHover):
-        a0 = R @ (np.cross(omega, v1) - (drag * v1) / mass)
+        w, v = omega, v1  # omega x v1 written out: the same arithmetic as np.cross, whose overhead dominated this function
+        cross = np.array([w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]])
+        a0 = R @ (cross - (drag * v1) / mass)
         a0[:] -= g * R[:, 2]  # R (m g e3) / m = g R e3
         Bp[:, 0:3] = R @ R / mass
     else:
