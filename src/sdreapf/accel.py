@@ -3,7 +3,7 @@
 Compiled kernels are an accelerator, never the only implementation: every kernel has a pure
 numpy counterpart that is the reference and is tested against it. ``SDREAPF_NUMBA=0`` in the
 environment disables them. Compiled functions are cached on disk (numba ``cache=True``), so the
-compile cost (about 30 s in all) is paid once per machine and source version;
+compile cost (about a minute on a busy 2-core machine, see :func:`njit_inline`) is paid once per machine and source version;
 :func:`sdreapf.experiments.runner.warm_up_kernels` loads them ahead of a timed run and reports the seconds.
 """
 
@@ -32,3 +32,17 @@ def njit(function: F) -> F:
         return function
     # A numba Dispatcher is called as the function it compiles.
     return cast(F, _numba.njit(cache=True, nogil=True)(function))
+
+
+def njit_inline(function: F) -> F:
+    """As :func:`njit`, and inlined (numba IR) into every compiled caller instead of linked as a library.
+
+    For a kernel whose callers are compiled: numba re-optimizes a callee's whole library (with
+    everything it calls) in every library that links it, so a wrapper level over a large call
+    tree costs as much LLVM time as the tree itself. Inlined, the callee's code is typed and
+    optimized once per caller; the arithmetic is the same (no fast-math), so are the results.
+    Called from Python it is compiled as :func:`njit` does.
+    """
+    if not AVAILABLE or _numba is None:
+        return function
+    return cast(F, _numba.njit(cache=True, nogil=True, inline="always")(function))

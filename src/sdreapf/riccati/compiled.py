@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ..accel import njit
+from ..accel import njit, njit_inline
 from .core import SHRINK, Array
 from .kernels import (
     CHORD_CONTRACTION,
@@ -37,7 +37,6 @@ from .kernels import (
     SINGLE_CHORD_MARGIN,
     balanced_problem,
     error_denominator,
-    hamiltonian,
     symplectic_balance,
     unbalanced_solution,
 )
@@ -68,6 +67,33 @@ def _is_positive_definite(M: Array) -> bool:
 
 
 @njit
+def _copy(dst: Array, src: Array) -> None:
+    """``dst[:, :] = src`` for arrays of the same shape, as loops.
+
+    Slice assignment of an array pulls numba's broadcasting into the kernel, with its error
+    message formatted from the shapes (string code): several seconds of compile time in every
+    library that links it, for a copy.
+    """
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit
+def _hamiltonian(A: Array, S: Array, Q: Array) -> Array:
+    r""":func:`sdreapf.riccati.kernels.hamiltonian` as loops (no slice assignment: see :func:`_copy`), same entries."""
+    n = A.shape[0]
+    H = np.empty((2 * n, 2 * n))
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = A[i, j]
+            H[i, n + j] = -S[i, j]
+            H[n + i, j] = -Q[i, j]
+            H[n + i, n + j] = -A[j, i]
+    return H
+
+
+@njit
 def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     r"""Cold start from the matrix sign function of the Hamiltonian; NaN if the iteration does not converge.
 
@@ -82,7 +108,7 @@ def _hamiltonian_sign(A: Array, S: Array, Q: Array) -> Array:
     n = A.shape[0]
     d, scale = symplectic_balance(A, S, Q)
     Ab, Sb, Qb = balanced_problem(A, S, Q, d, scale)
-    Z = hamiltonian(Ab, Sb, Qb)
+    Z = _hamiltonian(Ab, Sb, Qb)
     converged = False
     for _ in range(60):
         sign, logdet = np.linalg.slogdet(Z)
@@ -116,7 +142,7 @@ def _mm(A: Array, B: Array, C: Array) -> None:
     n, k = A.shape
     m = B.shape[1]
     if n > SMALL or m > SMALL or k > SMALL:
-        C[:, :] = A @ B
+        _copy(C, A @ B)
         return
     for i in range(n):
         for j in range(m):
@@ -213,7 +239,9 @@ def _residual_sparse(
     if n > SMALL:
         _residual(A, S, Q, X, res, SK, KSK)
         return
-    SK[:, :] = 0.0
+    for i in range(n):
+        for j in range(n):
+            SK[i, j] = 0.0
     for i in support:  # S X: rows of S outside the support are zero
         for j in range(n):
             acc = 0.0
@@ -384,9 +412,9 @@ def _block(
             for i in range(n):
                 for j in range(n):
                     D[i, j] = -1.0 / (values[i] + values[j])
-            V[:, :] = vectors
-            Vinv[:, :] = inverse
-            A_ref[:, :] = A_cl
+            _copy(V, vectors)
+            _copy(Vinv, inverse)
+            _copy(A_ref, A_cl)
             state[0] = 1.0
             state[3] = np.nan
             state[4] = np.nan
@@ -466,10 +494,10 @@ def _block(
                 if bound < -margin:
                     status = OK
     if status != FAILED:
-        K3[:, :] = K2
-        K2[:, :] = K1
-        K1[:, :] = K
-        K[:, :] = X
+        _copy(K3, K2)
+        _copy(K2, K1)
+        _copy(K1, K)
+        _copy(K, X)
         state[1] = min(state[1] + 1.0, 3.0)
     out[0], out[1], out[2] = status, iterations, factorizations
     out[3], out[4], out[5], out[6] = np.sum(res * res), norm_A * norm_A, norm_S * norm_S, norm_Q * norm_Q
@@ -525,7 +553,7 @@ def _gather(A: Array, B: Array, Q: Array, ix: np.ndarray, s0: int, s1: int, u0: 
     return A_b, B_b, Q_b
 
 
-@njit
+@njit_inline  # into warm_solve and control_step: one library fewer over the whole tree for each
 def warm_core(
     A: Array,
     B: Array,
@@ -595,7 +623,7 @@ def warm_core(
         _mm(B_b, RBt, S_b)
         K_b = Kst[0, k0:k1].reshape((ns, ns))
         if cold:
-            K_b[:, :] = _hamiltonian_sign(A_b, S_b, Q_b)
+            _copy(K_b, _hamiltonian_sign(A_b, S_b, Q_b))
             states[b, 0] = 0.0
             states[b, 1] = 0.0
             if not np.all(np.isfinite(K_b)):
@@ -629,7 +657,10 @@ def warm_core(
             for j in range(nu):
                 G_full[ix[1 + n + u0 + j], pi] = G_b[j, i]
     # Frobenius norms of a block-diagonal matrix are root sums of the blocks' squares.
-    sums = out.sum(axis=0)
+    sums = np.zeros(out.shape[1])  # out.sum(axis=0), same order of additions (row by row) without its axis check's string code
+    for b in range(out.shape[0]):
+        for k in range(out.shape[1]):
+            sums[k] += out[b, k]
     norm_K = math.sqrt(sums[7])
     scale = math.sqrt(sums[6]) + 2.0 * math.sqrt(sums[4]) * norm_K + norm_K * norm_K * math.sqrt(sums[5])
     residual = math.sqrt(sums[3]) / scale if scale > 0.0 else math.sqrt(sums[3])
@@ -637,8 +668,8 @@ def warm_core(
     estimate = 0.0 if norm_delta == 0.0 else norm_delta / error_denominator(norm_K, math.sqrt(sums[4]), math.sqrt(sums[5]))
     if not residual <= settings[8]:  # the whole problem's residual decides too (the caller's accept() takes over)
         return FAILED, residual, np.nan, iterations, estimate
-    K_out[:, :] = K_full
-    gain_out[:, :] = G_full
+    _copy(K_out, K_full)
+    _copy(gain_out, G_full)
     return OK, residual, np.max(out[:, 8]), iterations, estimate
 
 
@@ -673,7 +704,7 @@ STEP_INFO = 5
 forward-error estimate, sampling ratio ||G_K B||_F dt]."""
 
 
-@njit
+@njit_inline  # into the models' sdre_step
 def control_step(
     A: Array,
     B: Array,
