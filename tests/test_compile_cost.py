@@ -14,26 +14,32 @@ from sdreapf import accel
 pytestmark = pytest.mark.skipif(not accel.AVAILABLE, reason="compiled kernels (numba) not available")
 
 
-def _dispatchers() -> dict[str, object]:
-    from numba.core.registry import CPUDispatcher
-
-    from sdreapf.models import hexarotor_kernels
-    from sdreapf.riccati import compiled, kernels
-
-    found = {}
-    for module in (compiled, kernels, hexarotor_kernels):
-        for name, value in vars(module).items():
-            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
-                found[f"{module.__name__.rsplit('.', 1)[-1]}.{name}"] = value
-    return found
+_COUNT_SIGNATURES = """
+import json
+from numba.core.registry import CPUDispatcher
+from sdreapf.config.scenario import load_scenario
+from sdreapf.experiments.runner import warm_up_kernels
+from sdreapf.models import hexarotor_kernels
+from sdreapf.riccati import compiled, kernels
+warm_up_kernels(load_scenario("paper-uav"))
+counts = {}
+for module in (compiled, kernels, hexarotor_kernels):
+    for name, value in vars(module).items():
+        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
+            counts[module.__name__.rsplit(".", 1)[-1] + "." + name] = len(value.signatures)
+print(json.dumps(counts))
+"""
 
 
 def test_paper_uav_compiles_each_kernel_once() -> None:
-    from sdreapf.config.scenario import load_scenario
-    from sdreapf.experiments.runner import warm_up_kernels
+    # In a fresh interpreter: other tests of this session call kernels with other signatures.
+    import json
+    import subprocess
+    import sys
 
-    warm_up_kernels(load_scenario("paper-uav"))
-    counts = {name: len(d.signatures) for name, d in _dispatchers().items()}  # type: ignore[attr-defined]
+    done = subprocess.run([sys.executable, "-c", _COUNT_SIGNATURES], capture_output=True, text=True, timeout=900, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    counts = json.loads(done.stdout.strip().splitlines()[-1])
     assert counts["compiled.warm_solve"] == 1
     assert counts["hexarotor_kernels.sdre_step"] == 1
     # Inlined into their compiled callers: no library of their own over the solver's call tree.
