@@ -97,14 +97,18 @@ def test_the_shipped_study_files_plan(tmp_path):
     assert len(smoke) == 8
 
 
-def test_the_40_seed_benchmark_file_plans_a_prefix_of_the_200_seed_study():
-    # docs/benchmarks.md's random-encounter tables come from the 40-seed file; the full study must keep those rows
-    full_path, part_path = ROOT / "studies" / "benchmarks-random-encounters.toml", ROOT / "studies" / "benchmarks-random-encounters-40.toml"
-    full = {s.run_id: s.labels for s in st.plan_study(st.load_study(full_path), full_path.parent)}
-    part = {s.run_id: s.labels for s in st.plan_study(st.load_study(part_path), part_path.parent)}
-    assert len(full) == 3200 and len(part) == 640
-    assert part.items() <= full.items()
-    assert {labels["seed"] for labels in part.values()} == set(range(40))
+def test_the_partial_benchmark_files_plan_runs_of_the_200_seed_study():
+    # docs/benchmarks.md's random-encounter tables come from these files; the full study must keep their rows
+    def plan(name):
+        path = ROOT / "studies" / name
+        return {s.run_id: s.labels for s in st.plan_study(st.load_study(path), path.parent)}
+
+    full = plan("benchmarks-random-encounters.toml")
+    assert len(full) == 3200
+    for name, n, seeds in (("benchmarks-random-encounters-n8-first40.toml", 8, 40), ("benchmarks-random-encounters-n16-first20.toml", 16, 20)):
+        part = plan(name)
+        assert len(part) == 8 * seeds and part.items() <= full.items(), name
+        assert {labels["seed"] for labels in part.values()} == set(range(seeds)) and {labels["N"] for labels in part.values()} == {n}
 
 
 # --- executors -----------------------------------------------------------------------------------
