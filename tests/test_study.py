@@ -384,6 +384,14 @@ def test_bad_executor_options_exit_2(tmp_path, capsys, options):
 # --- report --------------------------------------------------------------------------------------
 
 
+def test_the_report_counts_each_relaxed_qp_once():
+    # a controller reports qp_infeasible = qp_relaxed + qp_fallbacks: the table must not add the two
+    base = {"N": 4, "method": "cbf-qp", "generator": "circle-swap", "status": "completed", "success": True, "collision": False}
+    rows = [base | {"qp_relaxed": 3, "qp_infeasible": 5, "qp_fallbacks": 2, "lp_fallbacks": 0}, base | {"qp_relaxed": 1, "qp_infeasible": 1, "lp_fallbacks": 4}]
+    (group,) = sr.groups(rows)
+    assert sr.table_row(group)[-2] == "4 / 6"
+
+
 def test_wilson_intervals_match_the_reference_values():
     lo, hi = sr.wilson(0, 16)
     assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(0.194, abs=5e-4)

@@ -12,7 +12,8 @@ the unit of every rate over runs (the robots of one run are correlated): ``k / n
 * the median ``makespan_s`` over the runs in which every robot arrived, the mean
   ``path_length_ratio`` and ``control_effort``;
 * ``compute_us_per_agent_step``: mean and 99th percentile over runs (µs);
-* the summed ``qp_relaxed`` + ``qp_infeasible`` and ``qp_fallbacks`` + ``lp_fallbacks`` counts, and
+* the summed ``qp_relaxed`` and ``qp_fallbacks`` + ``lp_fallbacks`` counts (``qp_infeasible`` is their
+  QP part's sum), and
   the runs that did not complete by status.
 
 Files (:func:`write_report`): ``report.md`` (one table per generator) and ``fig_study_success.png``
@@ -138,7 +139,7 @@ def table_row(g: Group) -> list[str]:
     sep = g.values("min_separation_m")
     compute = g.values("compute_us_per_agent_step")
     p99 = float(np.percentile(compute, 99)) if compute.size else None
-    relaxed = sum(int(r.get(k) or 0) for r in g.rows for k in ("qp_relaxed", "qp_infeasible"))
+    relaxed = sum(int(r.get("qp_relaxed") or 0) for r in g.rows)  # qp_infeasible = qp_relaxed + qp_fallbacks: not added again
     fallbacks = sum(int(r.get(k) or 0) for r in g.rows for k in ("qp_fallbacks", "lp_fallbacks"))
     return [
         str(g.n_agents),
