@@ -361,3 +361,21 @@ def test_a_shared_controller_table_reports_its_bad_field_once():
     with pytest.raises(ConfigError) as err:
         build(load_scenario("circle-swap", ["controller.kind=orca", "controller.orca.time_horizon_s=-1"]))
     assert [str(i) for i in err.value.issues] == ["controller.orca.time_horizon_s: -1: must be > 0"]
+
+
+def test_an_uncreatable_out_folder_is_refused_before_any_kernel_is_compiled(tmp_path, monkeypatch, capsys):
+    # On a fresh machine the warm-up compiles for a minute: the folder must be refused first (and nothing left behind)
+    from sdreapf.experiments import runner
+
+    def no_warm_up(*args, **kwargs):
+        raise AssertionError("warm-up reached")
+
+    monkeypatch.setattr(runner, "warm_up_kernels", no_warm_up)
+    with pytest.raises(SystemExit) as info:
+        main(["run", "paper-uav", "--no-plot", "--out", "/proc/no/such/folder"])
+    _, err = capsys.readouterr()
+    assert info.value.code == 2 and err.strip().splitlines() == ["error: --out = '/proc/no/such/folder': cannot create the folder: No such file or directory"]
+    target = tmp_path / "new" / "deeper"
+    with pytest.raises(AssertionError, match="warm-up reached"):  # a creatable folder passes the check
+        main(["run", "paper-uav", "--no-plot", "--out", str(target)])
+    assert not (tmp_path / "new").exists() and not list(tmp_path.glob(".sdreapf-probe-*"))

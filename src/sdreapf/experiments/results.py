@@ -126,6 +126,11 @@ def check_folder(folder: Path, kind: str, *, overwrite: bool = False, option: st
         probe = probe.parent
     if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
         raise InputError(option, str(folder), f"cannot write there ({probe} is not a writable folder)")
+    if probe != folder:  # os.access says yes to root everywhere (even /proc): make and remove a folder there
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".sdreapf-probe-", dir=probe))
+        except OSError as err:
+            raise InputError(option, str(folder), f"cannot create the folder: {err.strerror or err}") from None
     if not folder.is_dir() or overwrite:
         return
     found = folder_kind(folder)
