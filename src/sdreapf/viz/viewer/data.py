@@ -217,6 +217,12 @@ def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[st
         chunks += [p - pad, p + pad]
         if e["goal"] is not None:
             chunks.append(np.asarray(e["goal"], dtype=np.float64)[None, :])
+    lo, hi = _box(chunks, obstacles)
+    return [[float(v) for v in lo], [float(v) for v in hi]]
+
+
+def _box(chunks: Sequence[np.ndarray], obstacles: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (3,), (3,) of the finite points of ``chunks`` (each (k, 3)) and the bounded obstacles (the origin if none)."""
     data = np.vstack(chunks) if chunks else np.zeros((1, 3))
     data = data[np.all(np.isfinite(data), axis=1)]
     if data.size == 0:
@@ -226,7 +232,7 @@ def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[st
     if extent is not None:
         lo = np.where(np.isfinite(extent[0]), np.minimum(lo, extent[0]), lo)
         hi = np.where(np.isfinite(extent[1]), np.maximum(hi, extent[1]), hi)
-    return [[float(v) for v in lo], [float(v) for v in hi]]
+    return lo, hi
 
 
 def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]]) -> list[list[float]]:
@@ -247,15 +253,7 @@ def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str
         if e["goal"] is not None:
             g = np.asarray(e["goal"], dtype=np.float64)[None, :]
             chunks += [g - pad, g + pad]
-    data = np.vstack(chunks) if chunks else np.zeros((1, 3))
-    data = data[np.all(np.isfinite(data), axis=1)]
-    if data.size == 0:
-        data = np.zeros((1, 3))
-    lo, hi = data.min(axis=0), data.max(axis=0)
-    extent = scene.obstacle_bounds(obstacles, 3) if obstacles else None
-    if extent is not None:
-        lo = np.where(np.isfinite(extent[0]), np.minimum(lo, extent[0]), lo)
-        hi = np.where(np.isfinite(extent[1]), np.maximum(hi, extent[1]), hi)
+    lo, hi = _box(chunks, obstacles)
     pad = 0.1 * float(np.max(hi - lo)) + 0.05
     return [[float(v) for v in lo - pad], [float(v) for v in hi + pad]]
 
