@@ -46,6 +46,28 @@ MAX_RECORD_COLUMNS = 16
 LINK_KEYS = ("folder", "run_folder", "run_dir", "out", "path", "results")
 """Fields of a study record that may name its run folder."""
 
+STUDY_FIRST = (
+    "generator",
+    "method",
+    "N",
+    "seed",
+    "status",
+    "success",
+    "collision",
+    "min_separation_m",
+    "deadlock",
+    "makespan_s",
+    "safe_rate",
+    "finish_rate",
+    "path_length_ratio",
+    "control_effort",
+    "compute_us_per_agent_step",
+)
+"""Fields of a study row shown first, in this order (what a reader compares); the seed plumbing is left out."""
+
+STUDY_HIDDEN = ("study", "run_id", "seed_root", "seed_entropy", "seed_spawn_key", "generator_seed", "sdreapf_version", "row_version")
+"""Fields of a study row not shown (the run id is the row's label; the rest identify the seed, see rows.csv)."""
+
 
 @dataclass
 class Row:
@@ -147,7 +169,8 @@ def _study_rows(folder: Path) -> list[Row]:
         if not isinstance(record, Mapping):
             continue
         link = _record_link(folder, path, record)
-        fields = {str(k): v for k, v in record.items() if _scalar(v) and k not in LINK_KEYS}
+        shown = {str(k): v for k, v in record.items() if _scalar(v) and k not in LINK_KEYS and k not in STUDY_HIDDEN}
+        fields = {k: shown.pop(k) for k in STUDY_FIRST if k in shown} | shown
         if link is not None:
             fields = {k: v for k, v in metrics(_summary(link)).items() if v is not None} | fields
         rows.append(Row(path.stem, link, dict(list(fields.items())[:MAX_RECORD_COLUMNS])))
@@ -203,6 +226,15 @@ document.querySelectorAll("th").forEach((th, i) => th.addEventListener("click", 
 """
 
 
+def _links_note(rows: Sequence[Row]) -> str:
+    unlinked = sum(1 for r in rows if r.page is None and r.folder is None)
+    if not unlinked:
+        return "Each run links its interactive 3-D page (view.html)."
+    if unlinked == len(rows):
+        return "The runs' folders were not kept, so there are no pages to link (<code>sdreapf study --keep-runs</code> keeps them)."
+    return f"Each run links its interactive 3-D page (view.html); {unlinked} run(s) have no folder to link."
+
+
 def render_index(title: str, kind: str, rows: Sequence[Row], out_dir: Path) -> str:
     """The HTML of an index page (links relative to ``out_dir``)."""
     columns: list[str] = []
@@ -239,7 +271,7 @@ th[data-dir="up"]::after {{ content: " \\25B2"; }} th[data-dir="down"]::after {{
 td.ok {{ color: #1a7f37; }} td.bad {{ color: #c62828; font-weight: 600; }} td.warn {{ color: #b35c00; }} td.muted {{ color: #888; }}
 </style></head><body>
 <h1 style="font-size: 17px">{html.escape(title)} <small style="color:#5b6475">({html.escape(kind)}, {len(rows)} runs: {tally})</small></h1>
-<p style="color:#5b6475">Each run links its interactive 3-D page (view.html). Click a column to sort.</p>
+<p style="color:#5b6475">{_links_note(rows)} Click a column to sort.</p>
 <table><thead><tr>{head}</tr></thead><tbody>
 {chr(10).join(body)}
 </tbody></table>
