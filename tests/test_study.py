@@ -105,7 +105,7 @@ def test_the_partial_benchmark_files_plan_runs_of_the_200_seed_study():
 
     full = plan("benchmarks-random-encounters.toml")
     assert len(full) == 3200
-    for name, n, seeds in (("benchmarks-random-encounters-n8-first100.toml", 8, 100), ("benchmarks-random-encounters-n16-first20.toml", 16, 20)):
+    for name, n, seeds in (("benchmarks-random-encounters-n8-first100.toml", 8, 100), ("benchmarks-random-encounters-n16-first40.toml", 16, 40)):
         part = plan(name)
         assert len(part) == 8 * seeds and part.items() <= full.items(), name
         assert {labels["seed"] for labels in part.values()} == set(range(seeds)) and {labels["N"] for labels in part.values()} == {n}
