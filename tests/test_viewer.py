@@ -18,7 +18,7 @@ from sdreapf.experiments.runner import run_scenario
 from sdreapf.models.planar_arm import link_points
 from sdreapf.viz.common import distance_view
 from sdreapf.viz.viewer import decode, page_data, render_page, write_index, write_page
-from sdreapf.viz.viewer.data import MAX_FRAMES, frame_indices
+from sdreapf.viz.viewer.data import MAX_FRAMES, encode, frame_indices
 
 from .helpers import run_cli
 
@@ -289,3 +289,11 @@ def test_run_writes_the_page_unless_told_not_to(tmp_path, capsys):
     code, stdout, err = run_cli([*args, "--no-view", "--out", str(tmp_path / "without")], capsys)
     assert code == 0, err
     assert not (tmp_path / "without" / "view.html").exists() and "3-D page" not in stdout
+
+
+def test_values_beyond_float32_are_sent_as_infinities_without_a_warning():
+    # a diverged run (the fuzz test found x0 = 1e39 m): the page treats +-inf as missing, like nan
+    entry = encode(np.array([[1e39, -1e39, 1.2344], [np.nan, 0.0, 3e38]]), 0.001)
+    got = decode(entry)
+    assert got.shape == (2, 3) and np.isposinf(got[0, 0]) and np.isneginf(got[0, 1]) and np.isnan(got[1, 0])
+    assert abs(got[0, 2] - 1.234) < 1e-6 and np.isfinite(got[1, 2])

@@ -79,12 +79,17 @@ ARM_MODEL = "planar-arm"
 
 
 def encode(values: np.ndarray, step: float | None = None) -> dict[str, Any]:
-    """``{"shape", "b64"}`` of ``values`` as little-endian float32, rounded to ``step`` first when given."""
+    """``{"shape", "b64"}`` of ``values`` as little-endian float32, rounded to ``step`` first when given.
+
+    Values beyond float32's range (a diverged run: 1e39 m) become +-inf, which the page treats as
+    missing, like nan.
+    """
     a = np.asarray(values, dtype=np.float64)
     if step is not None:
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", over="ignore"):
             a = np.round(a / step) * step
-    data = np.ascontiguousarray(a, dtype="<f4")
+    with np.errstate(over="ignore"):
+        data = np.ascontiguousarray(a, dtype="<f4")
     return {"shape": list(a.shape), "b64": base64.b64encode(data.tobytes()).decode("ascii")}
 
 
