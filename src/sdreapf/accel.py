@@ -9,6 +9,7 @@ compile cost (about a minute on a busy 2-core machine, see :func:`njit_inline`) 
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
 from types import ModuleType
@@ -24,6 +25,66 @@ except ImportError:  # pragma: no cover
 
 AVAILABLE = _numba is not None and os.environ.get("SDREAPF_NUMBA", "1") != "0"
 """True when compiled kernels can be used."""
+
+KERNEL_SOURCES = (
+    "accel.py",
+    "riccati/compiled.py",
+    "riccati/kernels.py",
+    "models/hexarotor_kernels.py",
+    "models/planar_arm_kernels.py",
+    "avoidance/scene.py",
+)
+"""The package's files (relative to it) that hold compiled kernels; each kernel's cache entry is
+keyed on all of them together (see :func:`kernel_sources_stamp`)."""
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def kernel_sources_stamp() -> bytes:
+    """SHA-256 over the contents of :data:`KERNEL_SOURCES`: the freshness stamp of every cached kernel.
+
+    Numba keys a cached function on its own file only, but a model's control step inlines the
+    solver of ``riccati/compiled.py``: an edit there would otherwise leave a stale compiled step
+    in the cache. Re-read on every call, so an edit during a session is seen by the next compile.
+    """
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update(name.encode())
+        with open(os.path.join(_PACKAGE_DIR, name), "rb") as source:
+            digest.update(source.read())
+    return digest.digest()
+
+
+def _install_cache_locators() -> None:  # pragma: no cover - depends on the environment
+    """Put locators for this package's kernels first in numba's list; any other function is left to numba's own.
+
+    They differ from numba's in the stamp only (:func:`kernel_sources_stamp`); the folder (the
+    user's ``NUMBA_CACHE_DIR``, else ``__pycache__`` next to the source) is numba's choice.
+    """
+    from numba.core import caching
+
+    def ours(py_file: str) -> bool:
+        return os.path.abspath(py_file).startswith(_PACKAGE_DIR + os.sep)
+
+    class _PackageStamp:
+        def get_source_stamp(self) -> bytes:
+            return kernel_sources_stamp()
+
+    def package_only(locator: Any) -> Any:
+        class Locator(_PackageStamp, locator):
+            @classmethod
+            def from_function(cls, py_func: Any, py_file: str) -> Any:
+                return super().from_function(py_func, py_file) if ours(py_file) else None
+
+        Locator.__name__ = Locator.__qualname__ = f"sdreapf{locator.__name__}"
+        return Locator
+
+    kinds = (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
+    caching.CacheImpl._locator_classes[0:0] = [package_only(k) for k in kinds]
+
+
+if AVAILABLE:
+    _install_cache_locators()
 
 
 def njit(function: F) -> F:
