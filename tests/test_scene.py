@@ -149,3 +149,49 @@ def test_a_two_d_robot_cannot_meet_a_cylinder():
 
     with pytest.raises(InputError, match="2-D"):
         SceneBuilder(["a"], [_Planar()], [SphereAtPoint()], np.zeros((1, 2)), [CylinderObstacle("c")], StaticRule([], 1), "surface", 0.01)
+
+
+# ---- the compiled dense pass against the NumPy one ---------------------------------------------
+from sdreapf import accel  # noqa: E402
+from sdreapf.avoidance import scene as scene_module  # noqa: E402
+
+
+@pytest.mark.skipif(not accel.AVAILABLE, reason="needs the compiled kernels (pip install sdreapf[fast])")
+@pytest.mark.parametrize("dim", [2, 3])
+def test_compiled_pair_matrices_give_the_numpy_bits(dim):
+    """Centre, surface, the nearest robot yielded to and the closest pairs: the same bits on both paths."""
+    rng = np.random.default_rng(40 + dim)
+    for trial in range(200):
+        n = int(rng.integers(1, 14))
+        points = rng.normal(scale=10.0 ** rng.uniform(-3, 3), size=(n, dim))
+        if trial % 7 == 0 and n > 2:
+            points[2] = points[0]  # a tie and a zero distance
+        radii = rng.uniform(0.0, 0.5, n)
+        radius_sum = radii[:, None] + radii[None, :]
+        mask = np.where(rng.random((n, n)) < 0.5, 0.0, np.inf)
+        centre, surface = np.empty((n, n)), np.empty((n, n))
+        scene_module.pairwise_centre(points, centre)
+        np.subtract(centre, radius_sum, out=surface)
+        centre_c, surface_c, closest = np.empty((n, n)), np.empty((n, n)), np.empty(6)
+        scene_module._pair_matrices(points, radius_sum, centre_c, surface_c, closest)
+        assert np.array_equal(centre_c, centre) and np.array_equal(surface_c, surface)
+        for matrix, got in ((surface, closest[:3]), (centre, closest[3:])):
+            if n < 2:
+                assert got[0] == math.inf and got[1] == got[2] == -1
+                continue
+            flat = int(np.argmin(matrix))
+            i, j = divmod(flat, n)
+            assert (got[0], int(got[1]), int(got[2])) == (matrix.flat[flat], min(i, j), max(i, j))
+        masked, nearest = np.empty((n, n)), np.empty(n)
+        scene_module._masked_row_minima(surface, mask, masked, nearest)
+        assert np.array_equal(masked, surface + mask) and np.array_equal(nearest, (surface + mask).min(axis=1))
+
+
+@pytest.mark.skipif(not accel.AVAILABLE, reason="needs the compiled kernels (pip install sdreapf[fast])")
+def test_compiled_row_minima_propagate_nan_as_numpy():
+    avoidance = np.array([[np.inf, 1.0, np.nan, 0.5], [2.0, np.inf, 3.0, np.nan], [np.nan, 1.0, np.inf, 0.1], [1.0, 2.0, 3.0, np.inf]])
+    mask = np.zeros((4, 4))
+    masked, nearest = np.empty((4, 4)), np.empty(4)
+    scene_module._masked_row_minima(avoidance, mask, masked, nearest)
+    expected = (avoidance + mask).min(axis=1)
+    assert np.array_equal(nearest, expected, equal_nan=True) and np.isnan(nearest[:3]).all()

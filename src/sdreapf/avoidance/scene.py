@@ -49,6 +49,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import accel
+from ..accel import njit
 from ..errors import InputError
 from ..models.base import Array, Plant
 from ..models.geometry import Geometry, Obstacle, Shapes, surface_distance
@@ -103,6 +105,8 @@ class Scene:
         self._partner_at = -1
         self._closest_at = -1
         self._closest: tuple[float, int, int] = (math.inf, -1, -1)
+        self._closest_centre_at = -1
+        self._closest_centre: tuple[float, int, int] = (math.inf, -1, -1)
         self.obstacle_surface = np.full((n, n_obs), np.inf)
         self.nearest_obstacle = np.full(n, np.inf)
         self.avoidance = self.centre if distance_kind == "centre" else self.surface
@@ -163,7 +167,10 @@ class Scene:
 
     def closest_centre_pair(self) -> tuple[float, int, int]:
         """The same for the centre distance."""
-        return self._closest_of(self.centre, self.pair_centre)
+        if self._closest_centre_at != self.k:
+            self._closest_centre_at = self.k
+            self._closest_centre = self._closest_of(self.centre, self.pair_centre)
+        return self._closest_centre
 
     def _closest_of(self, matrix: Array, pair_values: Array) -> tuple[float, int, int]:
         if self.culled:
@@ -192,8 +199,7 @@ class Scene:
 
     def _previous_pair_distance(self, i: IndexArray, j: IndexArray) -> Array:
         """Avoidance distance of pairs (i, j) at the previous sample, from its points (same arithmetic as the matrices)."""
-        diff = self._previous_points[i] - self._previous_points[j]
-        d: Array = np.sqrt(np.einsum("pk,pk->p", diff, diff))
+        d: Array = np.sqrt(_squared_norms(self._previous_points[i] - self._previous_points[j]))
         if self.distance_kind == "surface":
             d = d - self.radius_sum[i, j]
         return d
@@ -276,19 +282,70 @@ class Scene:
         return self._nearest_obstacle_closing
 
 
+def _squared_norms(diff: Array) -> Array:
+    """Sum of squares over the last axis, left to right: the arithmetic of :func:`_pair_matrices` (so both agree bit for bit)."""
+    acc: Array = diff[..., 0] * diff[..., 0]
+    for k in range(1, diff.shape[-1]):
+        acc += diff[..., k] * diff[..., k]
+    return acc
+
+
 def pairwise_centre(points: Array, out: Array) -> Array:
     """Distance matrix of the rows of ``points`` into ``out``, inf on the diagonal."""
     diff = points[:, None, :] - points[None, :, :]
-    np.sqrt(np.einsum("ijk,ijk->ij", diff, diff), out=out)
+    np.sqrt(_squared_norms(diff), out=out)
     np.fill_diagonal(out, np.inf)
     return out
 
 
 def pair_centre(points: Array, i: IndexArray, j: IndexArray) -> Array:
     """Centre distances of the pairs (i, j) of rows of ``points`` (bit for bit the entries of :func:`pairwise_centre`)."""
-    diff = points[i] - points[j]
-    d: Array = np.sqrt(np.einsum("pk,pk->p", diff, diff))
+    d: Array = np.sqrt(_squared_norms(points[i] - points[j]))
     return d
+
+
+@njit
+def _pair_matrices(points: Array, radius_sum: Array, centre: Array, surface: Array, closest: Array) -> None:
+    """``centre`` as :func:`pairwise_centre` and ``surface = centre - radius_sum``, in one pass (N, N).
+
+    The same operations in the same order as the NumPy path (compiled without fast-math, hence no
+    fused multiply-add): the two give the same bits, which the tests check. ``closest`` (6,)
+    receives ``[surface, i, j, centre, i, j]`` of the closest pairs as :meth:`Scene.closest_pair`
+    defines them (first minimum over i < j in row order; inf, -1, -1 without pairs).
+    """
+    n, dim = points.shape
+    closest[0], closest[1], closest[2] = math.inf, -1.0, -1.0
+    closest[3], closest[4], closest[5] = math.inf, -1.0, -1.0
+    for i in range(n):
+        centre[i, i] = math.inf
+        surface[i, i] = math.inf - radius_sum[i, i]
+        for j in range(i + 1, n):
+            acc = (points[i, 0] - points[j, 0]) * (points[i, 0] - points[j, 0])
+            for k in range(1, dim):
+                acc += (points[i, k] - points[j, k]) * (points[i, k] - points[j, k])
+            d = math.sqrt(acc)
+            centre[i, j] = centre[j, i] = d
+            s = d - radius_sum[i, j]
+            surface[i, j] = s
+            surface[j, i] = d - radius_sum[j, i]
+            if s < closest[0] or (s != s and closest[0] == closest[0]):  # the first NaN, as argmin
+                closest[0], closest[1], closest[2] = s, i, j
+            if d < closest[3] or (d != d and closest[3] == closest[3]):
+                closest[3], closest[4], closest[5] = d, i, j
+
+
+@njit
+def _masked_row_minima(avoidance: Array, mask: Array, masked: Array, nearest: Array) -> None:
+    """``masked = avoidance + mask`` and ``nearest = masked.min(axis=1)`` (a NaN propagates, as in NumPy)."""
+    n = avoidance.shape[0]
+    for i in range(n):
+        best = math.inf
+        for j in range(avoidance.shape[1]):
+            v = avoidance[i, j] + mask[i, j]
+            masked[i, j] = v
+            if v < best or v != v:  # once NaN, nothing is smaller: NaN stays
+                best = v
+        nearest[i] = best
 
 
 class SceneBuilder:
@@ -351,6 +408,7 @@ class SceneBuilder:
         self.scene.spheres_only = self.spheres_only
         self.scene.radius_sum = self._radius_sum
         self._mask = np.full((n, n), np.inf)
+        self._closest = np.empty(6)
         self.culled = bool(math.isfinite(cull_range_m) and self.spheres_only and rule.supports_pairs and n > 1)
         """Whether this builder measures only the pairs within range (see the module docstring)."""
         if self.culled:
@@ -369,7 +427,7 @@ class SceneBuilder:
         """Forget what the rule assigned in an earlier run (the rates restart at zero at sample 0)."""
         self.rule.reset(self.scene.n_agents)
         sc = self.scene
-        sc._rates_at = sc._closing_at = sc._partner_at = sc._closest_at = -1
+        sc._rates_at = sc._closing_at = sc._partner_at = sc._closest_at = sc._closest_centre_at = -1
         if self.culled:  # a builder may serve several runs: clear what the last one left in the buffers
             for buffer in (sc.centre, sc.surface, sc._previous_centre, sc._previous_surface):
                 buffer.fill(np.inf)
@@ -399,17 +457,29 @@ class SceneBuilder:
 
     def _measure_all(self, k: int, states: Sequence[Array]) -> None:
         sc = self.scene
-        pairwise_centre(sc.points, sc.centre)
-        if self.spheres_only:
-            np.subtract(sc.centre, self._radius_sum, out=sc.surface)
+        compiled = accel.AVAILABLE  # a few NumPy calls cost more than the arithmetic of a small team
+        if self.spheres_only and compiled:
+            best = self._closest
+            _pair_matrices(sc.points, self._radius_sum, sc.centre, sc.surface, best)
+            sc._closest_at = sc._closest_centre_at = k
+            sc._closest = best.item(0), int(best.item(1)), int(best.item(2))
+            sc._closest_centre = best.item(3), int(best.item(4)), int(best.item(5))
         else:
-            self._fill_surface(states)
+            pairwise_centre(sc.points, sc.centre)
+            if self.spheres_only:
+                np.subtract(sc.centre, self._radius_sum, out=sc.surface)
+            else:
+                self._fill_surface(states)
         if not (self.rule.fixed and k):
             self.rule.assign(sc)
             # 0 where i yields to j, inf elsewhere: the nearest robot yielded to is one add and one min
             np.copyto(self._mask, np.where(sc.yields, 0.0, np.inf))
-        np.add(sc.avoidance, self._mask, out=sc._masked)  # the scene's rates reuse it for the nearest pair
-        sc._masked.min(axis=1, out=sc.nearest)
+        # the scene's rates reuse _masked for the nearest pair
+        if compiled:
+            _masked_row_minima(sc.avoidance, self._mask, sc._masked, sc.nearest)
+        else:
+            np.add(sc.avoidance, self._mask, out=sc._masked)
+            sc._masked.min(axis=1, out=sc.nearest)
 
     def _measure_culled(self) -> None:
         sc = self.scene
