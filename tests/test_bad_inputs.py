@@ -272,8 +272,9 @@ SHIPPED = {
 # No ':' in generated text: a 'module:callable' model name imports a module, and random imports
 # are not a test. The import path is covered by the fixed names below.
 TEXT = st.text(alphabet=st.characters(blacklist_characters=":", blacklist_categories=("Cs",)), max_size=12)
-MODEL_NAMES = st.sampled_from(["hexarotor", "planar-arm", "blimp", "no_such_module_xyz:make", "sdreapf.config.scenario:build",
-     "sdreapf.riccati.core:RiccatiChecks"])
+MODEL_NAMES = st.sampled_from(
+    ["hexarotor", "planar-arm", "blimp", "no_such_module_xyz:make", "sdreapf.config.scenario:build", "sdreapf.riccati.core:RiccatiChecks"]
+)
 SCALARS = st.one_of(
     st.booleans(),
     st.integers(min_value=-(2**70), max_value=2**70),

@@ -138,5 +138,3 @@ def load_scenario(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Sc
     """Read, override, expand generators and validate a scenario (schema only; :func:`build` checks the models)."""
     document, source = read_document(name_or_path)
     return validate_document(expand_document(apply_overrides(document, overrides), source), source)
-
-

@@ -22,9 +22,6 @@ MAX_PAIRS_SHOWN = 4
 COINCIDE_RTOL = 1e-6
 
 
-
-
-
 def agent_info(run: LoadedRun, agent: str) -> dict[str, Any]:
     """The agent's entry of summary.json (goal, state groups ...), empty when absent."""
     return dict((run.summary or {}).get("agents", {}).get(agent, {}))
