@@ -256,21 +256,27 @@ class FastCareSolver(CareSolver):
         c = self._compiled
         if c is not None and _same_layout(A, B, Q, R, self._shape):
             # The kernel checks R, finiteness and the partition itself; None means "use the pure path".
+            cold_tried = False
             if c.seeded and self.warm:
                 result = self._compiled_solve(A, B, Q, R)
             elif self._partition is not None and self._Rinv_parts is not None:
                 result = self._compiled_cold(A, B, Q, R, self._partition)
+                cold_tried = True
             else:
                 result = None
             if result is not None:
                 return result
-            tried_compiled = self._pure_warm_stale = self._partition is not None
-        else:
-            tried_compiled = False
-        return self._solve_uncompiled(A, B, Q, R, tried_compiled)
+            self._pure_warm_stale = self._partition is not None
+            return self._solve_uncompiled(A, B, Q, R, try_cold=not cold_tried)
+        return self._solve_uncompiled(A, B, Q, R, try_cold=True)
 
-    def _solve_uncompiled(self, A: Array, B: Array, Q: Array, R: Array, tried_compiled: bool) -> RiccatiResult:
-        """The rest of :meth:`solve` once the compiled warm path has declined (or was not tried)."""
+    def _solve_uncompiled(self, A: Array, B: Array, Q: Array, R: Array, *, try_cold: bool) -> RiccatiResult:
+        """The rest of :meth:`solve` once the compiled path has declined (or was not tried).
+
+        Unless it has just declined, the compiled cold start (sign function, then Newton-Kleinman)
+        comes first: after a declined warm solve (a jump of Q(x) in a collision transient) it is
+        about ten times cheaper than the pure path's balanced Schur solve; only then the pure path.
+        """
         c = self._compiled
         A, B, Q, R = self._inputs(A, B, Q, R)
         part = self._current_partition(A, B, Q, R)
@@ -278,7 +284,7 @@ class FastCareSolver(CareSolver):
         trivial = len(index) == 1
         if self._Rinv_parts is None:  # R is constant along a run; B is not
             self._Rinv_parts = [np.asarray(np.linalg.inv(R[np.ix_(u, u)]), dtype=np.float64) for _, u in index]
-        if c is not None and not tried_compiled:  # no warm start: compiled cold start, then the pure path
+        if c is not None and try_cold:
             contiguous = np.ascontiguousarray
             result = self._compiled_cold(contiguous(A), contiguous(B), contiguous(Q), contiguous(R), part)
             if result is not None:
@@ -368,7 +374,7 @@ class FastCareSolver(CareSolver):
         self._pure_warm_stale = self._partition is not None
         if self._K_full is c.K_out:  # K_out is rewritten by the next compiled success: keep the accepted K
             self._K_full = c.K_out.copy()
-        return self._solve_uncompiled(A, B, Q, R, self._partition is not None)
+        return self._solve_uncompiled(A, B, Q, R, try_cold=True)
 
     def _settings(self) -> tuple[float, ...]:
         """Settings of the compiled kernel: tol, max_iter, contraction, margin, accuracy_tol, psd_tol, residual only, residual_tol."""
