@@ -98,6 +98,9 @@ def test_a_declined_compiled_step_continues_on_the_general_path():
     for a, b in zip(fast.agents, general.agents, strict=True):
         np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-9)
         assert a.report.counts["solves"] == b.report.counts["solves"]
+        # a declined warm solve is taken over by the compiled cold start, not by the pure path
+        methods = a.report.breakdown["methods"]
+        assert methods.get("hamiltonian-sign", 0) >= a.report.counts["solves"] // 3 and "schur" not in methods, methods
 
 
 @needs_numba
