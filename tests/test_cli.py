@@ -193,3 +193,16 @@ def test_console_script_imports_a_custom_model_from_the_working_directory(tmp_pa
     proc = subprocess.run(["sdreapf", "run", "s.toml", "--out", "o", "--no-plot"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "o" / "summary.json").is_file()
+
+
+def test_run_whose_figures_cannot_be_drawn_says_so_in_one_line_and_keeps_the_results(tmp_path, capsys, monkeypatch):
+    from sdreapf.viz import figures
+
+    def full_disk(run, folder):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(figures, "save_figures", full_disk)
+    code, out, err = run_cli(["run", "paper-uav", "--out", str(tmp_path), "--no-view", *SHORT], capsys)
+    assert code == 1
+    assert err.strip().count("\n") == 0 and "No space left on device" in err and "results are written" in err and "Traceback" not in err
+    assert "closest approach" in out and (tmp_path / "summary.json").is_file() and (tmp_path / "timeseries.csv").is_file()

@@ -111,7 +111,8 @@ def run(
     """Run a scenario and write summary.json, timeseries.csv, scenario.toml, figures and view.html to OUT.
 
     Exit codes: 0 completed (also with a collision: it is a result), 1 the run failed (diverged,
-    numerical, control or Riccati failure; its results are written), 2 bad input (also: OUT holds
+    numerical, control or Riccati failure; its results are written) or its figures or page could
+    not be drawn (one line; the results are written), 2 bad input (also: OUT holds
     files of something else, without --overwrite), 130 interrupted.
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -157,7 +158,12 @@ def run(
         signal.signal(signal.SIGTERM, previous)
     _print_summary(outcome.summary, out)
     if (plot or view) and outcome.result.n_samples > 1:
-        for path in _draw_folder(out, figures=plot, page=view):
+        try:
+            written = _draw_folder(out, figures=plot, page=view)
+        except (OSError, ValueError, KeyError, TypeError, RuntimeError) as err:  # e.g. a full disk: the results are kept
+            err_console.print(f"error: drawing the figures or the page of {out} failed: {err} (the results are written)", markup=False, soft_wrap=True)
+            raise typer.Exit(EXIT_FAILED_RUN) from None
+        for path in written:
             if path.suffix == ".html":
                 out_console.print(f"  3-D page: {path} (open it in a browser; `sdreapf view --help`)", markup=False)
     if outcome.summary.interrupted:
