@@ -34,10 +34,12 @@ print(json.dumps(counts))
 def test_paper_uav_compiles_each_kernel_once() -> None:
     # In a fresh interpreter: other tests of this session call kernels with other signatures.
     import json
+    import os
     import subprocess
     import sys
 
-    done = subprocess.run([sys.executable, "-c", _COUNT_SIGNATURES], capture_output=True, text=True, timeout=900, check=False)
+    env = {**os.environ, "SDREAPF_AOT": "0"}  # the just-in-time kernels' structure (the ahead-of-time ones compile nothing)
+    done = subprocess.run([sys.executable, "-c", _COUNT_SIGNATURES], capture_output=True, text=True, timeout=900, check=False, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
     counts = json.loads(done.stdout.strip().splitlines()[-1])
     assert counts["compiled.warm_solve"] == 1

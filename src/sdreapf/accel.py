@@ -28,6 +28,7 @@ AVAILABLE = _numba is not None and os.environ.get("SDREAPF_NUMBA", "1") != "0"
 
 KERNEL_SOURCES = (
     "accel.py",
+    "aot_build.py",
     "riccati/compiled.py",
     "riccati/kernels.py",
     "models/hexarotor_kernels.py",
@@ -107,3 +108,66 @@ def njit_inline(function: F) -> F:
     if not AVAILABLE or _numba is None:
         return function
     return cast(F, _numba.njit(cache=True, nogil=True, inline="always")(function))
+
+
+_AOT_MISSING = object()
+_aot: Any = _AOT_MISSING
+
+
+def aot_module() -> ModuleType | None:
+    """The ahead-of-time compiled kernels (:mod:`sdreapf.aot_build`) built from these very sources, or None.
+
+    None without numba (``AVAILABLE``), with ``SDREAPF_AOT=0`` in the environment, or when no
+    extension of the current kernel sources is installed (then the kernels compile on first use).
+    """
+    global _aot
+    if _aot is _AOT_MISSING:
+        _aot = None
+        if AVAILABLE and os.environ.get("SDREAPF_AOT", "1") != "0":
+            import importlib
+
+            from .aot_build import module_name
+
+            try:
+                _aot = importlib.import_module(f"{__package__}.{module_name()}")
+            except ImportError:
+                pass
+    return cast(ModuleType | None, _aot)
+
+
+def ahead_of_time(module: str, function: str, jitted: F) -> F:
+    """``module.function``'s ahead-of-time compiled export when :func:`aot_module` has it, else ``jitted``.
+
+    For calls from Python on the hot path only: an exported function does not check its
+    arguments (a wrong dtype or number of dimensions is undefined behaviour), so every caller
+    passes arrays the package made with the declared types (C-contiguous float64). Calls from
+    compiled code keep using the numba kernel.
+    """
+    aot = aot_module()
+    if aot is None:
+        return jitted
+    from .aot_build import export_name
+
+    return cast(F, getattr(aot, export_name(module, function), jitted))
+
+
+def float64_c(a: Any) -> Any:
+    """``a`` as a C-contiguous float64 array (itself when it already is one): what an ahead-of-time export may be given."""
+    import numpy as np
+
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def guarded_rk4(kernel: Callable[..., Any], p: Any) -> Callable[[Any, Any, float, int], Any]:
+    """``(x, u, dt, substeps) -> x_next`` over a model's RK4 kernel ``kernel(x, u, dt, substeps, p)``.
+
+    x and u may come from a user's controller or code: they are made C-contiguous float64 first
+    (free when they are), as an ahead-of-time export requires.
+    """
+
+    def step(x: Any, u: Any, dt: float, substeps: int) -> Any:
+        return kernel(float64_c(x), float64_c(u), float(dt), int(substeps), p)
+
+    return step

@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import accel
-from ..accel import njit
+from ..accel import ahead_of_time, njit
 from ..errors import InputError
 from ..models.base import Array, Plant
 from ..models.geometry import Geometry, Obstacle, Shapes, surface_distance
@@ -348,6 +348,11 @@ def _masked_row_minima(avoidance: Array, mask: Array, masked: Array, nearest: Ar
         nearest[i] = best
 
 
+# the builder's own buffers only (float64, C order): the ahead-of-time exports when installed
+_pair_matrices_entry = ahead_of_time("avoidance.scene", "_pair_matrices", _pair_matrices)
+_masked_row_minima_entry = ahead_of_time("avoidance.scene", "_masked_row_minima", _masked_row_minima)
+
+
 class SceneBuilder:
     """Fills a :class:`Scene` from the robots' states, sample after sample.
 
@@ -460,7 +465,7 @@ class SceneBuilder:
         compiled = accel.AVAILABLE  # a few NumPy calls cost more than the arithmetic of a small team
         if self.spheres_only and compiled:
             best = self._closest
-            _pair_matrices(sc.points, self._radius_sum, sc.centre, sc.surface, best)
+            _pair_matrices_entry(sc.points, self._radius_sum, sc.centre, sc.surface, best)
             sc._closest_at = sc._closest_centre_at = k
             sc._closest = best.item(0), int(best.item(1)), int(best.item(2))
             sc._closest_centre = best.item(3), int(best.item(4)), int(best.item(5))
@@ -476,7 +481,7 @@ class SceneBuilder:
             np.copyto(self._mask, np.where(sc.yields, 0.0, np.inf))
         # the scene's rates reuse _masked for the nearest pair
         if compiled:
-            _masked_row_minima(sc.avoidance, self._mask, sc._masked, sc.nearest)
+            _masked_row_minima_entry(sc.avoidance, self._mask, sc._masked, sc.nearest)
         else:
             np.add(sc.avoidance, self._mask, out=sc._masked)
             sc._masked.min(axis=1, out=sc.nearest)

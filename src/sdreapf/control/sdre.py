@@ -63,7 +63,7 @@ def compiled_step_of(model: object) -> tuple[CompiledStep, Array] | None:
     if declared is not None:
         return declared
     kernels = getattr(model, "_kernels", None)
-    step = getattr(kernels, "sdre_step", None)
+    step = getattr(kernels, "sdre_step_entry", None)
     params = getattr(model, "_kernel_params", None)
     return (step, params) if step is not None and params is not None else None
 

@@ -56,7 +56,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
 from typing import final
 
 import numpy as np
@@ -225,7 +224,9 @@ class HexarotorHover(_HexarotorLayout):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (12, 12) and (12, 6), evaluating the rotational terms once."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            return self._kernels.hover_sdc(x, self._kernel_params)  # type: ignore[attr-defined]
+            x = accel.float64_c(x)
+            kernel = self._kernels.hover_sdc_entry if x.shape == (12,) else self._kernels.hover_sdc  # type: ignore[attr-defined]
+            return kernel(x, self._kernel_params)  # type: ignore[attr-defined]
         T, rot = self._rotational(x)
         R = rotation_zyx(x[3:6])
         A = np.zeros((12, 12))
@@ -267,7 +268,7 @@ class HexarotorHover(_HexarotorLayout):
         """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
         if self._kernels is None:  # type: ignore[attr-defined]
             return None
-        return partial(self._kernels.hover_rk4, p=self._kernel_params)  # type: ignore[attr-defined]
+        return accel.guarded_rk4(self._kernels.hover_rk4_entry, self._kernel_params)  # type: ignore[attr-defined]
 
 
 @final

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ..accel import njit
+from ..accel import ahead_of_time, njit
 from ..riccati.compiled import control_step
 from .base import Array
 
@@ -191,3 +191,9 @@ def sdre_step(
     u_ff[2] = mg * (cth * math.cos(x[3]))
     u_ff[3] = u_ff[4] = u_ff[5] = 0.0
     return control_step(A, B, x, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)
+
+
+# Called from Python at every step: the ahead-of-time export when installed (sdreapf.aot_build).
+sdre_step_entry = ahead_of_time("models.hexarotor_kernels", "sdre_step", sdre_step)
+hover_rk4_entry = ahead_of_time("models.hexarotor_kernels", "hover_rk4", hover_rk4)
+hover_sdc_entry = ahead_of_time("models.hexarotor_kernels", "hover_sdc", hover_sdc)

@@ -60,7 +60,6 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
 from typing import Any, final
 
 import numpy as np
@@ -276,14 +275,14 @@ class PlanarArm(ModelCapabilities):
         """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
         if self._kernels is None:  # type: ignore[attr-defined]
             return None
-        return partial(self._kernels.arm_rk4, p=self._kernel_params)  # type: ignore[attr-defined]
+        return accel.guarded_rk4(self._kernels.arm_rk4_entry, self._kernel_params)  # type: ignore[attr-defined]
 
     @property
     def compiled_sdre_step(self) -> tuple[Callable[..., Any], Array] | None:
         """The compiled SDRE control step and its parameters (:func:`sdreapf.control.sdre.compiled_step_of`), or None."""
         if self._kernels is None:  # type: ignore[attr-defined]
             return None
-        return self._kernels.sdre_step, self._kernel_params  # type: ignore[attr-defined]
+        return self._kernels.sdre_step_entry, self._kernel_params  # type: ignore[attr-defined]
 
     def regulated_to(self, goal: Array) -> PlanarArm:
         """The same arm whose SDC design regulates to ``goal`` (4,)."""
@@ -348,7 +347,9 @@ class PlanarArm(ModelCapabilities):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (4, 4) and (4, 2), from one evaluation of M and C."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            return self._kernels.arm_sdc(np.asarray(x, dtype=np.float64), self._kernel_params)  # type: ignore[attr-defined]
+            x = accel.float64_c(x)
+            kernel = self._kernels.arm_sdc_entry if x.shape == (4,) else self._kernels.arm_sdc  # type: ignore[attr-defined]
+            return kernel(x, self._kernel_params)  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
         return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ..accel import njit
+from ..accel import ahead_of_time, njit
 from ..riccati.compiled import control_step
 from .base import Array
 
@@ -138,3 +138,9 @@ def sdre_step(
     A, B = arm_sdc(x, p)
     arm_feedforward(x, p, u_ff)
     return control_step(A, B, x, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)
+
+
+# Called from Python at every step: the ahead-of-time export when installed (sdreapf.aot_build).
+sdre_step_entry = ahead_of_time("models.planar_arm_kernels", "sdre_step", sdre_step)
+arm_rk4_entry = ahead_of_time("models.planar_arm_kernels", "arm_rk4", arm_rk4)
+arm_sdc_entry = ahead_of_time("models.planar_arm_kernels", "arm_sdc", arm_sdc)

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ..accel import njit, njit_inline
+from ..accel import ahead_of_time, njit, njit_inline
 from .core import SHRINK, Array
 from .kernels import (
     CHORD_CONTRACTION,
@@ -764,3 +764,7 @@ def control_step(
         ratio = math.sqrt(acc) * dt
     info[0], info[1], info[2], info[3], info[4] = residual, abscissa, iterations, estimate, ratio
     return OK
+
+
+warm_solve_entry = ahead_of_time("riccati.compiled", "warm_solve", warm_solve)
+""":func:`warm_solve` for calls from Python: the ahead-of-time export when installed (sdreapf.aot_build)."""

@@ -339,7 +339,7 @@ class FastCareSolver(CareSolver):
         """All blocks in one compiled call; None if any block needs the pure path."""
         c = self._compiled
         assert c is not None and c.seeded and self._R is not None  # noqa: S101 - checked by the caller
-        code, residual, abscissa, iterations, estimate = compiled.warm_solve(
+        code, residual, abscissa, iterations, estimate = compiled.warm_solve_entry(
             A, B, Q, R, self._R, c.ix, c.Rinv, c.Kst, c.Cst, c.states, c.settings, c.out, c.K_out, c.gain_out
         )
         if code != compiled.OK or not residual <= self.checks.residual_tol:

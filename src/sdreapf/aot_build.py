@@ -1,0 +1,111 @@
+"""Compile the hot kernels ahead of time (``numba.pycc``) into the extension ``sdreapf._aot_<stamp>``.
+
+Without it, numba compiles the kernels on their first use on a machine (about 30 s on a 2-core
+machine, see ``docs/performance.md``); with it, a first run starts at once. ``pip install`` builds
+it (``setup.py``; set ``SDREAPF_AOT=0`` to skip); ``python -m sdreapf.aot_build`` rebuilds it in
+place, e.g. after editing a kernel in an editable install. The module's name carries the stamp
+of the kernel sources (:func:`sdreapf.accel.kernel_sources_stamp`): an extension built from
+other sources is never loaded, and the kernels are then compiled on first use as before.
+
+Each export is the same Python function numba compiles just in time, with the one signature the
+package calls it with (C-contiguous float64 arrays; ``tests/test_aot.py`` compares both on real
+inputs, bit for bit). An ahead-of-time function does not check its argument types: callers pass
+only arrays the package made (see :func:`sdreapf.accel.ahead_of_time`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+# (module under sdreapf, function): what the fast path calls from Python at every step
+EXPORTS: tuple[tuple[str, str], ...] = (
+    ("models.hexarotor_kernels", "sdre_step"),
+    ("models.hexarotor_kernels", "hover_rk4"),
+    ("models.hexarotor_kernels", "hover_sdc"),
+    ("models.planar_arm_kernels", "sdre_step"),
+    ("models.planar_arm_kernels", "arm_rk4"),
+    ("models.planar_arm_kernels", "arm_sdc"),
+    ("riccati.compiled", "warm_solve"),
+    ("avoidance.scene", "_pair_matrices"),
+    ("avoidance.scene", "_masked_row_minima"),
+)
+
+
+def export_name(module: str, function: str) -> str:
+    """The exported symbol of ``module.function`` (e.g. ``hexarotor_kernels__sdre_step``)."""
+    return f"{module.rsplit('.', 1)[-1]}__{function.lstrip('_')}"
+
+
+def module_name() -> str:
+    """``_aot_<first 16 hex digits of the kernel sources' stamp>``."""
+    from .accel import kernel_sources_stamp
+
+    return "_aot_" + kernel_sources_stamp().hex()[:16]
+
+
+def _signatures() -> dict[tuple[str, str], Any]:
+    from numba import types
+
+    f8, i8 = types.float64, types.int64
+    a1, a2 = types.Array(f8, 1, "C"), types.Array(f8, 2, "C")
+    a2_readonly = types.Array(f8, 2, "C", readonly=True)
+    i1, c2 = types.Array(i8, 1, "C"), types.Array(types.complex128, 2, "C")
+    # x, p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info
+    step = i8(a1, a1, a1, a2, a2_readonly, a1, f8, i1, a1, a2, c2, a2, a1, a2, a2, a2, a1, a1, a1)
+    rk4 = a1(a1, a1, f8, i8, a1)
+    sdc = types.UniTuple(a2, 2)(a1, a1)
+    # A, B, Q, R, R_validated, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out
+    warm = types.Tuple((i8, f8, f8, i8, f8))(a2, a2, a2, a2, a2, i1, a1, a2, c2, a2, a1, a2, a2, a2)
+    return {
+        ("models.hexarotor_kernels", "sdre_step"): step,
+        ("models.hexarotor_kernels", "hover_rk4"): rk4,
+        ("models.hexarotor_kernels", "hover_sdc"): sdc,
+        ("models.planar_arm_kernels", "sdre_step"): step,
+        ("models.planar_arm_kernels", "arm_rk4"): rk4,
+        ("models.planar_arm_kernels", "arm_sdc"): sdc,
+        ("riccati.compiled", "warm_solve"): warm,
+        ("avoidance.scene", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
+        ("avoidance.scene", "_masked_row_minima"): types.none(a2, a2, a2, a1),
+    }
+
+
+def compiler() -> Any:
+    """A ``numba.pycc.CC`` with every export of :data:`EXPORTS` (the Python functions behind the JIT kernels)."""
+    import importlib
+
+    from numba.pycc import CC
+
+    cc = CC(module_name(), source_module=sys.modules[__name__])
+    cc.verbose = False
+    signatures = _signatures()
+    for module, function in EXPORTS:
+        jitted = getattr(importlib.import_module(f"sdreapf.{module}"), function)
+        cc.export(export_name(module, function), signatures[(module, function)])(jitted.py_func)
+    return cc
+
+
+def extension() -> Any:
+    """The setuptools extension of :func:`compiler` (optional: a failed build leaves the JIT kernels)."""
+    return compiler().distutils_extension(optional=True)
+
+
+def main() -> None:
+    """Rebuild the extension next to this file and remove extensions of other sources."""
+    import glob
+    import time
+
+    started = time.perf_counter()
+    cc = compiler()
+    here = os.path.dirname(os.path.abspath(__file__))
+    cc.output_dir = here
+    cc.compile()
+    for old in glob.glob(os.path.join(here, "_aot_*")):
+        if not os.path.basename(old).startswith(cc.name + "."):
+            os.remove(old)
+    print(f"built {os.path.join(here, cc.output_file)} in {time.perf_counter() - started:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,133 @@
+"""The ahead-of-time compiled kernels (sdreapf.aot_build): the same bits as the just-in-time ones, nothing left to compile.
+
+The extension is built by ``pip install`` (setup.py) or ``python -m sdreapf.aot_build``. Tests that
+need it are skipped when it is not installed for the current sources; the build spec is always checked.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sdreapf import accel, aot_build
+
+needs_aot = pytest.mark.skipif(accel.aot_module() is None, reason="ahead-of-time kernels not built for these sources (python -m sdreapf.aot_build)")
+
+
+@pytest.mark.skipif(not accel.AVAILABLE, reason="needs numba")
+def test_every_export_names_a_jit_kernel_once():
+    from numba.core.registry import CPUDispatcher
+
+    names = [aot_build.export_name(m, f) for m, f in aot_build.EXPORTS]
+    assert len(set(names)) == len(names)
+    for module, function in aot_build.EXPORTS:
+        assert isinstance(getattr(importlib.import_module(f"sdreapf.{module}"), function), CPUDispatcher)
+    assert set(aot_build._signatures()) == set(aot_build.EXPORTS)
+    assert aot_build.module_name() == "_aot_" + accel.kernel_sources_stamp().hex()[:16]
+
+
+def _controller_state(name: str):
+    """A controller of ``name`` two samples in, with its kernel's arguments (copies of the warm state)."""
+    from sdreapf.config.scenario import build, load_scenario
+    from sdreapf.sim import simulate as sim
+
+    built = build(load_scenario(name, ["simulation.t_final_s=0.01"]))
+    loop = sim._Loop(built.agents, built.config, built.world, sim.Recording(), None)
+    for k in range(3):
+        assert loop.measure(k, k * built.config.dt_s) is None and loop.control(k * built.config.dt_s) is None
+        loop.advance(k * built.config.dt_s)
+    controller = built.agents[0].controller
+    return controller, loop.states[0], built.agents[0].plant
+
+
+def _step_args(c, x):
+    w = c._warm_state()
+    warm = [a.copy() for a in (w.ix, w.Rinv, w.Kst, w.Cst, w.states, w.settings, w.out, w.K_out, w.gain_out)]
+    return [x, c._kernel_params, c._goal_c, c._Q0_c, c._diagonal, c._coefs, c._dt_or_0, *warm, np.empty(c._m), np.empty(c._m), np.empty(5)]
+
+
+@needs_aot
+@pytest.mark.parametrize(("scenario", "module"), [("paper-uav", "hexarotor_kernels"), ("paper-arms-2", "planar_arm_kernels")])
+def test_ahead_of_time_step_and_rk4_give_the_jit_bits(scenario, module):
+    kernels = importlib.import_module(f"sdreapf.models.{module}")
+    controller, x, plant = _controller_state(scenario)
+    assert kernels.sdre_step_entry is not kernels.sdre_step and controller._kernel is kernels.sdre_step_entry
+    jit_args, aot_args = _step_args(controller, x), _step_args(controller, x)
+    assert kernels.sdre_step(*jit_args) == kernels.sdre_step_entry(*aot_args) == 0
+    for a, b in zip(jit_args, aot_args, strict=True):
+        assert np.array_equal(a, b)  # every output buffer and the warm state alike
+    rk4, rk4_entry = (kernels.hover_rk4, kernels.hover_rk4_entry) if module == "hexarotor_kernels" else (kernels.arm_rk4, kernels.arm_rk4_entry)
+    u = jit_args[-3]
+    assert np.array_equal(rk4(x, u, 1e-3, 2, controller._kernel_params), rk4_entry(x, u, 1e-3, 2, controller._kernel_params))
+    sdc, sdc_entry = (kernels.hover_sdc, kernels.hover_sdc_entry) if module == "hexarotor_kernels" else (kernels.arm_sdc, kernels.arm_sdc_entry)
+    for a, b in zip(sdc(x, controller._kernel_params), sdc_entry(x, controller._kernel_params), strict=True):
+        assert np.array_equal(a, b)
+
+
+@needs_aot
+def test_ahead_of_time_warm_solve_gives_the_jit_bits():
+    from sdreapf.riccati import compiled
+
+    controller, x, plant = _controller_state("paper-uav")
+    solver = controller.solver
+    A, B = plant.sdc(x)
+    Q, R = controller.weight.assemble(controller._coefs), controller.R
+    outs = []
+    for kernel in (compiled.warm_solve, compiled.warm_solve_entry):
+        w = solver.compiled_warm_state()
+        warm = [a.copy() for a in (w.ix, w.Rinv, w.Kst, w.Cst, w.states, w.settings, w.out, w.K_out, w.gain_out)]
+        outs.append((kernel(A, B, Q, R, solver._R, *warm), warm))
+    (code_a, warm_a), (code_b, warm_b) = outs
+    assert code_a == code_b and code_a[0] == compiled.OK
+    assert all(np.array_equal(a, b) for a, b in zip(warm_a, warm_b, strict=True))
+
+
+@needs_aot
+def test_model_entry_points_accept_what_a_user_passes():
+    """Lists, float32 and strided arrays reach an ahead-of-time export only as C-contiguous float64."""
+    from sdreapf.models.hexarotor import HexarotorHover
+
+    fast, reference = HexarotorHover(), HexarotorHover(compiled=False)
+    x = np.linspace(-0.3, 0.4, 12)
+    for given in (x.tolist(), x.astype(np.float32), np.repeat(x, 2)[::2]):
+        for a, b in zip(fast.sdc(given), reference.sdc(np.asarray(given, dtype=np.float64)), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    step = fast.compiled_rk4
+    u = [1.0, 0.0, 20.0, 0.0, 0.0, 0.0]
+    assert np.array_equal(step(x.tolist(), u, 1e-3, 1), step(x, np.array(u), 1e-3, 1))
+
+
+_NOTHING_TO_COMPILE = """
+import json, sys
+from numba.core.registry import CPUDispatcher
+from sdreapf import accel
+from sdreapf.config.scenario import load_scenario
+from sdreapf.experiments.runner import warm_up_kernels
+assert accel.aot_module() is not None
+for name in ("paper-uav", "paper-arms-2", "circle-swap"):
+    warm_up_kernels(load_scenario(name))
+compiled = [f"{n}.{k}" for n, m in list(sys.modules.items()) if n.startswith("sdreapf") for k, v in vars(m).items()
+            if isinstance(v, CPUDispatcher) and v.signatures and v.__module__ == n]
+print(json.dumps(compiled))
+"""
+
+
+@needs_aot
+def test_with_the_extension_a_first_run_compiles_nothing(tmp_path):
+    """An empty numba cache (a fresh machine): the paper's scenarios and a team load no just-in-time kernel."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}
+    done = subprocess.run([sys.executable, "-c", _NOTHING_TO_COMPILE], capture_output=True, text=True, timeout=600, check=False, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == []
+
+
+def test_the_extension_is_not_used_when_switched_off():
+    code = "from sdreapf import accel; print(accel.aot_module() is None)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True, env={**os.environ, "SDREAPF_AOT": "0"})
+    assert done.stdout.strip() == "True"
