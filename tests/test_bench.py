@@ -77,12 +77,24 @@ def test_team_parts_report_their_ratios():
         "study": study,
         "memory": memory,
         "compile": {
-            "first_process_s": 30.0,
-            "cached_process_s": 2.0,
-            "first_run_extra_s": 28.0,
-            "paper_uav_loop_s": 0.5,
-            "extra_in_paper_uav_runs": 56.0,
-            "progress_notice_shown": True,
+            "aot_installed": True,
+            "aot_build_s": 50.0,
+            "ahead_of_time": {
+                "first_process_s": 2.1,
+                "cached_process_s": 2.0,
+                "first_run_extra_s": 0.1,
+                "paper_uav_loop_s": 0.5,
+                "extra_in_paper_uav_runs": 0.2,
+                "progress_notice_shown": False,
+            },
+            "just_in_time": {
+                "first_process_s": 30.0,
+                "cached_process_s": 2.0,
+                "first_run_extra_s": 28.0,
+                "paper_uav_loop_s": 0.5,
+                "extra_in_paper_uav_runs": 56.0,
+                "progress_notice_shown": True,
+            },
         },
         "user": {
             "process_s": {"run paper-uav": 6.0, "sdreapf list": 0.3, "sdreapf --help": 0.4, "library import": 1.5, "python -c pass": 0.05},
@@ -93,5 +105,6 @@ def test_team_parts_report_their_ratios():
     }
     lines = format_tables(report)
     tables = [line for line in lines if line.startswith("| ")]
-    assert len(tables) == 2 + 3 + 2 + 2 + 6  # headers and rows: team, study (2 rows), memory, compile, user (5 rows)
+    assert len(tables) == 2 + 3 + 2 + 3 + 6  # headers and rows: team, study (2 rows), memory, compile (2 rows), user (5 rows)
+    assert any(line.startswith("| just in time | 30.0 |") for line in tables)
     assert any("12.0" in line and "its loop 0.50 s" in line for line in lines)

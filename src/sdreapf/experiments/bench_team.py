@@ -194,17 +194,14 @@ def _loop_wall(folder: Path) -> float:
     return float(json.loads((folder / "summary.json").read_text(encoding="utf-8"))["wall_time_s"])
 
 
-def compile_cost() -> dict[str, Any]:
-    """First run with an empty numba cache against the same run with it filled (fresh processes)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "cache")}
-        first, done = _cli(["run", "paper-uav", "--no-plot", "--no-progress", "--out", str(Path(tmp) / "a")], env)
-        if done.returncode != 0:
-            return {"error": done.stderr.strip()[-300:]}
-        warm, _ = _cli(["run", "paper-uav", "--no-plot", "--no-progress", "--out", str(Path(tmp) / "b")], env)
-        loop = _loop_wall(Path(tmp) / "b")
-        notice = "compiling kernels" in done.stderr
-        summary = json.loads((Path(tmp) / "a" / "summary.json").read_text(encoding="utf-8"))
+def _first_and_cached(tmp: Path, label: str, extra_env: dict[str, str]) -> dict[str, Any]:
+    env = {**os.environ, **extra_env, "NUMBA_CACHE_DIR": str(tmp / f"cache-{label}")}
+    first, done = _cli(["run", "paper-uav", "--no-plot", "--no-view", "--no-progress", "--out", str(tmp / f"{label}-a")], env)
+    if done.returncode != 0:
+        return {"error": done.stderr.strip()[-300:]}
+    warm, _ = _cli(["run", "paper-uav", "--no-plot", "--no-view", "--no-progress", "--out", str(tmp / f"{label}-b")], env)
+    loop = _loop_wall(tmp / f"{label}-b")
+    summary = json.loads((tmp / f"{label}-a" / "summary.json").read_text(encoding="utf-8"))
     return {
         "first_process_s": first,
         "cached_process_s": warm,
@@ -212,8 +209,26 @@ def compile_cost() -> dict[str, Any]:
         "paper_uav_loop_s": loop,
         "extra_in_paper_uav_runs": (first - warm) / loop,
         "kernel_warm_up_s": summary.get("kernel_warm_up_s"),
-        "progress_notice_shown": notice,
+        "progress_notice_shown": "compiling kernels" in done.stderr,
     }
+
+
+def compile_cost() -> dict[str, Any]:
+    """First ``run paper-uav`` with an empty numba cache against the same run with it filled (fresh processes).
+
+    ``ahead_of_time``: as installed (the extension of :mod:`sdreapf.aot_build` when it is built);
+    ``just_in_time``: ``SDREAPF_AOT=0``, numba compiles on first use. ``aot_build_s``: building
+    the extension (in a temporary folder), the part of ``pip install`` that replaces the compile.
+    """
+    from .. import accel
+
+    out: dict[str, Any] = {"aot_installed": accel.aot_module() is not None}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, extra in (("ahead_of_time", {}), ("just_in_time", {"SDREAPF_AOT": "0"})):
+            out[label] = _first_and_cached(Path(tmp), label, extra)
+        build = f"from sdreapf import aot_build; cc = aot_build.compiler(); cc.output_dir = {str(tmp)!r}; cc.compile()"
+        out["aot_build_s"] = _python(build) if accel.AVAILABLE else None
+    return out
 
 
 def user_wait(repeats: int = 3) -> dict[str, Any]:
@@ -340,16 +355,22 @@ def format_team_tables(report: dict[str, Any]) -> list[str]:
         ]
     if "compile" in report:
         r = report["compile"]
-        if "error" in r:
-            lines += [f"compile cost: failed ({r['error']})", ""]
-        else:
-            lines += [
-                "| first run, empty numba cache s | same run, cache filled s | first-run extra s | in paper-uav loop times | progress line shown |",
-                "|---|---|---|---|---|",
-                f"| {r['first_process_s']:.1f} | {r['cached_process_s']:.1f} | {r['first_run_extra_s']:.1f} | {r['extra_in_paper_uav_runs']:.0f} "
-                f"| {'yes' if r['progress_notice_shown'] else 'no'} |",
-                "",
-            ]
+        lines += [
+            "| kernels | first run, empty numba cache s | same run, cache filled s | first-run extra s | in paper-uav loop times | progress line shown |",
+            "|---|---|---|---|---|---|",
+        ]
+        for label, name in (("ahead_of_time", "ahead of time" + ("" if r.get("aot_installed") else " (not built)")), ("just_in_time", "just in time")):
+            v = r.get(label, {})
+            if "error" in v:
+                lines.append(f"| {name} | failed: {v['error']} | | | | |")
+            elif v:
+                lines.append(
+                    f"| {name} | {v['first_process_s']:.1f} | {v['cached_process_s']:.1f} | {v['first_run_extra_s']:.1f} "
+                    f"| {v['extra_in_paper_uav_runs']:.1f} | {'yes' if v['progress_notice_shown'] else 'no'} |"
+                )
+        if r.get("aot_build_s") is not None:
+            lines.append(f"\nbuilding the ahead-of-time extension (part of pip install): {r['aot_build_s']:.1f} s")
+        lines.append("")
     if "user" in report:
         r = report["user"]
         lines += ["| process | wall s | against | x |", "|---|---|---|---|"]
