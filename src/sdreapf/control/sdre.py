@@ -179,7 +179,7 @@ class SDREController:
                     self._last_gain = c.gain_out  # rewritten only by the next accepted compiled solve
                     tally = self._tally
                     tally.solves += 1
-                    tally.methods["newton-kleinman"] = tally.methods.get("newton-kleinman", 0) + 1
+                    tally.compiled += 1
                     residual = info.item(0)
                     if residual > tally.max_residual:
                         tally.max_residual = residual
@@ -233,7 +233,7 @@ class SDREController:
                 "undersampled_samples": t.undersampled,
             },
             maxima={"max_residual": t.max_residual, "max_sampling_ratio": t.max_ratio},
-            breakdown={"methods": dict(t.methods), "failure_reasons": dict(t.reasons)},
+            breakdown={"methods": t.method_counts(), "failure_reasons": dict(t.reasons)},
             events=tuple(t.events),
         )
 
@@ -257,8 +257,16 @@ class _Tally:
         self.solves = self.failures = self.held = self.undersampled = 0
         self.max_residual = self.max_ratio = 0.0
         self.methods: dict[str, int] = {}
+        self.compiled = 0  # Newton-Kleinman solves of the compiled step, counted apart: it is the per-step path
         self.reasons: dict[str, int] = {}
         self.events: list[str] = []
+
+    def method_counts(self) -> dict[str, int]:
+        """Solves per method, the compiled step's included."""
+        counts = dict(self.methods)
+        if self.compiled:
+            counts["newton-kleinman"] = counts.get("newton-kleinman", 0) + self.compiled
+        return counts
 
     def solved(self, result: RiccatiResult) -> None:
         self.solves += 1

@@ -243,8 +243,8 @@ class _Loop:
                 rec.centre[r] = centre
                 np.subtract(centre, scene.radius_sum[self.pair_i, self.pair_j], out=rec.surface[r])
             else:
-                np.take(scene.surface, self.flat_ij, out=rec.surface[r])
-                np.take(scene.centre, self.flat_ij, out=rec.centre[r])
+                scene.surface.take(self.flat_ij, out=rec.surface[r])
+                scene.centre.take(self.flat_ij, out=rec.centre[r])
             if r and self.rule.fixed:
                 rec.yields[r] = rec.yields[r - 1]
             else:

@@ -60,7 +60,10 @@ def collision_event(scene: Scene, margin_m: float) -> str | None:
 def states_not_finite(states: Sequence[Array], names: Sequence[str], t: float, why: str) -> Verdict:
     """A state is NaN or inf (or beyond 1e308) after a control period."""
     # the sum is NaN or inf exactly when an entry is (or the state is beyond 1e308: diverged too)
-    bad = [names[i] for i, x in enumerate(states) if not math.isfinite(x.sum())]
-    if not bad:
+    for x in states:
+        if not math.isfinite(x.sum()):
+            break
+    else:
         return None
+    bad = [names[i] for i, x in enumerate(states) if not math.isfinite(x.sum())]
     return RunStatus.DIVERGED, f"state of {', '.join(bad)} {why} after t = {t:.6g} s"
