@@ -363,3 +363,18 @@ def test_paper_arms_links_links_cross_while_end_effectors_stay_apart():
     assert link_gap[0] > 0.4 and link_gap[-1] > 0.4  # clearly apart at start and goal
     assert np.count_nonzero(link_gap == 0.0) > 100  # the links cross over a good part of the path
     assert tip_gap.min() > 0.1  # the end-effectors never do (in fact > 0.76 m)
+
+
+def test_overrides_address_the_generated_robots_by_index_and_name():
+    from sdreapf.config.scenario import load_scenario
+
+    base = load_scenario("circle-swap", ["generator.agents=4"])
+    goal = [0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    changed = load_scenario("circle-swap", ["agents.uav3.goal=" + str(goal), "generator.agents=4", "agents.0.r=[1, 1, 1, 2, 2, 2]"])
+    assert len(changed.agents) == 4 and list(changed.agents[2].goal) == goal
+    assert list(changed.agents[0].r) == [1, 1, 1, 2, 2, 2]
+    for a, b in zip(base.agents, changed.agents, strict=True):  # nothing else moved
+        if a.name not in ("uav1", "uav3"):
+            assert a == b
+    with pytest.raises(ConfigError, match="agents.uav9"):
+        load_scenario("circle-swap", ["generator.agents=4", "agents.uav9.goal=[0]"])

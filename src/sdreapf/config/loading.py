@@ -135,6 +135,14 @@ def expand_document(document: Mapping[str, Any], source: str = "scenario") -> di
 
 
 def load_scenario(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
-    """Read, override, expand generators and validate a scenario (schema only; :func:`build` checks the models)."""
+    """Read, override, expand generators and validate a scenario (schema only; :func:`build` checks the models).
+
+    In a generated scenario the ``agents.*`` overrides address the robots the generator wrote
+    (``agents.uav3.goal=[...]``, ``agents.0.q=[...]``), so they apply after the expansion; the
+    others (``generator.agents=16``) before it.
+    """
     document, source = read_document(name_or_path)
-    return validate_document(expand_document(apply_overrides(document, overrides), source), source)
+    generated = "generator" in document
+    late = [a for a in overrides if generated and parse_override(a)[0][0] == "agents"]
+    early = [a for a in overrides if a not in late]
+    return validate_document(apply_overrides(expand_document(apply_overrides(document, early), source), late), source)
