@@ -104,6 +104,35 @@ def test_a_declined_compiled_step_continues_on_the_general_path():
 
 
 @needs_numba
+def test_the_compiled_step_follows_reallocated_warm_state_arrays():
+    """The controller keeps the kernel's arguments between steps; when the solver allocates new
+    warm-state arrays (here forced at every declined step), the next call must use the new ones."""
+    general = _runs("paper-uav", ["simulation.t_final_s=0.3"])[1][0]
+    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.3"]))
+    seen = {"stale": 0, "calls": 0, "reallocated": 0}
+    for a in built.agents:
+        controller = a.controller
+        kernel = controller._kernel
+
+        def call(*args, kernel=kernel, solver=controller.solver):
+            state = solver._compiled  # a new one at every reset
+            seen["calls"] += 1
+            seen["stale"] += any(x is not y for x, y in zip(args[7:16], state.arrays, strict=True))
+            if seen["calls"] % 3 == 0:
+                state._layout = None  # the cold start that follows allocates new arrays
+                seen["reallocated"] += 1
+                return compiled.FAILED
+            return kernel(*args)
+
+        controller._kernel = call
+    fast = built.simulate()
+    assert fast.status.value == "completed", fast.message
+    assert seen["reallocated"] > 50 and seen["stale"] == 0
+    for a, b in zip(fast.agents, general.agents, strict=True):
+        np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-9)
+
+
+@needs_numba
 def test_the_compiled_step_is_offered_only_for_compiled_models_and_fast_solvers():
     assert compiled_step_of(HexarotorHover()) is not None
     assert compiled_step_of(HexarotorHover(compiled=False)) is None

@@ -448,7 +448,7 @@ class SceneBuilder:
         points = sc.points
         for i, plant in enumerate(self.plants):
             points[i] = plant.collision_point(states[i])
-        sc.points_finite = math.isfinite(points.sum())
+        sc.points_finite = math.isfinite(sum(points.ravel().tolist()))  # NaN or inf exactly when an entry is; cheaper than NumPy's sum here
         if not sc.points_finite:
             return sc
         if self.culled:

@@ -147,6 +147,10 @@ class SDREController:
         self._diagonal = np.ascontiguousarray(weight.diagonal_weights)
         self._dt_or_0 = float(dt_s) if dt_s is not None else 0.0
         self._info = np.zeros(compiled.STEP_INFO)
+        # the kernel's arguments after x and before (u, u_ff, info), built once per warm-state layout:
+        # a 19-argument call costs microseconds of Python at every step otherwise
+        self._warm_arrays: tuple[Array, ...] | None = None
+        self._kernel_args: tuple[object, ...] = ()
 
     def reset(self) -> None:
         """Forget the held gain, the solver's warm start and the counters."""
@@ -169,11 +173,11 @@ class SDREController:
         if self._kernel is not None and x.dtype.type is np.float64 and x.shape == self._x_shape and x.flags.c_contiguous:
             c = self._warm_state()  # type: ignore[misc]
             if c is not None:
+                if c.arrays is not self._warm_arrays:
+                    self._warm_arrays = c.arrays
+                    self._kernel_args = (self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, coefs, self._dt_or_0, *c.arrays)
                 u, u_ff, info = np.empty(self._m), np.empty(self._m), self._info
-                code = self._kernel(
-                    x, self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, coefs, self._dt_or_0, c.ix, c.Rinv, c.Kst, c.Cst,
-                    c.states, c.settings, c.out, c.K_out, c.gain_out, u, u_ff, info,
-                )  # fmt: skip
+                code = self._kernel(x, *self._kernel_args, u, u_ff, info)
                 if code == 0:
                     self.solver.compiled_step_done()  # type: ignore[attr-defined]
                     self._last_gain = c.gain_out  # rewritten only by the next accepted compiled solve

@@ -81,6 +81,7 @@ class _CompiledState:
     def __init__(self) -> None:
         self.seeded = False
         self._layout: tuple[object, object] | None = None
+        self.arrays: tuple[np.ndarray, ...] = ()
 
     def seed(self, part: blk.Partition, K_full: Array | None, Rinv_parts: list[Array] | None, settings: tuple[float, ...]) -> None:
         """Start from an accepted full solution (zeros for a cold start), without a factorization or an older K."""
@@ -120,6 +121,8 @@ class _CompiledState:
         self.gain_out = np.zeros((m, n))
         self.out = np.zeros((nb, 11))
         self._layout = (part, Rinv_parts)
+        # in the order of the kernels' signatures; a new tuple whenever the arrays are new
+        self.arrays = (self.ix, self.Rinv, self.Kst, self.Cst, self.states, self.settings, self.out, self.K_out, self.gain_out)
 
 
 class FastCareSolver(CareSolver):

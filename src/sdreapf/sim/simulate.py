@@ -188,7 +188,7 @@ class _Loop:
         c = config
         self.steppers = [period_stepper(a.plant, c.dt_s, integrator=c.integrator, substeps=c.substeps, rtol=c.ivp_rtol, atol=c.ivp_atol) for a in agents]
         # per-agent row buffers, unpacked once: the steps below run at every sample
-        self.sinks = list(zip(self.rec.x, self.rec.u, self.rec.uff, self.rec.points, self.rec.channels, self.rec.outputs, strict=True))
+        self.sinks = list(zip(self.rec.x, self.rec.u, self.rec.uff, self.rec.channels, self.rec.outputs, strict=True))
         self.rows = [np.empty(len(a.controller.channel_names)) for a in agents]
         self.outputs: list[OutputMap | None] = [a.outputs for a in agents]
         self.has_obstacles = bool(world.obstacles)
@@ -228,12 +228,12 @@ class _Loop:
         rec, scene, rows, outputs = self.rec, self.scene, self.rows, self.outputs
         r = rec.filled
         rec.t[r] = t_k
+        rec.all_points[r] = scene.points
         for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
-            x_rows, u_rows, uff_rows, point_rows, channel_rows, output_rows = sink
+            x_rows, u_rows, uff_rows, channel_rows, output_rows = sink
             x_rows[r] = states[i]
             u_rows[r] = control.u
             uff_rows[r] = control.u_ff
-            point_rows[r] = scene.points[i]
             channel_rows[r] = rows[i]
             if output_rows is not None:
                 output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]

@@ -291,7 +291,8 @@ class Recorder:
         self.x = [np.full((n_samples, len(a.x0)), np.nan) for a in agents]
         self.u = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
         self.uff = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
-        self.points = [np.full((n_samples, dim), np.nan) for _ in agents]
+        self.all_points = np.full((n_samples, len(agents), dim), np.nan)  # one assignment per sample
+        self.points = [self.all_points[:, i] for i in range(len(agents))]
         self.channels = [np.full((n_samples, len(names)), np.nan) for names in channel_names]
         self.outputs = [None if a.outputs is None else np.full((n_samples, len(a.outputs.output_names)), np.nan) for a in agents]
         self.surface = np.full((n_samples, n_pairs), np.nan)
