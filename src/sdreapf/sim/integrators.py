@@ -12,7 +12,6 @@ import enum
 from collections.abc import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..models.base import Array, compiled_rk4_of
 
@@ -45,6 +44,8 @@ def advance(f: Dynamics, x: Array, u: Array, dt: float, *, integrator: Integrato
         for _ in range(substeps):
             x = rk4_step(f, x, u, h)
         return x
+    from scipy.integrate import solve_ivp  # a third of a second to import, and RK4 runs need none of it
+
     sol = solve_ivp(lambda _t, y: f(y, u), (0.0, dt), x, method="DOP853", rtol=rtol, atol=atol)
     if not sol.success:
         return np.full_like(x, np.nan)
