@@ -413,6 +413,30 @@ def test_save_figures_writes_png_and_pdf(tmp_path: Path):
     assert all(p.stat().st_size > 5000 for p in written)
 
 
+@pytest.mark.skipif(not figures._can_fork(), reason="figures are drawn in parallel on Linux with 2+ cores only")
+def test_figures_drawn_in_parallel_are_the_sequential_ones(tmp_path: Path):
+    run = hexarotor_run(2)
+    one, two = tmp_path / "one", tmp_path / "two"
+    one.mkdir()
+    two.mkdir()
+    sequential = save_figures(run, one, formats=("png",), parallel=False)
+    parallel = save_figures(run, two, formats=("png",), parallel=True)
+    assert [p.name for p in parallel] == [p.name for p in sequential]  # same files, same order
+    for a, b in zip(sequential, parallel, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name  # Agg draws the same pixels in either process
+
+
+@pytest.mark.skipif(not figures._can_fork(), reason="figures are drawn in parallel on Linux with 2+ cores only")
+def test_a_failure_in_the_forked_process_reaches_the_caller(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    def broken(run: LoadedRun) -> None:
+        raise ValueError("cannot draw this one")
+
+    monkeypatch.setitem(figures.FIGURES, "attitudes", broken)  # the second figure: the forked process draws it
+    with pytest.raises(ValueError, match="cannot draw this one"):
+        save_figures(hexarotor_run(2), tmp_path, formats=("png",))
+    assert figures._FORK_INPUT is None
+
+
 def test_viz_never_picks_the_backend():
     root = Path(figures.__file__).parent
     for path in root.glob("*.py"):

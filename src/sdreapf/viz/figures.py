@@ -620,24 +620,68 @@ FIGURES = {
 }
 
 
-def save_figures(run: LoadedRun, out_dir: Path, *, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+def save_figures(run: LoadedRun, out_dir: Path, *, formats: tuple[str, ...] = ("png", "pdf"), parallel: bool = True) -> list[Path]:
     """Draw every applicable figure and save it as ``fig_<name>.<fmt>``; return the paths.
 
     Figures with nothing to show are not written. Runs whose agents are all planar arms get
-    :func:`sdreapf.viz.arm.arm_figures` instead of the paths figure.
+    :func:`sdreapf.viz.arm.arm_figures` instead of the paths figure. ``parallel``: on Linux with
+    two or more cores, a forked process draws every second figure while this one draws the
+    others (the same files; drawing is most of what ``sdreapf run`` waits for after the loop).
     """
     arms = is_arm_run(run)
     # an arm run's paths are the workspace figure's end-effector paths, drawn with the arms
-    figures: dict[str, Figure | None] = {name: make(run) for name, make in FIGURES.items() if not (arms and name == "paths")}
-    if arms:
-        figures.update(arm_figures(run))
-    written = []
-    for name, fig in figures.items():
-        if fig is None:
-            continue
-        for fmt in formats:
-            path = out_dir / f"fig_{name}.{fmt}"
-            fig.savefig(path)
-            written.append(path)
-        plt.close(fig)
-    return written
+    names = [name for name in FIGURES if not (arms and name == "paths")] + (["arm"] if arms else [])
+    jobs = [(i, name) for i, name in enumerate(names)]
+    if not (parallel and len(jobs) > 1 and _can_fork()):
+        return [path for _, paths in _draw(run, out_dir, formats, jobs) for path in paths]
+    global _FORK_INPUT
+    _FORK_INPUT = (run, out_dir, formats)  # a forked child reads it from its copy of the memory: nothing is pickled
+    try:
+        import multiprocessing
+        import warnings
+        from concurrent.futures import ProcessPoolExecutor
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # Python >= 3.12 warns of forking with (BLAS) threads
+            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+                theirs = pool.submit(_draw_forked, jobs[1::2])
+                mine = _draw(run, out_dir, formats, jobs[0::2])
+                drawn = mine + theirs.result()
+    finally:
+        _FORK_INPUT = None
+    return [path for _, paths in sorted(drawn) for path in paths]
+
+
+_FORK_INPUT: tuple[LoadedRun, Path, tuple[str, ...]] | None = None
+
+
+def _can_fork() -> bool:
+    import multiprocessing
+    import os
+    import sys
+
+    # a daemonic process (a multiprocessing.Pool worker) may not start children
+    return sys.platform == "linux" and len(os.sched_getaffinity(0)) > 1 and not multiprocessing.current_process().daemon
+
+
+def _draw_forked(jobs: list[tuple[int, str]]) -> list[tuple[int, list[Path]]]:
+    assert _FORK_INPUT is not None  # noqa: S101 - set by save_figures before the fork
+    return _draw(*_FORK_INPUT, jobs)
+
+
+def _draw(run: LoadedRun, out_dir: Path, formats: tuple[str, ...], jobs: list[tuple[int, str]]) -> list[tuple[int, list[Path]]]:
+    """Draw and save the named figures ("arm": every arm figure); (position, paths written) of each."""
+    drawn = []
+    for position, name in jobs:
+        figures = arm_figures(run) if name == "arm" else {name: FIGURES[name](run)}
+        written = []
+        for key, fig in figures.items():
+            if fig is None:
+                continue
+            for fmt in formats:
+                path = out_dir / f"fig_{key}.{fmt}"
+                fig.savefig(path)
+                written.append(path)
+            plt.close(fig)
+        drawn.append((position, written))
+    return drawn
