@@ -159,6 +159,18 @@ def _wait_for_rows(out: Path, proc: subprocess.Popen[str], at_least: int, timeou
     pytest.fail(f"no {at_least} rows within {timeout_s} s")
 
 
+def _wait_for_new_workers(proc: subprocess.Popen[str], old: set[int], timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if set(_workers(proc.pid)) - old:
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"the study ended before its pool was restarted: {proc.communicate()}")
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail(f"no new pool worker within {timeout_s} s")
+
+
 def _workers(pid: int) -> list[int]:
     """The pool workers of a client: its children running the same command line."""
     try:
@@ -208,6 +220,9 @@ def test_sigkill_of_a_worker_then_of_the_client_then_resume_gives_every_row_once
     workers = _workers(proc.pid)
     assert len(workers) == 2
     os.kill(workers[0], signal.SIGKILL)  # the pool is restarted, the lost runs resubmitted
+    # the client logs the death before it starts the new pool: wait for a new worker, not for rows
+    # alone (short runs may have written 5 rows before the client noticed the death)
+    _wait_for_new_workers(proc, set(workers))
     _wait_for_rows(out, proc, 5)
     workers = _workers(proc.pid)
     proc.send_signal(signal.SIGKILL)
