@@ -147,28 +147,25 @@ def _start(path: Path, out: Path, *options: str) -> subprocess.Popen[str]:
     )
 
 
-def _wait_for_rows(out: Path, proc: subprocess.Popen[str], at_least: int, timeout_s: float = 60.0) -> None:
+def _wait_until(proc: subprocess.Popen[str], done, what: str, timeout_s: float = 60.0) -> None:
+    """Poll ``done()`` until it is true; fail if the study ends first or after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if len(list((out / "runs").glob("*.json"))) >= at_least:
+        if done():
             return
         if proc.poll() is not None:
-            pytest.fail(f"the study ended before {at_least} rows: {proc.communicate()}")
-        time.sleep(0.05)
-    proc.kill()
-    pytest.fail(f"no {at_least} rows within {timeout_s} s")
-
-
-def _wait_for_new_workers(proc: subprocess.Popen[str], old: set[int], timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if set(_workers(proc.pid)) - old:
-            return
-        if proc.poll() is not None:
-            pytest.fail(f"the study ended before its pool was restarted: {proc.communicate()}")
+            pytest.fail(f"the study ended before {what}: {proc.communicate()}")
         time.sleep(0.02)
     proc.kill()
-    pytest.fail(f"no new pool worker within {timeout_s} s")
+    pytest.fail(f"not {what} within {timeout_s} s")
+
+
+def _wait_for_rows(out: Path, proc: subprocess.Popen[str], at_least: int) -> None:
+    _wait_until(proc, lambda: len(list((out / "runs").glob("*.json"))) >= at_least, f"{at_least} rows")
+
+
+def _wait_for_new_workers(proc: subprocess.Popen[str], old: set[int]) -> None:
+    _wait_until(proc, lambda: bool(set(_workers(proc.pid)) - old), "a new pool worker")
 
 
 def _workers(pid: int) -> list[int]:
