@@ -27,7 +27,7 @@ def test_every_export_names_a_jit_kernel_once():
     names = [aot_build.export_name(m, f) for m, f in aot_build.EXPORTS]
     assert len(set(names)) == len(names)
     for module, function in aot_build.EXPORTS:
-        assert isinstance(getattr(importlib.import_module(f"sdreapf.{module}"), function), CPUDispatcher)
+        assert isinstance(accel.dispatcher(getattr(importlib.import_module(f"sdreapf.{module}"), function)), CPUDispatcher)
     assert set(aot_build._signatures()) == set(aot_build.EXPORTS)
     assert aot_build.module_name() == "_aot_" + accel.kernel_sources_stamp().hex()[:16]
 
@@ -105,16 +105,17 @@ def test_model_entry_points_accept_what_a_user_passes():
 
 _NOTHING_TO_COMPILE = """
 import json, sys
-from numba.core.registry import CPUDispatcher
 from sdreapf import accel
 from sdreapf.config.scenario import load_scenario
 from sdreapf.experiments.runner import warm_up_kernels
 assert accel.aot_module() is not None
 for name in ("paper-uav", "paper-arms-2", "circle-swap"):
     warm_up_kernels(load_scenario(name))
+numba_imported = "numba" in sys.modules  # no just-in-time kernel was needed, so numba was never imported
+from numba.core.registry import CPUDispatcher
 compiled = [f"{n}.{k}" for n, m in list(sys.modules.items()) if n.startswith("sdreapf") for k, v in vars(m).items()
             if isinstance(v, CPUDispatcher) and v.signatures and v.__module__ == n]
-print(json.dumps(compiled))
+print(json.dumps([numba_imported, compiled]))
 """
 
 
@@ -124,7 +125,7 @@ def test_with_the_extension_a_first_run_compiles_nothing(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}
     done = subprocess.run([sys.executable, "-c", _NOTHING_TO_COMPILE], capture_output=True, text=True, timeout=600, check=False, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert json.loads(done.stdout.strip().splitlines()[-1]) == []
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == [False, []]
 
 
 def test_the_extension_is_not_used_when_switched_off():

@@ -63,3 +63,19 @@ def test_functions_outside_the_package_keep_numbas_own_cache_key(tmp_path):
     )
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True, cwd=tmp_path).stdout.split()
     assert out == ["InTreeCacheLocator", "2"]
+
+
+def test_numba_is_imported_when_a_kernel_is_first_needed():
+    code = textwrap.dedent(
+        """
+        import sys
+        import numpy as np
+        from sdreapf.riccati import compiled
+        before = "numba" in sys.modules
+        kernel = compiled._fro  # the package's stand-in until a kernel is needed
+        value = kernel(np.ones((2, 2)))  # compiles (or loads) it: every kernel now has its dispatcher
+        print(before, type(kernel).__name__, value, "numba" in sys.modules, type(compiled._fro).__name__)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "_LazyKernel", "2.0", "True", "CPUDispatcher"]

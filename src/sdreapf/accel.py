@@ -5,26 +5,26 @@ numpy counterpart that is the reference and is tested against it. ``SDREAPF_NUMB
 environment disables them. Compiled functions are cached on disk (numba ``cache=True``), so the
 compile cost (about a minute on a busy 2-core machine, see :func:`njit_inline`) is paid once per machine and source version;
 :func:`sdreapf.experiments.runner.warm_up_kernels` loads them ahead of a timed run and reports the seconds.
+
+numba itself (0.3 s to import) is imported when a just-in-time kernel is first needed: with the
+ahead-of-time extension (:func:`aot_module`) a run of the package's models may need none.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import os
+import threading
 from collections.abc import Callable
 from types import ModuleType
 from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-_numba: ModuleType | None
-try:  # pragma: no cover - depends on the environment
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
-
-AVAILABLE = _numba is not None and os.environ.get("SDREAPF_NUMBA", "1") != "0"
-"""True when compiled kernels can be used."""
+AVAILABLE = os.environ.get("SDREAPF_NUMBA", "1") != "0" and importlib.util.find_spec("numba") is not None
+"""True when compiled kernels can be used (numba is installed; it is imported on first use)."""
 
 KERNEL_SOURCES = (
     "accel.py",
@@ -84,16 +84,76 @@ def _install_cache_locators() -> None:  # pragma: no cover - depends on the envi
     caching.CacheImpl._locator_classes[0:0] = [package_only(k) for k in kinds]
 
 
-if AVAILABLE:
-    _install_cache_locators()
+class _LazyKernel:
+    """A kernel whose numba dispatcher is made on first use (a call or an attribute such as ``py_func``'s siblings)."""
+
+    def __init__(self, function: Callable[..., Any], options: dict[str, Any]) -> None:
+        self.py_func = function
+        self.options = options
+        self.dispatcher: Any = None
+        functools.update_wrapper(self, function)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return (self.dispatcher or _dispatcher_of(self))(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:  # only for names the instance does not have
+        if name in ("py_func", "options", "dispatcher"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher or _dispatcher_of(self), name)
+
+
+_lazy: list[_LazyKernel] = []
+_numba: ModuleType | None = None
+_binding = threading.Lock()
+
+
+def _dispatcher_of(kernel: _LazyKernel) -> Any:
+    """Import numba and make every kernel's dispatcher (once); the dispatcher of ``kernel``."""
+    with _binding:
+        if kernel.dispatcher is None:
+            _bind_all()
+    return kernel.dispatcher
+
+
+def _bind_all() -> None:
+    global _numba
+    if _numba is None:
+        try:
+            import numba
+        except ImportError as exc:  # installed (find_spec found it) but broken, e.g. against this NumPy
+            raise RuntimeError(f"numba is installed but cannot be imported ({exc}); set SDREAPF_NUMBA=0 to run without compiled kernels") from exc
+        _install_cache_locators()
+        _numba = numba
+    for kernel in _lazy:
+        if kernel.dispatcher is None:
+            kernel.dispatcher = _numba.njit(**kernel.options)(kernel.py_func)
+    # numba resolves a kernel's callees among its globals when it compiles it: they must be dispatchers there
+    for namespace in {id(k.py_func.__globals__): k.py_func.__globals__ for k in _lazy}.values():
+        for name, value in list(namespace.items()):
+            if isinstance(value, _LazyKernel):
+                namespace[name] = value.dispatcher
+
+
+def dispatcher(kernel: Any) -> Any:
+    """The numba dispatcher of a kernel made by :func:`njit` (numba is imported and every kernel bound first)."""
+    return _dispatcher_of(kernel) if isinstance(kernel, _LazyKernel) else kernel
+
+
+def _compiled(function: F, **options: Any) -> F:
+    if not AVAILABLE:
+        return function
+    options = {"cache": True, "nogil": True, **options}
+    if _numba is not None:  # defined after the others were bound (a module imported later)
+        return cast(F, _numba.njit(**options)(function))
+    kernel = _LazyKernel(function, options)
+    _lazy.append(kernel)
+    # A numba Dispatcher (and this stand-in for one) is called as the function it compiles.
+    return cast(F, kernel)
 
 
 def njit(function: F) -> F:
     """Compile ``function`` with numba (nopython, cached) when available; otherwise return it unchanged."""
-    if not AVAILABLE or _numba is None:  # AVAILABLE implies the import succeeded
-        return function
-    # A numba Dispatcher is called as the function it compiles.
-    return cast(F, _numba.njit(cache=True, nogil=True)(function))
+    return _compiled(function)
 
 
 def njit_inline(function: F) -> F:
@@ -105,9 +165,7 @@ def njit_inline(function: F) -> F:
     optimized once per caller; the arithmetic is the same (no fast-math), so are the results.
     Called from Python it is compiled as :func:`njit` does.
     """
-    if not AVAILABLE or _numba is None:
-        return function
-    return cast(F, _numba.njit(cache=True, nogil=True, inline="always")(function))
+    return _compiled(function, inline="always")
 
 
 _AOT_MISSING = object()
