@@ -85,7 +85,7 @@ def _install_cache_locators() -> None:  # pragma: no cover - depends on the envi
 
 
 class _LazyKernel:
-    """A kernel whose numba dispatcher is made on first use (a call or an attribute such as ``py_func``'s siblings)."""
+    """Stands in for a kernel's numba dispatcher until first use: a call, or any attribute of a dispatcher."""
 
     def __init__(self, function: Callable[..., Any], options: dict[str, Any]) -> None:
         self.py_func = function
