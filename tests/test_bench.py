@@ -66,6 +66,9 @@ def test_unknown_parts_are_refused(capsys):
 def test_team_parts_report_their_ratios():
     team = bench_team.team_vs_paper(0.003, agents=34, paper_t_final_s=0.01)
     assert team["culled"] and not team["pair_series"] and team["x_vs_paper_uav"] > 0
+    runs = team["paper_uav_us_per_agent_step_runs"]
+    assert len(runs) == 6 and team["paper_uav_us_per_agent_step"] == pytest.approx(sorted(runs)[2] / 2 + sorted(runs)[3] / 2)
+    assert team["x_vs_best_paper_uav"] >= team["x_vs_paper_uav"]
     study = bench_team.study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
     assert set(study) >= {"processes_1", "processes_2", "x_most_vs_1_process", "scipy_loop_run_s_estimate", "x_throughput_vs_scipy_loop"}
     memory = bench_team.memory(t_final_s=0.05, agents=34, reports=0)

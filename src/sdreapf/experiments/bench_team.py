@@ -12,7 +12,9 @@ machine are noisy and reported for information):
   ``repeats``; plus the scene measurement alone per agent-step (:meth:`SceneBuilder.measure` on
   the starting positions), the part culling changes. Ratios against the 8-robot culled cost.
 * **team**: the 100-hexarotor ``circle-swap`` (``team_t_final_s`` simulated; the scenario's
-  10 s at full length) against ``paper-uav`` per agent-step, both in this process.
+  10 s at full length) against ``paper-uav`` per agent-step, both in this process: against the
+  median of three ``paper-uav`` runs just before and three just after (and, reported too, the
+  best of them).
 * **study**: ``random-encounters`` (8 robots, ``study_t_final_s`` each, seeds 0..runs-1) through a
   :class:`~concurrent.futures.ProcessPoolExecutor` of 1 and 2 workers (warmed up before the clock
   starts): runs per minute, and the 2-process speed-up; the SciPy loop's cost per run is
@@ -109,14 +111,28 @@ def scaling(counts: Sequence[int] = SCALING_COUNTS, t_final_s: float = 0.2, repe
     return rows
 
 
-def team_vs_paper(team_t_final_s: float = 1.0, agents: int = 100, paper_t_final_s: float | None = None) -> dict[str, Any]:
-    """Per agent-step cost of the n-hexarotor circle swap against paper-uav (best of two), in this process."""
+def team_vs_paper(team_t_final_s: float = 1.0, agents: int = 100, paper_t_final_s: float | None = None, paper_runs: int = 3) -> dict[str, Any]:
+    """Per agent-step cost of the n-hexarotor circle swap against paper-uav, in this process.
+
+    ``paper_runs`` runs of paper-uav just before the team run and as many just after; the ratio is
+    against their median. The team run (tens of seconds) averages the machine's load over its
+    length, so the reference is the typical short run around it, not the luckiest one (the best
+    of them is reported too).
+    """
     paper = build(load_scenario("paper-uav", [] if paper_t_final_s is None else [f"simulation.t_final_s={paper_t_final_s}"]))
-    paper_result = paper.simulate()
-    paper_result = min(paper_result, paper.simulate(), key=lambda r: r.wall_time_s)
+
+    def paper_us() -> list[float]:
+        out = []
+        for _ in range(paper_runs):
+            r = paper.simulate()
+            out.append(r.wall_time_s / r.n_samples / len(paper.agents) * 1e6)
+        return out
+
+    before = paper_us()
     team = build(load_scenario("circle-swap", _circle(agents, team_t_final_s)))
     result = team.simulate()
-    paper_us = paper_result.wall_time_s / paper_result.n_samples / len(paper.agents) * 1e6
+    around = before + paper_us()
+    median = float(np.median(around))
     team_us = result.wall_time_s / result.n_samples / agents * 1e6
     return {
         "agents": agents,
@@ -125,8 +141,10 @@ def team_vs_paper(team_t_final_s: float = 1.0, agents: int = 100, paper_t_final_
         "wall_s": result.wall_time_s,
         "wall_s_at_10_s": result.wall_time_s * 10.0 / team_t_final_s,
         "us_per_agent_step": team_us,
-        "paper_uav_us_per_agent_step": paper_us,
-        "x_vs_paper_uav": team_us / paper_us,
+        "paper_uav_us_per_agent_step": median,
+        "paper_uav_us_per_agent_step_runs": around,
+        "x_vs_paper_uav": team_us / median,
+        "x_vs_best_paper_uav": team_us / min(around),
         "culled": bool(np.isfinite(result.cull_range_m)),
         "pair_series": result.pair_series,
     }
@@ -332,10 +350,12 @@ def format_team_tables(report: dict[str, Any]) -> list[str]:
     if "team" in report:
         r = report["team"]
         lines += [
-            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step | paper-uav us/agent-step | x vs paper-uav |",
-            "|---|---|---|---|---|---|---|",
+            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step | paper-uav us/agent-step (median; runs before and after) "
+            "| x vs paper-uav | x vs the best paper-uav run |",
+            "|---|---|---|---|---|---|---|---|",
             f"| circle-swap, {r['agents']} hexarotors ({'culled' if r['culled'] else 'every pair'}) | {r['simulated_s']:g} | {r['wall_s']:.1f} "
-            f"| {r['wall_s_at_10_s']:.0f} | {r['us_per_agent_step']:.1f} | {r['paper_uav_us_per_agent_step']:.1f} | {r['x_vs_paper_uav']:.2f} |",
+            f"| {r['wall_s_at_10_s']:.0f} | {r['us_per_agent_step']:.1f} | {r['paper_uav_us_per_agent_step']:.1f} "
+            f"({', '.join(f'{v:.1f}' for v in r['paper_uav_us_per_agent_step_runs'])}) | {r['x_vs_paper_uav']:.2f} | {r['x_vs_best_paper_uav']:.2f} |",
             "",
         ]
     if "study" in report:
