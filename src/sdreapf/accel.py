@@ -224,16 +224,17 @@ def guarded_rk4(kernel: Callable[..., Any], p: Any) -> Callable[[Any, Any, float
     x and u may come from a user's controller or code: they are made C-contiguous float64 first
     (free when they are), as an ahead-of-time export requires.
     """
-    import numpy as np
-
-    ndarray, f64 = np.ndarray, np.float64
 
     def step(x: Any, u: Any, dt: float, substeps: int) -> Any:
-        # float64_c inlined for the common case: this runs once per robot and control period
-        if not (type(x) is ndarray and x.dtype.type is f64 and x.flags.c_contiguous):
-            x = np.ascontiguousarray(x, dtype=f64)
-        if not (type(u) is ndarray and u.dtype.type is f64 and u.flags.c_contiguous):
-            u = np.ascontiguousarray(u, dtype=f64)
-        return kernel(x, u, float(dt), int(substeps), p)
+        return kernel(float64_c(x), float64_c(u), float(dt), int(substeps), p)
 
     return step
+
+
+def by_shape(export: Callable[..., Any], jitted: Callable[..., Any], x: Any, shape: tuple[int, ...], *args: Any) -> Any:
+    """``export(x, *args)`` when ``x`` (made C-contiguous float64) has the one shape the export was built for, else ``jitted(x, *args)``.
+
+    For a model's public kernels (``sdc``), which a user may call with a list or a batch of states.
+    """
+    x = float64_c(x)
+    return (export if x.shape == shape else jitted)(x, *args)

@@ -224,9 +224,8 @@ class HexarotorHover(_HexarotorLayout):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (12, 12) and (12, 6), evaluating the rotational terms once."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            x = accel.float64_c(x)
-            kernel = self._kernels.hover_sdc_entry if x.shape == (12,) else self._kernels.hover_sdc  # type: ignore[attr-defined]
-            return kernel(x, self._kernel_params)  # type: ignore[attr-defined]
+            k = self._kernels  # type: ignore[attr-defined]
+            return accel.by_shape(k.hover_sdc_entry, k.hover_sdc, x, (12,), self._kernel_params)  # type: ignore[attr-defined]
         T, rot = self._rotational(x)
         R = rotation_zyx(x[3:6])
         A = np.zeros((12, 12))

@@ -347,9 +347,8 @@ class PlanarArm(ModelCapabilities):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (4, 4) and (4, 2), from one evaluation of M and C."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            x = accel.float64_c(x)
-            kernel = self._kernels.arm_sdc_entry if x.shape == (4,) else self._kernels.arm_sdc  # type: ignore[attr-defined]
-            return kernel(x, self._kernel_params)  # type: ignore[attr-defined]
+            k = self._kernels  # type: ignore[attr-defined]
+            return accel.by_shape(k.arm_sdc_entry, k.arm_sdc, x, (4,), self._kernel_params)  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
         return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)
