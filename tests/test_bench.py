@@ -67,7 +67,11 @@ def test_team_parts_report_their_ratios():
     team = bench_team.team_vs_paper(0.003, agents=34, paper_t_final_s=0.01)
     assert team["culled"] and not team["pair_series"] and team["x_vs_paper_uav"] > 0
     runs = team["paper_uav_us_per_agent_step_runs"]
-    assert len(runs) == 6 and team["paper_uav_us_per_agent_step"] == pytest.approx(sorted(runs)[2] / 2 + sorted(runs)[3] / 2)
+    before, during, after = team["paper_uav_runs_before_during_after"]
+    # 3 steps report progress at 1/3, 2/3, 1 and at the end: one interleaved run at each (marks 1/10 to 4/10)
+    assert (before, during, after) == (2, 4, 2) and len(runs) == 8
+    assert team["paper_uav_us_per_agent_step"] == pytest.approx(np.median(runs))
+    assert team["paused_s"] > 0.0 and team["wall_s"] > 0.0
     assert team["x_vs_best_paper_uav"] >= team["x_vs_paper_uav"]
     study = bench_team.study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
     assert set(study) >= {"processes_1", "processes_2", "x_most_vs_1_process", "scipy_loop_run_s_estimate", "x_throughput_vs_scipy_loop"}

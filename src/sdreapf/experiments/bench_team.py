@@ -13,8 +13,9 @@ machine are noisy and reported for information):
   the starting positions), the part culling changes. Ratios against the 8-robot culled cost.
 * **team**: the 100-hexarotor ``circle-swap`` (``team_t_final_s`` simulated; the scenario's
   10 s at full length) against ``paper-uav`` per agent-step, both in this process: against the
-  median of three ``paper-uav`` runs just before and three just after (and, reported too, the
-  best of them).
+  median of ``paper-uav`` runs made two before the team run, one after each tenth of it (the
+  team run paused in its progress callback, the pause left out of its wall time) and two after
+  (the best of them reported too), so that both see the same moments of a shared machine.
 * **study**: ``random-encounters`` (8 robots, ``study_t_final_s`` each, seeds 0..runs-1) through a
   :class:`~concurrent.futures.ProcessPoolExecutor` of 1 and 2 workers (warmed up before the clock
   starts): runs per minute, and the 2-process speed-up; the SciPy loop's cost per run is
@@ -111,38 +112,55 @@ def scaling(counts: Sequence[int] = SCALING_COUNTS, t_final_s: float = 0.2, repe
     return rows
 
 
-def team_vs_paper(team_t_final_s: float = 1.0, agents: int = 100, paper_t_final_s: float | None = None, paper_runs: int = 3) -> dict[str, Any]:
+def team_vs_paper(
+    team_t_final_s: float = 1.0, agents: int = 100, paper_t_final_s: float | None = None, paper_runs: int = 2, interleaved: int = 10
+) -> dict[str, Any]:
     """Per agent-step cost of the n-hexarotor circle swap against paper-uav, in this process.
 
-    ``paper_runs`` runs of paper-uav just before the team run and as many just after; the ratio is
-    against their median. The team run (tens of seconds) averages the machine's load over its
-    length, so the reference is the typical short run around it, not the luckiest one (the best
-    of them is reported too).
+    The reference is the median of ``paper-uav`` runs made ``paper_runs`` just before the team
+    run, one after each ``1/interleaved`` of it, and ``paper_runs`` just after. The interleaved
+    ones run inside the team run's progress callback; the time spent there is taken out of the
+    team's wall time. The speed of a shared machine drifts by tens of percent within a minute:
+    interleaved, the team run (tens of seconds) and its reference see the same stretches, while
+    runs only before and after it may catch a fast or a slow one that the team run averages out.
     """
     paper = build(load_scenario("paper-uav", [] if paper_t_final_s is None else [f"simulation.t_final_s={paper_t_final_s}"]))
 
-    def paper_us() -> list[float]:
-        out = []
-        for _ in range(paper_runs):
-            r = paper.simulate()
-            out.append(r.wall_time_s / r.n_samples / len(paper.agents) * 1e6)
-        return out
+    def paper_us() -> float:
+        r = paper.simulate()
+        return r.wall_time_s / r.n_samples / len(paper.agents) * 1e6
 
-    before = paper_us()
+    before = [paper_us() for _ in range(paper_runs)]
+    during: list[float] = []
+    paused = 0.0
+    next_mark = 1
+
+    def interleave(fraction: float) -> None:
+        nonlocal paused, next_mark
+        if next_mark <= interleaved and fraction >= next_mark / interleaved:
+            started = time.perf_counter()
+            during.append(paper_us())
+            next_mark += 1
+            paused += time.perf_counter() - started
+
     team = build(load_scenario("circle-swap", _circle(agents, team_t_final_s)))
-    result = team.simulate()
-    around = before + paper_us()
+    result = team.simulate(progress=interleave)
+    after = [paper_us() for _ in range(paper_runs)]
+    around = before + during + after
     median = float(np.median(around))
-    team_us = result.wall_time_s / result.n_samples / agents * 1e6
+    team_wall = result.wall_time_s - paused
+    team_us = team_wall / result.n_samples / agents * 1e6
     return {
         "agents": agents,
         "simulated_s": team_t_final_s,
         "status": result.status.value,
-        "wall_s": result.wall_time_s,
-        "wall_s_at_10_s": result.wall_time_s * 10.0 / team_t_final_s,
+        "wall_s": team_wall,
+        "wall_s_at_10_s": team_wall * 10.0 / team_t_final_s,
+        "paused_s": paused,
         "us_per_agent_step": team_us,
         "paper_uav_us_per_agent_step": median,
         "paper_uav_us_per_agent_step_runs": around,
+        "paper_uav_runs_before_during_after": [len(before), len(during), len(after)],
         "x_vs_paper_uav": team_us / median,
         "x_vs_best_paper_uav": team_us / min(around),
         "culled": bool(np.isfinite(result.cull_range_m)),
@@ -350,7 +368,7 @@ def format_team_tables(report: dict[str, Any]) -> list[str]:
     if "team" in report:
         r = report["team"]
         lines += [
-            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step | paper-uav us/agent-step (median; runs before and after) "
+            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step | paper-uav us/agent-step (median; runs before, during, after) "
             "| x vs paper-uav | x vs the best paper-uav run |",
             "|---|---|---|---|---|---|---|---|",
             f"| circle-swap, {r['agents']} hexarotors ({'culled' if r['culled'] else 'every pair'}) | {r['simulated_s']:g} | {r['wall_s']:.1f} "
