@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-HEAVY = ("matplotlib", "numba", "scipy", "scipy.linalg", "pydantic", "sdreapf.config.schema", "sdreapf.riccati")
+HEAVY = ("matplotlib", "numba", "scipy", "scipy.linalg", "pydantic", "rich", "sdreapf.config.schema", "sdreapf.riccati")
 
 
 def _loaded_after(code: str) -> list[str]:

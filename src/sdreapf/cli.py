@@ -55,18 +55,14 @@ class _UsageError(Protocol):
 
 
 def _usage_error_types() -> tuple[type[Exception], ...]:
-    # typer >= 0.29 vendors click (its errors derive from TyperException); older typer uses click.
+    """The usage errors, looked up when an exception reaches ``main`` (an except clause's types are evaluated then)."""
+    # typer >= 0.29 vendors click (its errors derive from TyperException); older typer imports
+    # click, and only code that imported click can raise its errors: no import here.
     types: list[type[Exception]] = [typer.TyperException]
-    try:
-        import click
-
+    click = sys.modules.get("click")
+    if click is not None:
         types.append(click.ClickException)
-    except ImportError:
-        pass
     return tuple(types)
-
-
-_USAGE_ERRORS = _usage_error_types()
 
 
 def _version(value: bool) -> None:
@@ -90,7 +86,7 @@ def list_scenarios() -> None:
     from .config.catalog import builtin_scenarios
 
     for name, description in builtin_scenarios().items():
-        out_console.print(f"{name:32s} {description}", markup=False)
+        print(f"{name:32s} {description}")  # plain text: importing rich would double this command's time
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -136,7 +132,7 @@ def run(
             TextColumn("{task.percentage:>3.0f}%"),
             TimeElapsedColumn(),
             TimeRemainingColumn(),
-            console=err_console,
+            console=err_console.console,
             disable=not show,
             transient=True,
         ) as bar:
@@ -249,7 +245,7 @@ def sweep(
         axes = [parse_grid(g) for g in grid]
         show = err_console.is_terminal
         with Progress(
-            TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=err_console, disable=not show
+            TextColumn("sweep"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=err_console.console, disable=not show
         ) as bar:
             task = bar.add_task("sweep", total=None)
             outcome = run_sweep(
@@ -409,8 +405,8 @@ def main(argv: list[str] | None = None) -> None:
     command = typer.main.get_command(app)
     try:
         code = command.main(args=args, prog_name="sdreapf", standalone_mode=False)
-    except _USAGE_ERRORS as err:
-        text = cast(_UsageError, err).format_message()  # every type in _USAGE_ERRORS has it
+    except _usage_error_types() as err:
+        text = cast(_UsageError, err).format_message()  # every usage error type has it
         bare_help = type(err).__name__ == "NoArgsIsHelpError"
         err_console.print(text if bare_help else f"error: {text}", markup=False, soft_wrap=True)
         sys.exit(getattr(err, "exit_code", EXIT_USAGE))

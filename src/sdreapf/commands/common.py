@@ -3,12 +3,40 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import typer
-from rich.console import Console
 
-err_console = Console(stderr=True, highlight=False)
-out_console = Console(highlight=False, soft_wrap=True)
+if TYPE_CHECKING:
+    from rich.console import Console
+
+
+class LazyConsole:
+    """A rich ``Console`` made on first use, so that ``sdreapf list`` and ``--help`` never import rich.
+
+    Attributes are the console's (``print``, ``is_terminal``, ...); :attr:`console` is the console
+    itself, for rich objects that take one (``Progress(console=...)``).
+    """
+
+    def __init__(self, **options: Any) -> None:
+        self._options = options
+        self._console: Console | None = None
+
+    @property
+    def console(self) -> Console:
+        """The console (made now if it was not yet)."""
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return self._console
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.console, name)
+
+
+err_console = LazyConsole(stderr=True, highlight=False)
+out_console = LazyConsole(highlight=False, soft_wrap=True)
 
 EXIT_USAGE = 2
 EXIT_FAILED_RUN = 1

@@ -10,7 +10,6 @@ from types import FrameType
 from typing import Annotated, Literal
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from ..errors import SdreapfError
 from .common import OVERWRITE_HELP, err_console, fail, out_console
@@ -49,6 +48,8 @@ def study(
     (each exactly once). A run that failed is a row with its status. Exit codes: 0 every run has
     a row, 1 some run has none (a worker was lost; run again), 2 bad input, 130 interrupted.
     """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
     from ..experiments import study_report
     from ..experiments.study import Executor, load_study, plan_study, run_study
 
@@ -85,7 +86,7 @@ def study(
             TimeElapsedColumn(),
             TextColumn("ETA"),
             TimeRemainingColumn(),
-            console=err_console,
+            console=err_console.console,
             disable=not show,
         ) as bar:
             task = bar.add_task("study", total=len(specs), counts="")
