@@ -39,6 +39,10 @@ def test_benchmark_smoke_run_and_cli(tmp_path, capsys):
         assert all(r["max_residual"] < 1e-8 for r in methods.values())
     assert [r["scenario"] for r in report["end_to_end"]] == ["paper-uav", "paper-arms-2"]
     assert all(r["max_state_difference"] < 1e-6 for r in report["end_to_end"])
+    for r in report["end_to_end"]:
+        before, during = r["fast_runs_before_during"]
+        assert before == 1 and during >= 1 and len(r["fast_wall_s_runs"]) == before + during
+        assert r["fast_wall_s"] == pytest.approx(np.mean(r["fast_wall_s_runs"][before:])) and r["speedup_vs_best_fast_run"] >= r["speedup"]
     assert [(r["agents"], r["default"]) for r in report["scaling"]] == [(2, "full"), (34, "culled")]
     lines = format_tables(report)
     assert lines[0].startswith("machine: ")
@@ -70,7 +74,7 @@ def test_team_parts_report_their_ratios():
     before, during, after = team["paper_uav_runs_before_during_after"]
     # 3 steps report progress at 1/3, 2/3, 1 and at the end: one interleaved run at each (marks 1/10 to 4/10)
     assert (before, during, after) == (2, 4, 2) and len(runs) == 8
-    assert team["paper_uav_us_per_agent_step"] == pytest.approx(np.median(runs))
+    assert team["paper_uav_us_per_agent_step"] == pytest.approx(np.mean(runs[before : before + during]))
     assert team["paused_s"] > 0.0 and team["wall_s"] > 0.0
     assert team["x_vs_best_paper_uav"] >= team["x_vs_paper_uav"]
     study = bench_team.study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
@@ -115,3 +119,24 @@ def test_team_parts_report_their_ratios():
     assert len(tables) == 2 + 3 + 2 + 3 + 6  # headers and rows: team, study (2 rows), memory, compile (2 rows), user (5 rows)
     assert any(line.startswith("| just in time | 30.0 |") for line in tables)
     assert any("12.0" in line and "its loop 0.50 s" in line for line in lines)
+
+
+def test_interleaved_reference_runs_follow_the_marks_and_leave_the_long_run_unchanged():
+    from sdreapf.experiments.interleave import Interleaved
+
+    calls = Interleaved(lambda: "ran", marks=4)
+    for fraction in (0.0, 0.1, 0.26, 0.3, 0.9, 1.0, 1.0):
+        calls(fraction)
+    # at 0.26, 0.9, 1.0, 1.0: one run per call, so the marks 2/4 and 3/4 are made late, never skipped
+    assert calls.results == ["ran"] * 4 and calls.paused_s >= 0.0
+    with pytest.raises(ValueError, match="marks"):
+        Interleaved(lambda: None, marks=-1)
+
+    long, reference = (build(load_scenario("paper-uav", ["simulation.t_final_s=0.05"])) for _ in range(2))
+    plain = long.simulate()
+    during = Interleaved(reference.simulate, marks=5)
+    paused = long.simulate(progress=during)
+    assert len(during.results) == 5 and all(r.status.value == "completed" for r in during.results)
+    assert paused.wall_time_s > during.paused_s > 0.0
+    for a, b in zip(plain.agents, paused.agents, strict=True):
+        np.testing.assert_array_equal(a.states, b.states)

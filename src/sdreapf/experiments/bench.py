@@ -21,7 +21,8 @@ the ratios are the result):
    when available) against the straightforward loop (SciPy solver and accept checks at every step,
    numpy model code), with the largest state difference between the two runs, and the share of
    the fast run's wall time that the forward-error check costs (against the same fast run with
-   the residual-only acceptance).
+   the residual-only acceptance). The fast runs are made before the SciPy loop and inside it,
+   after each tenth (:mod:`.interleave`); the mean of those made during the loop counts.
 3. **Team scale** (:mod:`.bench_team`): cost per agent-step of ``circle-swap`` teams of 2 to 128
    hexarotors with and without neighbour culling, the 100-robot ``circle-swap`` against
    ``paper-uav``, study throughput at 1 and 2 processes, the first run's compile cost, what a
@@ -51,8 +52,9 @@ from ..config.scenario import BuiltScenario, build, load_scenario
 from ..control.sdre import SDREController
 from ..riccati.core import Array, CareSolver, RiccatiResult, ScipyCareSolver, normalized_residual, single_blas_thread
 from ..riccati.fast import FastCareSolver
-from ..sim.simulate import Agent, simulate
+from ..sim.simulate import Agent, SimulationResult, simulate
 from . import bench_team
+from .interleave import Interleaved
 from .runner import warm_up_kernels
 
 Problem = tuple[Array, Array, Array, Array]
@@ -160,28 +162,39 @@ def time_solves(problems: list[Problem], repeats: int) -> dict[str, dict[str, fl
     return out
 
 
-def end_to_end(scenario: str, overrides: Sequence[str] = (), repeats: int = 3) -> dict[str, Any]:
-    """Fast path (best wall of ``repeats`` runs, interleaved with the residual-only variant) vs the SciPy-per-step loop (one run)."""
+def end_to_end(scenario: str, overrides: Sequence[str] = (), repeats: int = 3, interleaved: int = 10) -> dict[str, Any]:
+    """Fast path vs the SciPy-per-step loop (one run), the fast runs made inside the loop.
+
+    The fast path and its residual-only variant run once each after every ``1/interleaved`` of
+    the SciPy loop, inside its progress callback (:class:`~.interleave.Interleaved`; the pauses
+    are taken out of the loop's wall time), and ``repeats`` times each before it (reported, and
+    the reference if the loop reports no progress). The fast walls are the means of the runs made
+    during the loop: the loop's wall time is a time average of the machine's drifting speed, and
+    so is the mean of short runs spread evenly over it. The best fast run is reported too.
+    """
     document = load_scenario(scenario, list(overrides))
     built = build(document)
+    # the fast runs get their own weights, world and rule: they run while the SciPy loop is paused mid-run
+    built_fast = build(document)
 
     def fast_solver(c: SDREController, **options: Any) -> CareSolver:
         return FastCareSolver(c.solver.checks, blocks=getattr(c.model, "sdc_blocks", None), **options)
 
-    variants: dict[str, Callable[[], list[Agent]]] = {
-        "scipy loop": lambda: _with_solvers(built, lambda c: ScipyCareSolver(c.solver.checks), compiled=False),
-        "fast": lambda: _with_solvers(built, fast_solver),
-        "fast, residual only": lambda: _with_solvers(built, lambda c: fast_solver(c, accuracy_check=False, tol=1e-12)),
-    }
-    runs: dict[str, Any] = {}
-    for _ in range(repeats):
-        for label, agents in variants.items():
-            if label == "scipy loop" and label in runs:
-                continue
-            result = simulate(agents(), built.config, world=built.world)
-            if label not in runs or result.wall_time_s < runs[label].wall_time_s:
-                runs[label] = result
-    base, fast, unchecked = runs["scipy loop"], runs["fast"], runs["fast, residual only"]
+    def fast_pair() -> tuple[SimulationResult, SimulationResult]:
+        config, world = built_fast.config, built_fast.world
+        checked = simulate(_with_solvers(built_fast, fast_solver), config, world=world)
+        unchecked = simulate(_with_solvers(built_fast, lambda c: fast_solver(c, accuracy_check=False, tol=1e-12)), config, world=world)
+        return checked, unchecked
+
+    pairs = [fast_pair() for _ in range(repeats)]
+    during = Interleaved(fast_pair, interleaved)
+    base = simulate(_with_solvers(built, lambda c: ScipyCareSolver(c.solver.checks), compiled=False), built.config, world=built.world, progress=during)
+    base_wall = base.wall_time_s - during.paused_s
+    fast_walls = [checked.wall_time_s for checked, _ in pairs + during.results]
+    counted = during.results or pairs
+    fast_wall = float(np.mean([checked.wall_time_s for checked, _ in counted]))
+    unchecked_wall = float(np.mean([unchecked.wall_time_s for _, unchecked in counted]))
+    fast = pairs[0][0]
     t_sim = built.config.n_steps * built.config.dt_s
     diff = max(float(np.abs(a.states - b.states).max()) for a, b in zip(base.agents, fast.agents, strict=True))
     return {
@@ -189,13 +202,16 @@ def end_to_end(scenario: str, overrides: Sequence[str] = (), repeats: int = 3) -
         "agents": len(built.agents),
         "simulated_s": t_sim,
         "status": [base.status.value, fast.status.value],
-        "scipy_loop_wall_s": base.wall_time_s,
-        "fast_wall_s": fast.wall_time_s,
-        "fast_residual_only_wall_s": unchecked.wall_time_s,
-        "accuracy_check_share": 1.0 - unchecked.wall_time_s / fast.wall_time_s,
-        "speedup": base.wall_time_s / fast.wall_time_s,
-        "real_time_factor_scipy_loop": t_sim / base.wall_time_s,
-        "real_time_factor_fast": t_sim / fast.wall_time_s,
+        "scipy_loop_wall_s": base_wall,
+        "fast_wall_s": fast_wall,
+        "fast_wall_s_runs": fast_walls,
+        "fast_runs_before_during": [repeats, len(during.results)],
+        "fast_residual_only_wall_s": unchecked_wall,
+        "accuracy_check_share": 1.0 - unchecked_wall / fast_wall,
+        "speedup": base_wall / fast_wall,
+        "speedup_vs_best_fast_run": base_wall / min(fast_walls),
+        "real_time_factor_scipy_loop": t_sim / base_wall,
+        "real_time_factor_fast": t_sim / fast_wall,
         "max_state_difference": diff,
         "fast_methods": fast.riccati.methods,
         "fast_max_residual": fast.riccati.max_residual,
@@ -336,15 +352,16 @@ def format_tables(report: dict[str, Any]) -> list[str]:
         lines.append("")
     if "end_to_end" in report:
         lines += [
-            "| scenario | agents | simulated s | scipy loop wall s | fast wall s | x | RTF scipy | RTF fast | max state diff "
-            "| fast, residual only wall s | accuracy check share of the fast wall |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "| scenario | agents | simulated s | scipy loop wall s | fast wall s (mean of the runs during the loop) | fast runs (before + during) | x "
+            "| x vs the best fast run | RTF scipy | RTF fast | max state diff | fast, residual only wall s | accuracy check share of the fast wall |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in report["end_to_end"]:
+            before, during = r["fast_runs_before_during"]
             lines.append(
-                f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['scipy_loop_wall_s']:.2f} | {r['fast_wall_s']:.2f} | {r['speedup']:.1f} "
-                f"| {r['real_time_factor_scipy_loop']:.2f} | {r['real_time_factor_fast']:.2f} | {r['max_state_difference']:.1e} "
-                f"| {r['fast_residual_only_wall_s']:.2f} | {100 * r['accuracy_check_share']:.0f} % |"
+                f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['scipy_loop_wall_s']:.2f} | {r['fast_wall_s']:.2f} | {before} + {during} "
+                f"| {r['speedup']:.1f} | {r['speedup_vs_best_fast_run']:.1f} | {r['real_time_factor_scipy_loop']:.2f} | {r['real_time_factor_fast']:.2f} "
+                f"| {r['max_state_difference']:.1e} | {r['fast_residual_only_wall_s']:.2f} | {100 * r['accuracy_check_share']:.0f} % |"
             )
         lines.append("")
     lines += bench_team.format_team_tables(report)

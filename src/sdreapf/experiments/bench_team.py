@@ -13,9 +13,9 @@ machine are noisy and reported for information):
   the starting positions), the part culling changes. Ratios against the 8-robot culled cost.
 * **team**: the 100-hexarotor ``circle-swap`` (``team_t_final_s`` simulated; the scenario's
   10 s at full length) against ``paper-uav`` per agent-step, both in this process: against the
-  median of ``paper-uav`` runs made two before the team run, one after each tenth of it (the
-  team run paused in its progress callback, the pause left out of its wall time) and two after
-  (the best of them reported too), so that both see the same moments of a shared machine.
+  mean of ``paper-uav`` runs made after each tenth of it (the team run paused in its progress
+  callback, the pause left out of its wall time), so that both see the same moments of a shared
+  machine; two runs before and two after, and the best of all, are reported too.
 * **study**: ``random-encounters`` (8 robots, ``study_t_final_s`` each, seeds 0..runs-1) through a
   :class:`~concurrent.futures.ProcessPoolExecutor` of 1 and 2 workers (warmed up before the clock
   starts): runs per minute, and the 2-process speed-up; the SciPy loop's cost per run is
@@ -51,6 +51,7 @@ import numpy as np
 from ..config.scenario import build, load_scenario
 from ..sim.simulate import simulate
 from ..sim.trajectory import PAIR_SERIES_MAX_AGENTS, Recording, record_bytes
+from .interleave import Interleaved
 
 SCALING_COUNTS = (2, 4, 8, 16, 32, 64, 128)
 
@@ -117,12 +118,12 @@ def team_vs_paper(
 ) -> dict[str, Any]:
     """Per agent-step cost of the n-hexarotor circle swap against paper-uav, in this process.
 
-    The reference is the median of ``paper-uav`` runs made ``paper_runs`` just before the team
-    run, one after each ``1/interleaved`` of it, and ``paper_runs`` just after. The interleaved
-    ones run inside the team run's progress callback; the time spent there is taken out of the
-    team's wall time. The speed of a shared machine drifts by tens of percent within a minute:
-    interleaved, the team run (tens of seconds) and its reference see the same stretches, while
-    runs only before and after it may catch a fast or a slow one that the team run averages out.
+    The reference is the mean of ``paper-uav`` runs made one after each ``1/interleaved`` of the
+    team run, inside its progress callback (:class:`~.interleave.Interleaved`; the time spent
+    there is taken out of the team's wall time). The team's wall time is a time average of the
+    machine's drifting speed, and so is the mean of short runs spread evenly over it (a median
+    would leave out the slow stretches the team run pays for). ``paper_runs`` runs just before
+    and just after are reported with the best of all.
     """
     paper = build(load_scenario("paper-uav", [] if paper_t_final_s is None else [f"simulation.t_final_s={paper_t_final_s}"]))
 
@@ -131,24 +132,13 @@ def team_vs_paper(
         return r.wall_time_s / r.n_samples / len(paper.agents) * 1e6
 
     before = [paper_us() for _ in range(paper_runs)]
-    during: list[float] = []
-    paused = 0.0
-    next_mark = 1
-
-    def interleave(fraction: float) -> None:
-        nonlocal paused, next_mark
-        if next_mark <= interleaved and fraction >= next_mark / interleaved:
-            started = time.perf_counter()
-            during.append(paper_us())
-            next_mark += 1
-            paused += time.perf_counter() - started
-
+    during = Interleaved(paper_us, interleaved)
     team = build(load_scenario("circle-swap", _circle(agents, team_t_final_s)))
-    result = team.simulate(progress=interleave)
+    result = team.simulate(progress=during)
     after = [paper_us() for _ in range(paper_runs)]
-    around = before + during + after
-    median = float(np.median(around))
-    team_wall = result.wall_time_s - paused
+    around = before + during.results + after
+    reference = float(np.mean(during.results)) if during.results else float(np.median(around))
+    team_wall = result.wall_time_s - during.paused_s
     team_us = team_wall / result.n_samples / agents * 1e6
     return {
         "agents": agents,
@@ -156,12 +146,12 @@ def team_vs_paper(
         "status": result.status.value,
         "wall_s": team_wall,
         "wall_s_at_10_s": team_wall * 10.0 / team_t_final_s,
-        "paused_s": paused,
+        "paused_s": during.paused_s,
         "us_per_agent_step": team_us,
-        "paper_uav_us_per_agent_step": median,
+        "paper_uav_us_per_agent_step": reference,
         "paper_uav_us_per_agent_step_runs": around,
-        "paper_uav_runs_before_during_after": [len(before), len(during), len(after)],
-        "x_vs_paper_uav": team_us / median,
+        "paper_uav_runs_before_during_after": [len(before), len(during.results), len(after)],
+        "x_vs_paper_uav": team_us / reference,
         "x_vs_best_paper_uav": team_us / min(around),
         "culled": bool(np.isfinite(result.cull_range_m)),
         "pair_series": result.pair_series,
@@ -368,8 +358,8 @@ def format_team_tables(report: dict[str, Any]) -> list[str]:
     if "team" in report:
         r = report["team"]
         lines += [
-            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step | paper-uav us/agent-step (median; runs before, during, after) "
-            "| x vs paper-uav | x vs the best paper-uav run |",
+            "| team | simulated s | wall s | wall s at 10 s (scaled) | us/agent-step "
+            "| paper-uav us/agent-step (mean of the runs during; all runs: before, during, after) | x vs paper-uav | x vs the best paper-uav run |",
             "|---|---|---|---|---|---|---|---|",
             f"| circle-swap, {r['agents']} hexarotors ({'culled' if r['culled'] else 'every pair'}) | {r['simulated_s']:g} | {r['wall_s']:.1f} "
             f"| {r['wall_s_at_10_s']:.0f} | {r['us_per_agent_step']:.1f} | {r['paper_uav_us_per_agent_step']:.1f} "
