@@ -318,7 +318,7 @@ def run_benchmark(
             shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
             report["end_to_end"] = [end_to_end(name, shorten, repeats=3 if t_final_s is None else 1) for name in ("paper-uav", "paper-arms-2")]
         if "scaling" in parts:
-            report["scaling"] = bench_team.scaling(team_counts, team_t_final_s, repeats=min(repeats, 2))
+            report["scaling"] = bench_team.scaling(team_counts, team_t_final_s, repeats=min(repeats, 3))
         if "team" in parts:
             report["team"] = bench_team.team_vs_paper(big_team_t_final_s, big_team)
         if "study" in parts:

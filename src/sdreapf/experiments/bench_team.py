@@ -8,8 +8,8 @@ machine are noisy and reported for information):
 
 * **scaling**: ``circle-swap`` teams of 2 to 128 hexarotors (farther-yields, range 1.5 m), the whole
   loop per agent-step with culling (``cull=True``, per-robot nearest record) and without
-  (``cull=False``, every pair measured and recorded, the 0.2.0 loop), interleaved, best of
-  ``repeats``; plus the scene measurement alone per agent-step (:meth:`SceneBuilder.measure` on
+  (``cull=False``, every pair measured and recorded, the 0.2.0 loop), every repeat sweeping
+  all sizes, best of ``repeats``; plus the scene measurement alone per agent-step (:meth:`SceneBuilder.measure` on
   the starting positions), the part culling changes. Ratios against the 8-robot culled cost.
 * **team**: the 100-hexarotor ``circle-swap`` (``team_t_final_s`` simulated; the scenario's
   10 s at full length) against ``paper-uav`` per agent-step, both in this process: against the
@@ -18,8 +18,9 @@ machine are noisy and reported for information):
   machine; two runs before and two after, and the best of all, are reported too.
 * **study**: ``random-encounters`` (8 robots, ``study_t_final_s`` each, seeds 0..runs-1) through a
   :class:`~concurrent.futures.ProcessPoolExecutor` of 1 and 2 workers (warmed up before the clock
-  starts): runs per minute, and the 2-process speed-up; the SciPy loop's cost per run is
-  estimated from a ``scipy_slice_s`` slice of seed 0 (scaled to the run length).
+  starts; the two alternate in two chunks of the seeds): runs per minute, and the 2-process
+  speed-up; the SciPy loop's cost per run is estimated from a ``scipy_slice_s`` slice of seed 0
+  (scaled to the run length).
 * **compile**: ``sdreapf run paper-uav --no-plot`` in a fresh process with an empty
   ``NUMBA_CACHE_DIR`` and again with the cache filled: the first-run extra wall time, in
   paper-uav loop times.
@@ -77,30 +78,37 @@ def scene_us_per_agent(n: int, *, cull: bool, repeats: int = 200) -> float:
     return float(best / n * 1e6)
 
 
-def scaling(counts: Sequence[int] = SCALING_COUNTS, t_final_s: float = 0.2, repeats: int = 2) -> list[dict[str, Any]]:
-    """Loop cost per agent-step, culled and not, and the scene's share, for circle-swap teams."""
-    rows: list[dict[str, Any]] = []
+def scaling(counts: Sequence[int] = SCALING_COUNTS, t_final_s: float = 0.2, repeats: int = 3) -> list[dict[str, Any]]:
+    """Loop cost per agent-step, culled and not, and the scene's share, for circle-swap teams.
+
+    Every repeat sweeps all sizes (and both modes), and the best of the repeats counts per size:
+    the sizes are compared at moments spread over the same stretch of a shared machine, not one
+    size in a fast minute and another in a slow one.
+    """
     for n in counts:  # one untimed short run per size and mode first: allocation, imports, caches
         for cull in (True, False):
             built = build(load_scenario("circle-swap", _circle(n, 0.005)))
             simulate(built.agents, built.config, world=built.world, cull=cull, recording=Recording(pairs=not cull))
-        best = {True: np.inf, False: np.inf}
-        status = {}
-        for _ in range(repeats):
+    best = {(n, cull): np.inf for n in counts for cull in (True, False)}
+    status: dict[tuple[int, bool], str] = {}
+    for _ in range(repeats):
+        for n in counts:
             for cull in (True, False):
                 built = build(load_scenario("circle-swap", _circle(n, t_final_s)))
                 result = simulate(built.agents, built.config, world=built.world, cull=cull, recording=Recording(pairs=not cull))
-                best[cull] = min(best[cull], result.wall_time_s / result.n_samples / n * 1e6)
-                status[cull] = result.status.value
+                best[n, cull] = min(best[n, cull], result.wall_time_s / result.n_samples / n * 1e6)
+                status[n, cull] = result.status.value
+    rows: list[dict[str, Any]] = []
+    for n in counts:
         default = "culled" if n > PAIR_SERIES_MAX_AGENTS else "full"
         rows.append(
             {
                 "agents": n,
-                "status": status[True],
+                "status": status[n, True],
                 "default": default,
-                "us_per_agent_step": best[default == "culled"],
-                "us_per_agent_step_culled": best[True],
-                "us_per_agent_step_full": best[False],
+                "us_per_agent_step": best[n, default == "culled"],
+                "us_per_agent_step_culled": best[n, True],
+                "us_per_agent_step_full": best[n, False],
                 "scene_us_per_agent_culled": scene_us_per_agent(n, cull=True),
                 "scene_us_per_agent_full": scene_us_per_agent(n, cull=False),
             }
@@ -169,16 +177,30 @@ def _warm(_: int) -> float:
     return warm_up_kernels(load_scenario("paper-uav")) or 0.0
 
 
-def study_throughput(runs: int = 8, t_final_s: float = 4.0, workers: Sequence[int] = (1, 2), scipy_slice_s: float = 0.1) -> dict[str, Any]:
-    """Runs per minute of a small random-encounters study at 1 and 2 processes, and the SciPy loop per run."""
-    out: dict[str, Any] = {"runs": runs, "simulated_s": t_final_s, "agents": 8}
-    for w in workers:
-        with ProcessPoolExecutor(max_workers=w) as pool:
+def study_throughput(runs: int = 8, t_final_s: float = 4.0, workers: Sequence[int] = (1, 2), scipy_slice_s: float = 0.1, rounds: int = 2) -> dict[str, Any]:
+    """Runs per minute of a small random-encounters study at 1 and 2 processes, and the SciPy loop per run.
+
+    Every process count runs seeds 0..runs-1, in ``rounds`` chunks that alternate between the
+    process counts (their pools stay open), so that each sees the same stretches of a shared machine.
+    """
+    out: dict[str, Any] = {"runs": runs, "simulated_s": t_final_s, "agents": 8, "rounds": rounds}
+    pools = {w: ProcessPoolExecutor(max_workers=w) for w in workers}
+    elapsed = dict.fromkeys(workers, 0.0)
+    walls: dict[int, list[float]] = {w: [] for w in workers}
+    try:
+        for w, pool in pools.items():
             list(pool.map(_warm, range(w)))  # every worker loads the kernels before the clock starts
-            started = time.perf_counter()
-            walls = list(pool.map(_study_run, range(runs), [t_final_s] * runs))
-            elapsed = time.perf_counter() - started
-        out[f"processes_{w}"] = {"wall_s": elapsed, "runs_per_minute": 60.0 * runs / elapsed, "mean_run_wall_s": float(np.mean(walls))}
+        for chunk in np.array_split(np.arange(runs), max(1, min(rounds, runs))):
+            seeds = [int(seed) for seed in chunk]
+            for w, pool in pools.items():
+                started = time.perf_counter()
+                walls[w] += pool.map(_study_run, seeds, [t_final_s] * len(seeds))
+                elapsed[w] += time.perf_counter() - started
+    finally:
+        for pool in pools.values():
+            pool.shutdown()
+    for w in workers:
+        out[f"processes_{w}"] = {"wall_s": elapsed[w], "runs_per_minute": 60.0 * runs / elapsed[w], "mean_run_wall_s": float(np.mean(walls[w]))}
     first, last = out[f"processes_{workers[0]}"], out[f"processes_{workers[-1]}"]
     out["x_most_vs_1_process"] = last["runs_per_minute"] / first["runs_per_minute"]
     # the SciPy loop on a slice of seed 0 (the whole study on it would take an hour), scaled to a run
