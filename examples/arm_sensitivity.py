@@ -272,8 +272,7 @@ def main() -> None:
     with ProcessPoolExecutor(args.jobs) as pool:
         futures = {(name, case): pool.submit(run_case, scenario, overrides) for name, overrides in variants.items() for case, scenario in CASES.items()}
         sym = {
-            off: pool.submit(run_case, "paper-arms-2-both", [f"agents.right.initial_point=[{0.5 + off!r}, 0.5]", "simulation.t_final_s=3.0"])
-            for off in offsets
+            off: pool.submit(run_case, "paper-arms-2-both", [f"agents.right.initial_point=[{0.5 + off!r}, 0.5]", "simulation.t_final_s=3.0"]) for off in offsets
         }
         results: dict[str, dict[str, dict[str, Any]]] = {name: {} for name in variants}
         for (name, case), fut in futures.items():
