@@ -9,8 +9,9 @@ machine are noisy and reported for information):
 * **scaling**: ``circle-swap`` teams of 2 to 128 hexarotors (farther-yields, range 1.5 m), the whole
   loop per agent-step with culling (``cull=True``, per-robot nearest record) and without
   (``cull=False``, every pair measured and recorded, the 0.2.0 loop), every repeat sweeping
-  all sizes, best of ``repeats``; plus the scene measurement alone per agent-step (:meth:`SceneBuilder.measure` on
-  the starting positions), the part culling changes. Ratios against the 8-robot culled cost.
+  all sizes, best of ``repeats``; plus the scene measurement alone per agent-step
+  (:meth:`SceneBuilder.measure` on the starting positions), the part culling changes. Ratios
+  against the 8-robot cost (each size in its default mode, and culled against culled).
 * **team**: the 100-hexarotor ``circle-swap`` (``team_t_final_s`` simulated; the scenario's
   10 s at full length) against ``paper-uav`` per agent-step, both in this process: against the
   mean of ``paper-uav`` runs made after each tenth of it (the team run paused in its progress
