@@ -32,6 +32,8 @@ class LazyConsole:
         return self._console
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):  # e.g. a copy made without __init__: no console to ask
+            raise AttributeError(name)
         return getattr(self.console, name)
 
 
