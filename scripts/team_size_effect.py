@@ -63,6 +63,8 @@ def main() -> None:
     parser.add_argument("--copies", type=int, nargs="+", default=[4, 50])
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
+    if min(args.copies) < 1 or args.rounds < 1:
+        parser.error(f"--copies {args.copies} and --rounds {args.rounds}: each must be >= 1")
     paper = build(load_scenario("paper-uav"))
     warm_up_kernels(load_scenario("paper-uav"))
 
