@@ -90,11 +90,31 @@ def test_expansion_fills_agents_removes_tables_and_records_parameters(kind):
     assert tomllib.loads(tomli_w.dumps(out)) == out
 
 
-def test_same_seed_same_team_other_seed_other_team():
-    for kind, keys in (("random-encounters", {}), ("circle-swap", {"perturbation_m": 0.01}), ("three-close", {"perturbation_m": 0.01}), ("obstacle-field", {})):
-        a, b, c = expand(kind, seed=5, **keys), expand(kind, seed=5, **keys), expand(kind, seed=6, **keys)
-        assert a == b
-        assert a != c
+SEEDED = (("random-encounters", {}), ("circle-swap", {"perturbation_m": 0.01}), ("three-close", {"perturbation_m": 0.01}), ("obstacle-field", {}))
+"""Every generator with a random draw, with the keys that make it draw."""
+
+
+def drawn(doc):
+    """What the generator drew: starts (N, 3), goals (N, 3) and pillar centres (K, 2) (not ``generated``, which records the seed)."""
+    starts, goals = starts_goals(doc)
+    pillars = np.array([o["centre_m"] for o in doc.get("obstacles", [])]).reshape(-1, 2)
+    return starts, goals, pillars
+
+
+@pytest.mark.parametrize(("kind", "keys"), SEEDED, ids=[k for k, _ in SEEDED])
+def test_same_seed_same_team_other_seed_other_team(kind, keys):
+    same = [drawn(expand(kind, seed=5, **keys)) for _ in range(2)]
+    for a, b in zip(*same, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # the placed team itself depends on the seed (the whole documents always differ: they record it)
+    seeds = (5, 6, 2**63 - 1)
+    for (sx, x), (sy, y) in itertools.combinations(zip(seeds, [drawn(expand(kind, seed=seed, **keys)) for seed in seeds], strict=True), 2):
+        if kind == "obstacle-field":  # lanes are fixed; every pillar is jittered
+            assert x[0].tolist() == y[0].tolist() and x[1].tolist() == y[1].tolist()
+            assert np.all(np.any(x[2] != y[2], axis=1)), f"seeds {sx} and {sy}: a pillar at the same place"
+        else:  # every start and every goal is drawn
+            assert np.all(np.any(x[0] != y[0], axis=1)), f"seeds {sx} and {sy}: a start at the same place"
+            assert np.all(np.any(x[1] != y[1], axis=1)), f"seeds {sx} and {sy}: a goal at the same place"
 
 
 def test_template_defaults_and_other_models():
