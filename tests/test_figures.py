@@ -28,6 +28,8 @@ from sdreapf.viz.figures import (
     sweep_figure,
 )
 
+from .layout import box_corners_px, drawn_texts, inside, texts_outside
+
 HEXA_STATES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 HEXA_INPUTS = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
 HEXA_GROUPS = [{"name": "position", "states": ["x", "y", "z"], "unit": "m"}, {"name": "attitude", "states": ["phi", "theta", "psi"], "unit": "rad"}]
@@ -142,7 +144,9 @@ def test_paths_figure_legend_lies_outside_every_axes_box():
     assert len(legends) == 1 and not any(ax.get_legend() for ax in fig.axes)
     box = legends[0].get_window_extent(renderer)
     for ax in fig.axes:
-        assert not box.overlaps(ax.get_window_extent(renderer)), ax
+        # a 3-D axes' square reaches past its panel (so that the box is never clipped): what it draws is its box, ticks and labels
+        area = scene.content_bbox_3d(ax, renderer) if isinstance(ax, Axes3D) else ax.get_window_extent(renderer)
+        assert not box.overlaps(area), ax
 
 
 def test_paths_figure_draws_one_body_per_agent_and_labelled_time():
@@ -154,6 +158,115 @@ def test_paths_figure_draws_one_body_per_agent_and_labelled_time():
     labels = [txt for txt in ax.texts if txt.get_gid() == "body-label"]
     assert len(labels) == 2 * len(marks)
     assert {f"t = {run.t[k]:.2f} s" for k, _ in marks} == {txt.get_text() for txt in labels}
+
+
+def _plane_run(n_agents: int = 2, n: int = 101) -> LoadedRun:
+    """Discs of radius 0.2 crossing in the plane (2-D collision points, no attitude)."""
+    t = np.linspace(0.0, 2.0, n)
+    s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])
+    names = [f"disc{i + 1}" for i in range(n_agents)]
+    cols: dict[str, np.ndarray] = {"t": t}
+    agents, points = {}, {}
+    for i, a in enumerate(names):
+        ang = 2 * np.pi * i / n_agents
+        start = 2.0 * np.array([np.cos(ang), np.sin(ang)])
+        p = start - 2 * s[:, None] * start + 0.3 * np.sin(np.pi * s)[:, None] * np.array([-start[1], start[0]]) / 2
+        points[a] = p
+        cols[f"{a}.x.px"], cols[f"{a}.x.py"] = p[:, 0], p[:, 1]
+        cols[f"{a}.p.0"], cols[f"{a}.p.1"] = p[:, 0], p[:, 1]
+        agents[a] = {"name": a, "model": "disc", "goal_point": (-start).tolist(), "state_names": ["px", "py"], "input_names": [], "output_names": [],
+                     "channel_names": [], "point_dim": 2}  # fmt: skip
+    pairs = []
+    for i in range(n_agents):
+        for j in range(i + 1, n_agents):
+            d = np.linalg.norm(points[names[i]] - points[names[j]], axis=1)
+            cols[f"dc.{names[i]}-{names[j]}"], cols[f"d.{names[i]}-{names[j]}"] = d, d - 0.4
+            pairs.append({"pair": [names[i], names[j]]})
+    summary = {"scenario": "plane", "status": "completed", "safety_margin_m": 0.0, "agents": agents, "pairs": pairs, "obstacles": []}
+    geometry = {"agents": {a: {"model": "disc", "shapes": [{"kind": "sphere", "radius_m": 0.2}]} for a in names}}
+    return LoadedRun(summary, cols, {"name": "plane", "agents": [{"name": a, "model": "disc"} for a in names]}, geometry)
+
+
+def test_the_3d_z_label_reads_z_m_upright():
+    ax = _axes3d(paths_figure(hexarotor_run()))
+    ax.get_figure().canvas.draw()
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x [m]", "y [m]", "z [m]")
+    # mplot3d turns the z label along its axis unless told not to; upright means read bottom to top, like a 2-D y label
+    assert not ax.zaxis.get_rotate_label(ax.get_zlabel()) and ax.zaxis.label.get_rotation() == 90
+
+
+LAYOUT_RUNS = {
+    "two": lambda: hexarotor_run(2),
+    "three": lambda: hexarotor_run(3, q_active=(0, 1, 2)),
+    "sixteen": lambda: hexarotor_run(16, n=41),
+    "thirty (colour bar)": lambda: hexarotor_run(30, n=21, q_active=()),
+    "failed": lambda: _failed(hexarotor_run(2)),
+    "obstacles": lambda: hexarotor_run(
+        2, obstacles=[{"kind": "sphere", "centre_m": [0.0, 0.0, 3.0], "radius_m": 0.4}, {"kind": "box", "min_m": [-3.0, -0.5, 0.0], "max_m": [-2.5, 0.5, 0.6]}]
+    ),
+}
+
+
+def _failed(run: LoadedRun) -> LoadedRun:
+    run.summary["status"] = "riccati_failure"
+    return run
+
+
+@pytest.mark.parametrize("name", list(LAYOUT_RUNS))
+def test_paths_figure_draws_every_text_inside_the_canvas(name):
+    fig = paths_figure(LAYOUT_RUNS[name]())
+    drawn = drawn_texts(fig)
+    assert texts_outside(fig, drawn) == []
+    labels = [b for _, artist, b in drawn if artist.get_gid() == "body-label"]
+    assert not any(a.overlaps(b) for i, a in enumerate(labels) for b in labels[i + 1 :])  # time labels never cover each other
+    ax = _axes3d(fig)
+    corners = box_corners_px(ax)
+    assert inside(corners, ax.bbox) and inside(corners, fig.bbox)  # the box is not clipped by its axes or the canvas
+    renderer = fig.canvas.get_renderer()
+    content = scene.content_bbox_3d(ax, renderer)  # box, ticks and axis labels
+    for other in fig.axes:
+        if other is not ax:
+            assert not content.overlaps(other.get_tightbbox(renderer)), other.get_title()  # keeps off the top and side views (and a colour bar)
+
+
+def test_planar_paths_and_the_other_figures_draw_every_text_inside_the_canvas():
+    run = hexarotor_run(3, q_active=(0, 1, 2))
+    for make in (figures.positions_figure, figures.attitudes_figure, distance_figure, q_figure):
+        fig = make(run)
+        assert texts_outside(fig) == [], make.__name__
+        plt.close(fig)
+    fig = paths_figure(_plane_run(3))
+    assert not any(isinstance(ax, Axes3D) for ax in fig.axes)
+    assert texts_outside(fig) == []
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[:3] == ["disc1", "disc2", "disc3"] and any(lab.startswith("closest approach: surface distance") for lab in labels)
+
+
+def test_the_3d_view_looks_across_every_path():
+    # two paths crossing diagonally while climbing (paper-uav): seen along one path's horizontal direction it looks vertical
+    t = np.linspace(0, 1, 50)[:, None]
+    one = np.array([1.0, 0.0, 0.0]) + t * np.array([-2.0, -1.5, 1.25])
+    two = np.array([-1.0, 0.0, 0.0]) + t * np.array([2.0, -1.5, 1.25])
+    elev, azim = scene.view_angles([one, two])
+    assert elev == scene.VIEW_ELEVATION and -180 < azim < 0  # x grows to the right, as in the top and side views
+    assert scene.side_on([one, two], np.array([azim])).min() >= 0.6
+    assert scene.side_on([one], np.array([35.0]))[0, 0] < 0.05  # the view the figure used to take: along the first path
+    # one level path: matplotlib's usual azimuth when it looks across it, another one when it would look along it
+    s = np.linspace(-1, 1, 20)
+    across = np.column_stack([s, np.zeros(20), np.ones(20)])
+    assert scene.view_angles([across]) == (scene.FLAT_VIEW_ELEVATION, scene.PREFERRED_AZIMUTH)
+    along = np.column_stack([s * math.cos(math.radians(-60)), s * math.sin(math.radians(-60)), np.ones(20)])
+    elev, azim = scene.view_angles([along])
+    assert scene.side_on([along], np.array([azim]))[0, 0] >= scene.HONEST_FRACTION and abs(azim + 60) >= 45
+    # the paths figure takes that view, orthographic (equal scale everywhere in the box)
+    run = hexarotor_run(2)
+    ax = _axes3d(paths_figure(run))
+    assert (ax.elev, ax.azim) == scene.view_angles([run.points(a) for a in run.agent_names()], _centres(run))
+    assert np.isinf(ax._focal_length)  # set_proj_type('ortho')
+
+
+def _centres(run: LoadedRun) -> np.ndarray:
+    return np.array([run.points(a)[k] for a in run.agent_names() for k, _ in labelled_times(run)])
 
 
 def test_closest_approach_is_the_minimum_of_the_centre_distance():

@@ -19,6 +19,7 @@ from matplotlib import animation
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..errors import InputError
 from ..experiments.results import LoadedRun
@@ -161,8 +162,7 @@ def animate(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | No
     InputError
         Not an arm run, an unknown suffix, bad ``fps``, or ``.mp4`` without the ``video`` extra.
     """
-    if not is_arm_run(run):
-        raise InputError("folder", run.summary.get("scenario"), "animation is available for runs whose agents are all planar arms")
+    _check(run)
     if not (isinstance(fps, int) and 1 <= fps <= 120):
         raise InputError("fps", fps, "must be an integer in [1, 120]")
     suffix = path.suffix.lower()
@@ -177,31 +177,77 @@ def animate(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | No
         writer = animation.FFMpegWriter(fps=fps)
     else:
         raise InputError("out", str(path), "must end in .gif or .mp4")
-    arms = _arms(run)
     t = run.t
     n_frames = int(round((duration_s * fps) if duration_s is not None else (t[-1] - t[0]) * fps)) + 1
     frames = np.unique(np.linspace(0, len(t) - 1, max(n_frames, 2)).round().astype(int))
-    joints = {name: _joints(run, name) for name, _ in arms}
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(5.0, 4.0), dpi=100)
-        _workspace_axes(ax, run, arms)
-        colors = agent_colors(len(arms))
-        lines = [ax.plot([], [], "-o", color=colors[i], lw=2.5, ms=4)[0] for i in range(len(arms))]
-        label = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top")
-        ax.set_title(run.summary.get("scenario", ""))
-        fig.tight_layout()
-        view = distance_view(run)
-        low = view.minimum()[0] if view is not None else None
-
-        def draw(k: int) -> list[Artist]:
-            for line, (name, params) in zip(lines, arms, strict=True):
-                pts = link_points(params, joints[name][k])
-                line.set_data(pts[:, 0], pts[:, 1])
-            label.set_text(f"t = {t[k]:.2f} s" + (f"   d = {low[k]:.3f} m" if low is not None else ""))
-            return [*lines, label]
-
+        fig, draw = _scene(run, int(frames[0]))
         path.parent.mkdir(parents=True, exist_ok=True)
         anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
         anim.save(str(path), writer=writer, dpi=100)
         plt.close(fig)
     return path
+
+
+def _check(run: LoadedRun) -> None:
+    if not is_arm_run(run):
+        raise InputError("folder", run.summary.get("scenario"), "animation is available for runs whose agents are all planar arms")
+
+
+def _scene(run: LoadedRun, first: int) -> tuple[Figure, Any]:
+    """The animation's figure drawn at sample ``first`` and its redraw function (sample -> changed artists).
+
+    The workspace with the paths, starts, goals and obstacles; a legend naming the arms under it;
+    the heading and the clock (time, closest distance) above the axes, off the drawing.
+    """
+    arms = _arms(run)
+    t = run.t
+    joints = {name: _joints(run, name) for name, _ in arms}
+    extent = np.vstack(
+        [link_points(params, q) for name, params in arms for q in joints[name][:: max(1, len(t) // 50)]] + [run.points(n)[:, :2] for n, _ in arms]
+    )
+    width, height = np.ptp(extent, axis=0) + 0.1
+    inches = round(float(np.clip(4.6 * height / width + 1.9, 3.4, 7.0)) * 50) / 50  # an even number of pixels at 100 dpi, as video encoders want
+    fig, ax = plt.subplots(figsize=(5.6, inches), dpi=100)
+    _workspace_axes(ax, run, arms)
+    obs = scene.obstacles(run)
+    if obs:
+        scene.draw_obstacles_2d(ax, obs, (0, 1), vertical=True)
+    colors = agent_colors(len(arms))
+    lines = [ax.plot([], [], "-o", color=colors[i], lw=2.5, ms=4)[0] for i in range(len(arms))]
+    handles = [Line2D([], [], color=c, lw=2.5, marker="o", ms=4) for c in colors]
+    handles += [Line2D([], [], color="k", marker="o", ls="none", ms=5), Line2D([], [], color="k", marker="x", ls="none", ms=6, mew=2)]
+    frac = legend_below(fig, handles, [name for name, _ in arms] + ["start", "goal"], ncols=len(arms) + 2)
+    heading = with_status(str(run.summary.get("scenario", "")), run)
+    fig.text(0.02, 0.985, heading, va="top", fontsize=10)
+    line_h = 1.3 / 72 / fig.get_figheight()  # one line of text, per point of font size
+    top = 0.985 - (heading.count("\n") + 1) * 10 * line_h - 0.01
+    label = fig.text(0.02, top, "\n", va="top", fontsize=9, family="monospace")
+    fig.tight_layout(rect=(0, frac + 0.03, 1, top - 2 * 9 * line_h - 0.01))
+    view = distance_view(run)
+    low = view.minimum()[0] if view is not None else None
+    kind = f"{view.kind} distance" if view is not None else ""
+
+    def draw(k: int) -> list[Artist]:
+        for line, (name, params) in zip(lines, arms, strict=True):
+            pts = link_points(params, joints[name][k])
+            line.set_data(pts[:, 0], pts[:, 1])
+        label.set_text(f"t = {t[k]:.2f} s" + (f"\nclosest: {kind} {low[k]:.3f} m" if low is not None and np.isfinite(low[k]) else ""))
+        return [*lines, label]
+
+    draw(first)
+    return fig, draw
+
+
+def frame_figure(run: LoadedRun, k: int = -1) -> Figure:
+    """One frame of :func:`animate` as a Figure, at sample ``k`` (default: the last); the caller closes it.
+
+    Raises
+    ------
+    InputError
+        Not an arm run.
+    """
+    _check(run)
+    with plt.rc_context(STYLE):
+        fig, _ = _scene(run, int(np.arange(run.t.size)[k]))
+    return fig

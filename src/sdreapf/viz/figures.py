@@ -30,23 +30,8 @@ from ..experiments.results import LoadedRun
 from ..experiments.summary import FAILED_STATUSES as SUMMARY_FAILED
 from . import scene
 from .arm import arm_figures, is_arm_run
-from .common import MAX_PAIRS_SHOWN, agent_info, coincide_note, coinciding, distance_view, finite_any, goal_point, split_pair, with_status
-from .style import MAX_LEGEND_AGENTS, STYLE, agent_colors, legend_below, line_width
-
-
-def _agent_key(fig: Figure, axes: Sequence[Axes], agents: Sequence[str], colors: Sequence[Any], lw: float, extra: Sequence[tuple[Any, str]] = ()) -> float:
-    """A legend of the agents (and ``extra`` entries) under the axes; a colour bar for huge teams."""
-    if len(agents) <= MAX_LEGEND_AGENTS:
-        handles = [Line2D([], [], color=c, lw=max(lw, 1.2)) for c in colors] + [h for h, _ in extra]
-        labels = list(agents) + [lab for _, lab in extra]
-        return legend_below(fig, handles, labels, ncols=len(labels) if len(labels) <= 6 else 8)
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import BoundaryNorm, ListedColormap
-
-    cmap = ListedColormap(list(colors))
-    bar = fig.colorbar(ScalarMappable(BoundaryNorm(np.arange(len(agents) + 1) - 0.5, len(agents)), cmap), ax=list(axes), pad=0.02, fraction=0.03)
-    bar.set_label("agent (scenario order)")
-    return legend_below(fig, [h for h, _ in extra], [lab for _, lab in extra]) if extra else 0.0
+from .common import MAX_PAIRS_SHOWN, agent_info, coincide_note, coinciding, distance_view, finite_any, goal_point, split_pair, status_line, with_status
+from .style import STYLE, agent_colors, agent_key, legend_below, line_width
 
 
 def distance_figure(run: LoadedRun) -> Figure | None:
@@ -148,7 +133,7 @@ def obstacle_distance_figure(run: LoadedRun) -> Figure | None:
         ax.set_ylim(bottom=min(-0.03 * top, float(np.nanmin(low)) * 1.05))
         ax.set_title(with_status("Distance of each robot to its nearest obstacle (surface to surface)", run))
         shown = [a for a in agents if a in curves]
-        frac = _agent_key(fig, [ax], shown, [colors[agents.index(a)] for a in shown], lw, extra)
+        frac = agent_key(fig, [ax], shown, [colors[agents.index(a)] for a in shown], lw, extra)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 
@@ -199,7 +184,7 @@ def _group_figure(run: LoadedRun, group: str, title: str) -> Figure | None:
         axes[0, 0].set_title(with_status(f"{title} (goals dotted)", run))
         axes[-1, 0].set_xlabel("time [s]")
         shown = [a for a, s in zip(agents, specs, strict=True) if s is not None]
-        frac = _agent_key(fig, list(axes[:, 0]), shown, [colors[agents.index(a)] for a in shown], lw)
+        frac = agent_key(fig, list(axes[:, 0]), shown, [colors[agents.index(a)] for a in shown], lw)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 
@@ -269,8 +254,10 @@ def _limits(arrays: Sequence[np.ndarray], dim: int, obs_bounds: np.ndarray | Non
 def paths_figure(run: LoadedRun) -> Figure | None:
     """Configuration and paths (paper Fig. 7): bodies at the labelled times, start (o), goal (x).
 
-    3-D runs: a perspective view with equal scale on all axes, plus top (x-y) and side (x-z)
-    views; hexarotors are drawn as six arms with rotor discs, turned by the recorded attitude.
+    3-D runs: an orthographic 3-D view with equal scale on all axes, from the direction chosen by
+    :func:`sdreapf.viz.scene.view_angles` (across the paths, so that no path's horizontal motion
+    is hidden along the line of sight), plus top (x-y) and side (x-z) views; hexarotors are drawn
+    as six arms with rotor discs, turned by the recorded attitude.
     The dashed segment joins the closest pair at the closest approach. Obstacles are shaded.
     """
     agents = run.agent_names()
@@ -306,17 +293,20 @@ def paths_figure(run: LoadedRun) -> Figure | None:
         heading = (f"{name}: configuration and paths" + (f", bodies at t = {stamps}" if drawn else "")).lstrip(": ")
         if dim == 3:
             fig = plt.figure(figsize=(11.0, 6.2))
-            frac = _agent_key(fig, [], agents, colors, lw, extra)
-            gs = fig.add_gridspec(2, 2, width_ratios=[1.75, 1.0], left=0.0, right=0.985, top=0.9, bottom=frac + 0.07, wspace=0.06, hspace=0.38)
-            ax3 = fig.add_subplot(gs[:, 0], projection="3d")
-            planes = [(fig.add_subplot(gs[0, 1]), (0, 1), "top view (x-y)"), (fig.add_subplot(gs[1, 1]), (0, 2), "side view (x-z)")]
-            _draw_3d(ax3, run, agents, pts, marks, bodies, best, obs, lim, colors, lw)
+            frac = agent_key(fig, [], agents, colors, lw, extra)
+            gs = fig.add_gridspec(2, 1, left=0.685, right=0.985, top=0.9, bottom=frac + 0.07, hspace=0.38)
+            ax3 = fig.add_subplot(projection="3d")
+            planes = [(fig.add_subplot(gs[0, 0]), (0, 1), "top view (x-y)"), (fig.add_subplot(gs[1, 0]), (0, 2), "side view (x-z)")]
+            region = (0.005, frac + 0.015, 0.625, 0.935 if not status_line(run) else 0.9)
+            _draw_3d(ax3, run, agents, pts, marks, bodies, best, obs, lim, colors, lw, region)
             fig.suptitle(with_status(heading, run), x=0.02, ha="left", fontsize=10)
         else:
             span = np.ptp(lim, axis=0)
             fig = plt.figure(figsize=(6.4, float(np.clip(5.4 * span[1] / span[0] + 1.6, 3.2, 7.5))))
-            frac = _agent_key(fig, [], agents, colors, lw, extra)
-            planes = [(fig.add_subplot(1, 1, 1), (0, 1), with_status(heading, run))]
+            ax2 = fig.add_subplot(1, 1, 1)
+            frac = agent_key(fig, [ax2], agents, colors, lw, extra)
+            # the narrow figure: the times on their own line
+            planes = [(ax2, (0, 1), with_status(heading.replace(", bodies at t = ", "\nbodies at t = "), run))]
         for ax, plane, title in planes:
             _draw_plane(ax, run, agents, pts, marks, bodies, best, obs, lim, colors, lw, plane, vertical=(plane[1] == 2) or dim == 2)
             ax.set_xlabel(axis_names[plane[0]])
@@ -328,7 +318,9 @@ def paths_figure(run: LoadedRun) -> Figure | None:
 
 
 def _draw_3d(ax: Any, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarray], marks: list[tuple[int, str]], bodies: dict[tuple[str, int], Any],
-             best: tuple[int, str, float] | None, obs: list[dict[str, Any]], lim: np.ndarray, colors: list[Any], lw: float) -> None:  # fmt: skip
+             best: tuple[int, str, float] | None, obs: list[dict[str, Any]], lim: np.ndarray, colors: list[Any], lw: float,
+             region: tuple[float, float, float, float]) -> None:  # fmt: skip
+    """The 3-D panel, fitted into ``region`` (left, bottom, right, top; figure fractions)."""
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
     t = run.t
@@ -356,54 +348,57 @@ def _draw_3d(ax: Any, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarr
     ax.set_xlim(*lim[:, 0])
     ax.set_ylim(*lim[:, 1])
     ax.set_zlim(*lim[:, 2])
-    ax.set_box_aspect(tuple(np.ptp(lim, axis=0)), zoom=1.0)
+    ax.set_box_aspect(tuple(np.ptp(lim, axis=0)))
+    ax.set_proj_type("ortho")  # equal scale everywhere in the box, parallel paths stay parallel
     centres = np.array([pts[a][k] for a in agents for k, _ in marks if bodies[(a, k)]])
-    ax.view_init(elev=24, azim=_best_azimuth(ax, centres))
+    elev, azim = scene.view_angles([pts[a] for a in agents], centres if len(centres) else None)
+    ax.view_init(elev=elev, azim=azim)
     if obs:
         scene.draw_obstacles_3d(ax, obs, lim)
-    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x [m]", "y [m]", "z [m]"), strict=True):
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
-        axis.set_label_text(name)
-        axis.labelpad = 2
+    scene.label_axes_3d(ax)
     ax.tick_params(labelsize=7, pad=0)
-    _place_labels(ax, labels, 0.06 * float(np.ptp(lim, axis=0).max()))
+    target = scene.fit_axes_3d(ax, region)
+    _place_labels(ax, labels, 0.06 * float(np.ptp(lim, axis=0).max()), target)
 
 
-def _best_azimuth(ax: Any, centres: np.ndarray, candidates: Sequence[float] = (-58, -35, -80, -125, -145, 35, 58, 125)) -> float:
-    """The view azimuth (deg) that keeps the drawn bodies furthest apart on screen (first on ties)."""
+#: Time labels on the 3-D view: font size (pt) and the box behind them, so paths do not run through the text.
+LABEL_SIZE = 7
+LABEL_BOX = {"boxstyle": "square,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8}
+
+
+def _place_labels(ax: Any, labels: list[tuple[np.ndarray, float, float, str, Any]], gap: float, target: Any) -> None:
+    """Time labels above each body, or below it (or further out) where they would overlap another or leave ``target``.
+
+    ``target``: the pixel bbox the 3-D panel must stay in (see :func:`sdreapf.viz.scene.fit_axes_3d`);
+    a label that fits nowhere is left out (the heading lists the times).
+    """
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.transforms import Bbox
     from mpl_toolkits.mplot3d import proj3d
 
-    if len(centres) < 2:
-        return float(candidates[0])
-    scores = []
-    for azim in candidates:
-        ax.view_init(elev=24, azim=azim)
-        x2, y2, _ = proj3d.proj_transform(centres[:, 0], centres[:, 1], centres[:, 2], ax.get_proj())
-        xy = np.column_stack([x2, y2])
-        gaps = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)[np.triu_indices(len(xy), 1)]
-        scores.append(float(np.min(gaps)) / max(float(np.ptp(xy, axis=0).max()), 1e-12))
-    return float(candidates[int(np.argmax(np.array(scores) > max(scores) * 0.999))])
-
-
-def _place_labels(ax: Any, labels: list[tuple[np.ndarray, float, float, str, Any]], gap: float) -> None:
-    """Time labels above each body, or below it (or further out) where they would overlap another; none where nothing fits."""
-    from mpl_toolkits.mplot3d import proj3d
-
+    renderer = ax.get_figure().canvas.get_renderer()
     proj = ax.get_proj()
-    placed: list[np.ndarray] = []
+    pad = renderer.points_to_pixels(0.15 * LABEL_SIZE) + 1.0
+    placed: list[Any] = []
 
-    def pixels(p: np.ndarray, z: float) -> np.ndarray:
+    def box(p: np.ndarray, z: float, va: str, w: float, h: float) -> Any:
         x2, y2, _ = proj3d.proj_transform(p[0], p[1], z, proj)
-        return np.asarray(ax.transData.transform((x2, y2)))
+        x, y = ax.transData.transform((x2, y2))
+        y0 = y if va == "bottom" else y - h
+        return Bbox([[x - w / 2 - pad, y0 - pad], [x + w / 2 + pad, y0 + h + pad]])
 
     for p, z_low, z_high, text, color in labels:
+        w, h, _ = renderer.get_text_width_height_descent(text, FontProperties(size=LABEL_SIZE), ismath=False)
         options = [(z_high + gap, "bottom"), (z_low - gap, "top"), (z_high + 2.8 * gap, "bottom"), (z_low - 2.8 * gap, "top")]
-        free = [(z, va) for z, va in options if all(abs(pixels(p, z)[0] - q[0]) > 60 or abs(pixels(p, z)[1] - q[1]) > 14 for q in placed)]
-        if not free:
-            continue  # no room: the heading lists the times
-        z, va = free[0]
-        placed.append(pixels(p, z))
-        ax.text(p[0], p[1], z, text, color=color, fontsize=7, ha="center", va=va, gid="body-label")
+        for z, va in options:
+            b = box(p, z, va, w, h)
+            inside = b.x0 >= target.x0 and b.y0 >= target.y0 and b.x1 <= target.x1 and b.y1 <= target.y1
+            if inside and not any(b.overlaps(q) for q in placed):
+                placed.append(b)
+                ax.text(p[0], p[1], z, text, color=color, fontsize=LABEL_SIZE, ha="center", va=va, gid="body-label", bbox=LABEL_BOX, zorder=1000)
+                break
 
 
 def _draw_plane(ax: Axes, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarray], marks: list[tuple[int, str]], bodies: dict[tuple[str, int], Any],
@@ -481,7 +476,7 @@ def q_figure(run: LoadedRun) -> Figure | None:
         groups = coinciding({f"{agents[ai]}" if name == "apf.q" else f"{agents[ai]} {name}": x for ai, _a, name, x in curves})
         if groups:
             ax.text(0.99, 0.97, coincide_note(groups), transform=ax.transAxes, ha="right", va="top", fontsize=8, color="0.25")
-        frac = _agent_key(fig, [ax], [agents[i] for i in shown], [colors[i] for i in shown], lw)
+        frac = agent_key(fig, [ax], [agents[i] for i in shown], [colors[i] for i in shown], lw)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 

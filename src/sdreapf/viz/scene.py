@@ -242,3 +242,159 @@ def draw_obstacles_2d(ax: Axes, obs: Sequence[Mapping[str, Any]], plane: tuple[i
     ax.set_xlim(xlim)
     ax.set_ylim(ylim)
     return drawn
+
+
+# --- 3-D views --------------------------------------------------------------------------------
+
+#: Elevation (deg) of the 3-D views when the paths climb or descend; flat teams are seen from higher up.
+VIEW_ELEVATION = 22.0
+FLAT_VIEW_ELEVATION = 32.0
+#: The azimuth (deg) matplotlib starts from: among equally honest views the nearest is taken.
+PREFERRED_AZIMUTH = -60.0
+#: Views keeping at least this fraction of the best worst-path score count as equally honest.
+HONEST_FRACTION = 0.8
+
+
+def screen_axes(azim: float, elev: float) -> np.ndarray:
+    """(2, 3) unit vectors of the screen's right and up directions in an orthographic view (deg)."""
+    a, e = math.radians(azim), math.radians(elev)
+    return np.array([[-math.sin(a), math.cos(a), 0.0], [-math.sin(e) * math.cos(a), -math.sin(e) * math.sin(a), math.cos(e)]])
+
+
+def side_on(paths: Sequence[np.ndarray], azimuths: np.ndarray) -> np.ndarray:
+    """How much of each path's horizontal motion a view from each azimuth shows across the line of sight.
+
+    Per azimuth a and path: ``sum |h x (cos a, sin a)| / sum |h|`` over the path's horizontal steps
+    h, i.e. the length-weighted ``|sin|`` of the angle between a step and the line of sight (1: the
+    path runs across the view; 0: it runs along the line of sight and only its height change is
+    seen, so a diagonal path looks vertical). Shape (len(azimuths), len(paths)); a path without
+    horizontal motion scores 1.
+    """
+    a = np.radians(np.asarray(azimuths, dtype=float))[:, None]
+    out = np.ones((a.shape[0], len(paths)))
+    for i, p in enumerate(paths):
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if len(p) > 400:
+            p = p[np.linspace(0, len(p) - 1, 400).round().astype(int)]
+        h = np.diff(p[:, :2], axis=0)
+        total = float(np.linalg.norm(h, axis=1).sum())
+        if total > 0:
+            out[:, i] = np.abs(h[:, 0][None, :] * np.sin(a) - h[:, 1][None, :] * np.cos(a)).sum(axis=1) / total
+    return out
+
+
+def view_angles(paths: Sequence[np.ndarray], centres: np.ndarray | None = None, *, step_deg: float = 5.0) -> tuple[float, float]:
+    """(elevation, azimuth) in deg of a 3-D view that shows every path's direction honestly.
+
+    A perspective view hides motion along the line of sight: a path that runs diagonally in x-y
+    and climbs looks vertical when seen along its horizontal direction. So the azimuth is the one
+    that maximises the worst :func:`side_on` score of the paths that move horizontally (at least
+    20 % of the longest horizontal path); among the views within :data:`HONEST_FRACTION` of the
+    best, the one keeping the drawn bodies (``centres``, (N, 3)) furthest apart on screen, then
+    the one nearest :data:`PREFERRED_AZIMUTH`. Only azimuths in (-180, 0) deg are considered
+    (the score repeats every 180 deg): there x grows to the right, as in the top and side views. Elevation :data:`VIEW_ELEVATION`, or
+    :data:`FLAT_VIEW_ELEVATION` when the paths hardly change height (height span under 10 % of
+    the horizontal span), where the plane of motion is what there is to see.
+    """
+    finite = [p[np.all(np.isfinite(p), axis=1)] for p in paths]
+    finite = [p for p in finite if len(p)]
+    if not finite:
+        return VIEW_ELEVATION, PREFERRED_AZIMUTH
+    data = np.vstack(finite)
+    span = np.ptp(data, axis=0)
+    elev = FLAT_VIEW_ELEVATION if span[2] < 0.1 * max(float(span[:2].max()), 1e-9) else VIEW_ELEVATION
+    azimuths = np.arange(-180.0 + step_deg, 0.0, step_deg)
+    lengths = np.array([float(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1).sum()) for p in finite])
+    moving = lengths >= 0.2 * max(float(lengths.max()), 1e-12)
+    score = side_on([p for p, m in zip(finite, moving, strict=True) if m], azimuths).min(axis=1) if moving.any() else np.ones(azimuths.size)
+    keep = score >= HONEST_FRACTION * float(score.max()) - 1e-12
+    away = np.abs((azimuths - PREFERRED_AZIMUTH + 180.0) % 360.0 - 180.0)
+    if centres is not None and len(centres) >= 2:
+        spread = np.zeros(azimuths.size)
+        for i in np.flatnonzero(keep):
+            xy = centres @ screen_axes(float(azimuths[i]), elev).T
+            gaps = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)[np.triu_indices(len(xy), 1)]
+            spread[i] = float(gaps.min()) / max(float(np.ptp(xy, axis=0).max()), 1e-12)
+        keep &= spread >= 0.9 * float(spread[keep].max()) - 1e-12
+    best = int(np.flatnonzero(keep)[np.argmin(away[keep])])
+    return elev, float(azimuths[best])
+
+
+def label_axes_3d(ax: Any, names: Sequence[str] = ("x [m]", "y [m]", "z [m]"), *, labelpad: float = 5.0) -> None:
+    """Axis labels of a 3-D axes, the z label upright (read bottom to top, like a 2-D y label).
+
+    mplot3d turns each label along its axis; for the vertical z axis that can leave it upside
+    down ("[m] z" read from the top), so its rotation is fixed at 90 deg.
+    """
+    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), names, strict=True):
+        axis.set_label_text(name)
+        axis.labelpad = labelpad
+    ax.zaxis.set_rotate_label(False)
+    ax.zaxis.label.set_rotation(90)
+
+
+def content_bbox_3d(ax: Any, renderer: Any) -> Any:
+    """Pixel bbox of a 3-D axes' box, ticks and axis labels in its current view (after ``ax.apply_aspect()``)."""
+    from matplotlib.transforms import Bbox
+    from mpl_toolkits.mplot3d import proj3d
+
+    ax.M = ax.get_proj()
+    ax.invM = np.linalg.inv(ax.M)
+    (x0, x1), (y0, y1), (z0, z1) = ax.get_xlim(), ax.get_ylim(), ax.get_zlim()
+    corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
+    px, py, _ = proj3d.proj_transform(corners[:, 0], corners[:, 1], corners[:, 2], ax.M)
+    pix = ax.transData.transform(np.column_stack([px, py]))
+    boxes = [Bbox([pix.min(axis=0), pix.max(axis=0)])]
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        bb = axis.get_tightbbox(renderer)
+        if bb is not None:
+            boxes.append(bb)
+    return Bbox.union(boxes)
+
+
+def fit_axes_3d(ax: Any, region: Sequence[float], *, iterations: int = 6) -> Any:
+    """Place and zoom a 3-D axes so its box, ticks and labels fill ``region`` without leaving it.
+
+    ``region``: (left, bottom, right, top) in figure fractions. mplot3d draws the box in a square
+    centred in the axes and clips it there, so a box wider than the square loses its corners;
+    here the square is made larger than the region, centred near it (always covering it), and
+    the zoom and offset are adjusted until the drawn content's bbox lies inside the region (and
+    so inside the square). Call after the limits, box aspect, view and labels are set.
+    Returns the region in pixels (a Bbox).
+    """
+    from matplotlib.transforms import Bbox
+
+    fig = ax.get_figure()
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    left, bottom, right, top = region
+    target = Bbox([[left * W, bottom * H], [right * W, top * H]])
+    middle = np.array([target.x0 + target.x1, target.y0 + target.y1]) / 2
+    side = 1.4 * max(target.width, target.height)
+    room = np.array([side - target.width, side - target.height]) / 2  # how far the square may move and still cover the target
+    aspect = np.asarray(ax.get_box_aspect(), dtype=float)
+    shape = tuple(aspect / np.linalg.norm(aspect))
+
+    def place(c: np.ndarray, z: float) -> Any:
+        ax.set_position(((c[0] - side / 2) / W, (c[1] - side / 2) / H, side / W, side / H))
+        ax.set_box_aspect(shape, zoom=z)
+        ax.apply_aspect()
+        return content_bbox_3d(ax, renderer)
+
+    def inside(b: Any) -> bool:
+        return bool(b.x0 >= target.x0 - 0.5 and b.y0 >= target.y0 - 0.5 and b.x1 <= target.x1 + 0.5 and b.y1 <= target.y1 + 0.5)
+
+    centre, zoom = middle, 1.0 / 1.4
+    box = place(centre, zoom)
+    for _ in range(iterations):
+        scale = min(target.width / box.width, target.height / box.height)
+        zoom *= 0.98 * min(scale, 1.5)
+        centre = np.clip(centre + middle - np.array([box.x0 + box.x1, box.y0 + box.y1]) / 2, middle - room, middle + room)
+        box = place(centre, zoom)
+        if inside(box) and scale < 1.03:
+            break
+    while not inside(box) and zoom > 0.05:
+        zoom *= 0.95
+        box = place(centre, zoom)
+    ax.patch.set_visible(False)  # the square reaches past the region: never paint over neighbours
+    return target

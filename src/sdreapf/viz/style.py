@@ -1,4 +1,4 @@
-"""One look for every figure: rc settings, agent colours, line widths, legends below the axes.
+"""One look for every figure: rc settings, agent colours, line widths, legends below the axes, agent keys.
 
 The backend is not chosen here: the CLI picks a non-interactive one, a library user keeps theirs.
 """
@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
@@ -66,3 +67,39 @@ def legend_below(fig: Figure, handles: Sequence[Artist], labels: Sequence[str], 
         legend.remove()
         cols -= 1
     return float(min(0.5, box.height / fig.bbox.height + 0.01))
+
+
+def agent_key(fig: Figure, axes: Sequence[Any], agents: Sequence[str], colors: Sequence[Any], lw: float, extra: Sequence[tuple[Any, str]] = ()) -> float:
+    """Name the agents by colour under the axes (and ``extra`` (handle, label) entries); return the figure fraction taken.
+
+    Up to :data:`MAX_LEGEND_AGENTS` agents: one legend (:func:`legend_below`). More: a colour bar
+    in scenario order, beside ``axes`` (subplots, so that ``tight_layout`` still applies) or, when
+    ``axes`` is empty (figures laid out by hand), horizontal under everything, above the legend
+    of the ``extra`` entries.
+    """
+    if len(agents) <= MAX_LEGEND_AGENTS:
+        handles = [Line2D([], [], color=c, lw=max(lw, 1.2)) for c in colors] + [h for h, _ in extra]
+        labels = list(agents) + [lab for _, lab in extra]
+        return legend_below(fig, handles, labels, ncols=len(labels) if len(labels) <= 6 else 8)
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    frac = legend_below(fig, [h for h, _ in extra], [lab for _, lab in extra]) if extra else 0.0
+    mappable = ScalarMappable(BoundaryNorm(np.arange(len(agents) + 1) - 0.5, len(agents)), ListedColormap(list(colors)))
+    if axes:
+        bar = fig.colorbar(mappable, ax=list(axes), pad=0.02, fraction=0.03)
+        bar.set_label("agent (scenario order)")
+        return frac
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    bar_h = 10.0 / fig.bbox.height  # 10 px high, ticks and the label under it
+    cax = fig.add_axes((0.3, frac + 0.01, 0.4, bar_h))
+    bar = fig.colorbar(mappable, cax=cax, orientation="horizontal")
+    bar.set_label("agent (scenario order)", fontsize=8)
+    ticks = np.unique(np.linspace(0, len(agents) - 1, min(len(agents), 6)).round().astype(int))
+    bar.set_ticks(list(ticks), labels=[agents[i] for i in ticks])
+    bar.minorticks_off()
+    cax.tick_params(labelsize=7)
+    below = cax.get_tightbbox(renderer)
+    shift = max(0.0, frac + 0.01 - below.y0 / fig.bbox.height) if below is not None else 0.0
+    cax.set_position((0.3, frac + 0.01 + shift, 0.4, bar_h))
+    return float(min(0.5, frac + 0.02 + shift + bar_h))

@@ -1,0 +1,111 @@
+"""Frames of `sdreapf animate`: a legend naming every robot in its colour, nothing clipped, the 3-D panel's z label upright.
+
+Layout only (extents of what is drawn), never pixels: the frames are built by the same code the GIF and MP4 writers use.
+"""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgba
+from mpl_toolkits.mplot3d import Axes3D
+
+from sdreapf.config.scenario import load_scenario
+from sdreapf.experiments.results import load_results
+from sdreapf.experiments.runner import run_scenario
+from sdreapf.viz import scene
+from sdreapf.viz.style import agent_colors
+from sdreapf.viz.video import frame_figure
+
+from .layout import box_corners_px, drawn_texts, inside, texts_outside
+from .test_figures import _plane_run, hexarotor_run
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _legend_colours(fig) -> dict[str, tuple[float, ...]]:
+    legend = fig.legends[0]
+    return {t.get_text(): to_rgba(h.get_color()) for t, h in zip(legend.get_texts(), legend.legend_handles, strict=True)}
+
+
+def _check_layout(fig) -> None:
+    drawn = drawn_texts(fig)
+    assert texts_outside(fig, drawn) == []
+    renderer = fig.canvas.get_renderer()
+    legend = fig.legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        if isinstance(ax, Axes3D):
+            corners = box_corners_px(ax)
+            assert inside(corners, ax.bbox) and inside(corners, fig.bbox)  # the box is not clipped (it was, on the left)
+            area = scene.content_bbox_3d(ax, renderer)
+            for other in fig.axes:
+                if other is not ax:
+                    assert not area.overlaps(other.get_tightbbox(renderer))
+        else:
+            area = ax.get_tightbbox(renderer)
+        assert not legend.overlaps(area), ax
+    # the clock and the heading keep off the drawing and off each other
+    own = [*fig.texts, fig._suptitle]
+    texts = [(s, b) for s, artist, b in drawn if any(artist is t for t in own)]
+    assert texts
+    for s, b in texts:
+        for ax in fig.axes:
+            area = scene.content_bbox_3d(ax, renderer) if isinstance(ax, Axes3D) else ax.get_tightbbox(renderer)
+            assert not b.overlaps(area), (s, ax)
+
+
+@pytest.mark.parametrize("k", [0, 100, -1])
+def test_a_team_frame_names_every_robot_and_clips_nothing(k):
+    run = hexarotor_run(3, q_active=(0, 1, 2))
+    fig = frame_figure(run, k)
+    colours = _legend_colours(fig)
+    for name, colour in zip(run.agent_names(), agent_colors(3), strict=True):
+        assert colours[name] == to_rgba(colour)  # the figures' colours
+    assert {"start", "goal", "closest pair"} <= set(colours)
+    ax = next(a for a in fig.axes if isinstance(a, Axes3D))
+    assert ax.get_zlabel() == "z [m]" and ax.zaxis.label.get_rotation() == 90
+    _check_layout(fig)
+
+
+def test_a_frame_of_a_colliding_failed_run_says_what_red_means():
+    run = hexarotor_run(2)
+    run.summary["safety_margin_m"] = 0.5  # the closest approach is now a collision
+    run.summary["status"] = "riccati_failure"  # and the heading takes a second line
+    fig = frame_figure(run, 100)
+    assert "in collision" in _legend_colours(fig)
+    assert fig._suptitle.get_text().endswith("recorded samples only")
+    _check_layout(fig)
+
+
+def test_a_large_team_gets_a_colour_bar_and_a_planar_run_its_plane():
+    fig = frame_figure(hexarotor_run(30, n=21, q_active=()), -1)
+    assert len(fig.axes) == 3 and "uav1" in [t.get_text() for t in fig.axes[-1].get_xticklabels()]  # 3-D, top view, colour bar
+    _check_layout(fig)
+    plt.close(fig)
+    run = _plane_run(3)
+    fig = frame_figure(run, 50)
+    assert not any(isinstance(a, Axes3D) for a in fig.axes)
+    assert set(run.agent_names()) <= set(_legend_colours(fig))
+    _check_layout(fig)
+
+
+def test_an_arm_frame_names_the_arms_and_clips_nothing(tmp_path):
+    outcome = run_scenario(load_scenario("paper-arms-2", ["simulation.t_final_s=0.1"]), tmp_path)
+    run = load_results(outcome.out_dir)
+    fig = frame_figure(run, -1)
+    assert {"left", "right", "start", "goal"} <= set(_legend_colours(fig))
+    _check_layout(fig)
+    clock = [s for s, artist, _ in drawn_texts(fig) if s.startswith("t = ")]
+    assert len(clock) == 1 and clock[0].splitlines()[0] == f"t = {run.t[-1]:.2f} s" and "distance" in clock[0]
+
+
+def test_frames_keep_even_pixel_sizes_for_video_encoders():
+    for fig in (frame_figure(hexarotor_run(2), 0), frame_figure(_plane_run(2), 0)):
+        w, h = fig.canvas.get_width_height()
+        assert w % 2 == 0 and h % 2 == 0
+        assert np.isclose(fig.dpi, 100)
