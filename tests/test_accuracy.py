@@ -2,8 +2,8 @@
 
 A small normalized residual does not make an accurate K: CAREX #13 had residual 9e-18 with K off
 by 3.9e-4 (unbalanced Hamiltonian Schur start), a warm start on CAREX #6 was returned after zero
-iterations 3e-5 off, SciPy's own answer to CAREX #20 is 7.3e-6 off. So the tests judge K by its
-forward error, never by the residual:
+iterations 3e-5 off, SciPy's own answer to CAREX #20 is 3.3e-6 to 7.3e-6 off (depending on the
+CPU's BLAS kernels). So the tests judge K by its forward error, never by the residual:
 
     error = ||K - K_ref||_F / max(||K_ref||_F, eps ||A||_F / ||S||_F),   S = B R^-1 B^T,
 
@@ -448,16 +448,20 @@ def test_a_warm_start_with_a_tiny_residual_is_refined_not_returned():
 
 
 def test_scipy_answer_to_carex_20_is_refined(scipy_memoized):
-    # SciPy's own K is 7.3e-6 off (residual 3.8e-15); the accepted K must be within TARGET.
+    # The guarantee: the accepted K is within TARGET (and certified), whatever SciPy returned.
     problem = _carex(20)
-    raw = _scipy_raw(*problem)
     ref = reference_for("carex #20")
     assert ref.converged
-    assert forward_error(raw, ref.K, problem[0], problem[1], problem[3]) > 5 * TARGET
     res = ScipyCareSolver().solve(*problem)
     carex.assert_certified(*problem, res.K, res.gain)  # residual, symmetry, PSD, gain, stability (as test_carex)
     assert forward_error(res.K, ref.K, problem[0], problem[1], problem[3]) <= TARGET
     assert res.forward_error <= ScipyCareSolver().checks.accuracy_tol
+    # That this shows a refinement depends on SciPy's own K, whose error is its LAPACK's and BLAS's
+    # rounding (residual 3.8e-15 either way; 7.3e-6 off with AVX-512 kernels, 3.3e-6 without):
+    # only an error above TARGET makes the check informative.
+    raw = forward_error(_scipy_raw(*problem), ref.K, problem[0], problem[1], problem[3])
+    if raw <= TARGET:
+        pytest.skip(f"SciPy's own K for CAREX #20 is already within the target here ({raw:.1e} <= {TARGET:.0e}): no refinement to see")
 
 
 @pytest.mark.parametrize("build", [zero_solution, zero_block, zero_input_block], ids=lambda b: b.__name__)

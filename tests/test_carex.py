@@ -249,11 +249,20 @@ def test_rejections_are_justified():
     # with a usable margin exists, whatever the solver.
     for number in (11, 14):
         assert _hamiltonian_axis_distance_abs(*scipy_case(number)) < 1e-6
-    # #12 is CAREX 2.6 at eps = 1e6; its exact solution shows SciPy's raw answer is wrong (accept refines it).
+
+
+def test_case_12_is_accepted_refined_when_scipy_answer_is_off():
+    # #12 is CAREX 2.6 at eps = 1e6: with its exact solution, the accepted K is within WRONG (the
+    # guarantee). Whether that shows a refinement depends on SciPy's own K, whose error is its
+    # LAPACK's rounding (measured 2.5e-4 here): only an error above WRONG makes it informative.
     A, B, Q, R, X = carex_2_6(1e6)
     np.testing.assert_allclose(A, scipy_case(12)[0], rtol=1e-14, atol=1e-8)
-    K = sla.solve_continuous_are(A, B, Q, R)
-    assert np.linalg.norm(K - X) / np.linalg.norm(X) > 100 * WRONG
+    res = make_solver("scipy").solve(A, B, Q, R)
+    assert_certified(A, B, Q, R, res.K, res.gain)
+    assert np.linalg.norm(res.K - X) / np.linalg.norm(X) <= WRONG
+    raw = np.linalg.norm(sla.solve_continuous_are(A, B, Q, R) - X) / np.linalg.norm(X)
+    if raw <= WRONG:
+        pytest.skip(f"SciPy's own K for #12 is already within {WRONG:.0e} of the exact solution here ({raw:.1e}): no refinement to see")
 
 
 # ---- families with exact solutions -------------------------------------------------------------

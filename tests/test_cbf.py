@@ -172,7 +172,8 @@ def test_no_active_barrier_gives_the_nominal_input(mode):
     assert names[-3:] == ("cbf.status", "cbf.h_min", "cbf.active") and "riccati.residual" in names
     for i, (out, row) in enumerate(zip(outs, rows, strict=True)):
         reference = nominal(goals[i]).step(i, xs[i], one_sample(agents, xs)[0], np.empty(len(names) - 3))
-        np.testing.assert_array_equal(out.u, reference.u)  # the QP's answer is u_nom itself
+        # the QP's answer is u_nom, to the rounding of DAQP's factorization of H (not asserted bit for bit)
+        np.testing.assert_allclose(out.u, reference.u, rtol=1e-12, atol=1e-12 * np.abs(reference.u).max())
         np.testing.assert_array_equal(out.u_ff, reference.u_ff)
         assert row[-3] == 0 and row[-1] == 0  # solved, nothing active
         assert row[-2] > 0 and np.isfinite(row[: len(names) - 3]).all()

@@ -5,13 +5,17 @@ to 1e300, control periods from 1e-9 s to 1e3 s. Each run is short (a few control
 command line must end with exit code 0 (completed), 1 (a run that failed: diverged, collided,
 Riccati or numerical failure), 2 (a rejected input) or 130 (interrupted), print no traceback, and
 leave ``summary.json`` whenever it exits 0 or 1.
+
+The search is derandomized (the same examples on every run, until Hypothesis, Python or the test
+changes) and starts with the inputs it has found to fail, so the outcome never depends on chance.
 """
 
 import json
 import math
 
+import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from sdreapf.cli import main
@@ -35,12 +39,21 @@ VALUES = st.fixed_dictionaries(
 )
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(values=VALUES)
-def test_scenario_values_never_give_a_traceback(values, tmp_path_factory, capsys):
-    out = tmp_path_factory.mktemp("fuzz")
-    v = values
-    args = [
+OVERFLOW_CASE = {
+    "power": 1.0,
+    "gain": 1.0,
+    "d_ref_m": 1e141,
+    "floor_fraction": 0.1,
+    "x0": 1e153,
+    "dt_s": 0.01,
+    "switched": False,
+    "velocity_gain": 0.0,
+}
+"""Found by this search: uav1's feedback reaches 1e153 N, the sum of its squares overflowed with a RuntimeWarning."""
+
+
+def _args(out, v) -> list[str]:
+    return [
         "run",
         "paper-uav",
         "--no-plot",
@@ -65,6 +78,19 @@ def test_scenario_values_never_give_a_traceback(values, tmp_path_factory, capsys
         "--set",
         f"simulation.t_final_s={5 * v['dt_s']!r}",
     ]
+
+
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,  # the same 40 examples on every run (and none replayed from a database): a pass or a failure is reproducible
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(values=VALUES)
+@example(values=OVERFLOW_CASE)
+def test_scenario_values_never_give_a_traceback(values, tmp_path_factory, capsys):
+    out = tmp_path_factory.mktemp("fuzz")
+    args = _args(out, values)
     with pytest.raises(SystemExit) as info:
         main(args)
     code = info.value.code
@@ -87,3 +113,35 @@ def test_the_reported_overflow_case_ends_with_a_status(tmp_path, capsys):
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["avoidance_guards"]["q_max_activations"] > 0  # q saturated at q_max, counted
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_the_found_effort_overflow_case_reports_the_effort(tmp_path, capsys):
+    # The found case (OVERFLOW_CASE): uav1's feedback squared summed beyond 1e308 on the way to an
+    # effort of about 4e306; the sum warned (an error here) and the run ended in a traceback.
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as info:
+        main(_args(out, OVERFLOW_CASE))
+    _, err = capsys.readouterr()
+    assert info.value.code in (0, 1), err
+    assert "Traceback" not in err
+    agents = json.loads((out / "run" / "summary.json").read_text())["agents"]
+    for name, a in agents.items():
+        # representable (about 4e306 for uav1, 47 times below the float range): reported, not inf (null)
+        assert isinstance(a["control_effort"], float) and math.isfinite(a["control_effort"]), (name, a["control_effort"])
+        assert a["control_effort"] == pytest.approx(sum(a["control_effort_by_input"].values()), rel=1e-12)
+    assert agents["uav1"]["control_effort"] > 1e300
+
+
+def test_norms_and_efforts_beyond_the_squares_range_are_finite_or_inf():
+    from sdreapf.sim.metrics import row_norms, square_integrals
+
+    # no floating-point warning in any of these (warnings are errors here)
+    assert row_norms(np.array([[3e200, 4e200]]))[0] == pytest.approx(5e200, rel=1e-15)
+    assert row_norms(np.array([[1e308, 1e308]]))[0] == pytest.approx(math.sqrt(2) * 1e308, rel=1e-15)  # squares far beyond the range
+    assert row_norms(np.array([[1.5e308, 1.5e308]]))[0] == math.inf  # 2.1e308: the norm itself is beyond the range
+    assert row_norms(np.array([[math.inf, 1.0], [0.0, 0.0]])).tolist() == [math.inf, 0.0]
+    assert math.isnan(row_norms(np.array([[math.nan, 1e300]]))[0])
+    # 100 samples of 1e154 held for 1 ms: 1e307 (the squares' sum, 1e310, is beyond the range)
+    assert square_integrals(np.full((100, 1), 1e154), 1e-3)[0] == pytest.approx(1e307, rel=1e-12)
+    assert square_integrals(np.full((2, 1), 1e200), 1.0)[0] == math.inf
+    assert square_integrals(np.zeros((0, 2)), 0.1).tolist() == [0.0, 0.0]

@@ -5,6 +5,10 @@ and then read the folder back: results up to the last good sample, status "inter
 non-zero exit code and only whole files (no temporary leftovers, summary consistent with the
 time series). The failing runs use the small models below, reached from a scenario file as
 ``model = "tests.test_interrupt:make_bundle"``.
+
+The signal is sent on a condition, never after a wait: the run's plant (:class:`BeatingPlant`)
+writes a file once the loop has run a hundred control periods and then waits for the signal, so
+the signal always lands mid-run with samples recorded, however slow the machine.
 """
 
 from __future__ import annotations
@@ -17,8 +21,8 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,9 +78,37 @@ class ExplosivePlant(CutoffDoubleIntegrator):
         return np.array([x[1], u[0] + 1e3 * x[0] ** 3])
 
 
+@dataclass(frozen=True)
+class BeatingPlant(CutoffDoubleIntegrator):
+    """The design model as plant; its ``beat_after``-th evaluation of ``f`` writes ``beat_file`` and waits for a signal.
+
+    A test that sends its signal once the file exists knows the run is in its loop with samples
+    recorded. A handled signal raises (KeyboardInterrupt) out of the wait, as it would out of any
+    other point of the loop. Every build makes a new plant, so the one-period copy that checks the
+    column names never gets there.
+    """
+
+    beat_file: str = ""
+    beat_after: int = 400  # RK4: 4 evaluations per control period, so 100 periods
+    calls: list[int] = field(default_factory=lambda: [0], compare=False, repr=False)
+
+    def f(self, x, u):
+        self.calls[0] += 1
+        if self.calls[0] == self.beat_after:
+            Path(self.beat_file).write_text(f"{os.getpid()}\n")
+            while True:  # only a signal whose handler raises ends this
+                signal.pause()
+        return super().f(x, u)
+
+
 def make_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
-    """Scenario factory: params ``cutoff_m`` (m); plant ``explosive`` or the design model itself."""
+    """Scenario factory: params ``cutoff_m`` (m), ``beat_dir`` and ``beat`` (the file of plant ``beating``).
+
+    Plant ``explosive``, ``beating`` or the design model itself.
+    """
     design = CutoffDoubleIntegrator(float(params.get("cutoff_m", math.inf)))
+    if plant == "beating":
+        return ModelBundle(BeatingPlant(beat_file=str(Path(params["beat_dir"]) / str(params.get("beat", "beat")))), design)
     return ModelBundle(ExplosivePlant() if plant == "explosive" else design, design)
 
 
@@ -149,11 +181,11 @@ def test_divergence_is_reported_with_its_time_and_keeps_the_finite_samples(integ
     assert 1 < result.n_samples < config.n_steps
 
 
-def _scenario_file(tmp_path: Path, agent_line: str) -> Path:
+def _scenario_file(tmp_path: Path, agent_line: str, t_final_s: float = 5.0) -> Path:
     lines = [
         'name = "cutoff"',
         "[simulation]",
-        "t_final_s = 5.0",
+        f"t_final_s = {t_final_s}",
         "dt_s = 0.01",
         "[[agents]]",
         'name = "di"',
@@ -167,9 +199,27 @@ def _scenario_file(tmp_path: Path, agent_line: str) -> Path:
 
 
 def _sdreapf(*args: str) -> subprocess.Popen[str]:
-    # Without compiled kernels: a first-use JIT compile (tens of seconds) would decide where the signal lands.
+    # Without compiled kernels: nothing to compile on a first use (this model has none anyway).
     env = {**os.environ, "SDREAPF_NUMBA": "0", "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")]))}
     return subprocess.Popen([sys.executable, "-m", "sdreapf", *args], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(proc: subprocess.Popen[str], done: Callable[[], bool], what: str, timeout_s: float = 120.0) -> None:
+    """Poll ``done()`` until it holds; fail if the process ends first (``timeout_s``: only a safety net against a hang)."""
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        if proc.poll() is not None:
+            pytest.fail(f"sdreapf ended before {what}: {proc.communicate()}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"not {what} within {timeout_s} s: {proc.communicate()}")
+        time.sleep(0.02)
+
+
+def _beating(beat_dir: Path) -> str:
+    """The agent line of a run on :class:`BeatingPlant` writing into ``beat_dir``."""
+    beat_dir.mkdir(exist_ok=True)
+    return f'plant = "beating"\nparams = {{ beat_dir = "{beat_dir.as_posix()}" }}'
 
 
 def _assert_whole_folder(out: Path, status: str) -> dict[str, Any]:
@@ -195,22 +245,23 @@ def test_cli_failed_run_writes_results_and_exits_1(tmp_path, agent_line, status)
     assert "t = " in summary["message"] and summary["t_end_s"] < 5.0
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_during_run_keeps_results(tmp_path, signum):
-    out = tmp_path / "out"
-    # 2e5 control periods: minutes even for a fast solver, so the signal always lands mid-run.
-    proc = _sdreapf("run", "paper-uav", "--out", str(out), "--no-plot", "--set", "simulation.t_final_s=1000", "--set", "simulation.dt_s=0.005")
-    deadline = time.monotonic() + 60
-    while not out.is_dir():  # created just before the run starts
-        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-        time.sleep(0.05)
-    time.sleep(1.5)  # let the loop compute a few hundred samples
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=120)
+    out, beats = tmp_path / "out", tmp_path / "beats"
+    # 1e5 control periods: the plant stops at the 100th and waits, so the signal lands mid-run
+    proc = _sdreapf("run", str(_scenario_file(tmp_path, _beating(beats), t_final_s=1000.0)), "--out", str(out), "--no-plot")
+    try:
+        _wait_for(proc, (beats / "beat").is_file, "the run's 100th control period")
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == 130 and "Traceback" not in err, err
     summary = _assert_whole_folder(out, "interrupted")
     assert 0 < summary["t_end_s"] < 1000 and not summary["complete"]
+    assert summary["samples"] >= 99  # every period before the signal was recorded
     assert f"interrupted after t = {summary['t_end_s']:.6g} s" in summary["message"]
 
 
@@ -218,8 +269,7 @@ def test_signal_while_writing_is_delivered_after_the_files(tmp_path):
     # A second Ctrl-C while the results are written must not cut them short.
     with pytest.raises(KeyboardInterrupt):
         with signals_deferred():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # would be interrupted here without the mask
+            signal.raise_signal(signal.SIGINT)  # handled before this returns: without the deferral, KeyboardInterrupt here
             atomic_write_text(tmp_path / "done.txt", "whole\n")
     assert (tmp_path / "done.txt").read_text() == "whole\n"
 
@@ -284,32 +334,30 @@ def test_failure_at_the_first_sample_still_writes_a_loadable_folder(tmp_path, ca
     assert info.value.code == 2 and err.strip().count("\n") == 0 and "0 sample" in err
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_signal_during_sweep_marks_interrupted_and_unfinished_runs(tmp_path, jobs):
-    out = tmp_path / "sweep"
-    long_run = ["--set", "simulation.t_final_s=1000", "--set", "simulation.dt_s=0.005"]
-    proc = _sdreapf("sweep", "paper-uav", "--grid", "avoidance.power=[3, 5, 7]", "--out", str(out), "--jobs", str(jobs), *long_run)
-    deadline = time.monotonic() + 90
-    while not (out / "run-0000" / ".sdreapf-run").is_file() or (jobs > 1 and not (out / "run-0001" / ".sdreapf-run").is_file()):
-        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-        time.sleep(0.05)
-    time.sleep(2.5)
-    proc.send_signal(signal.SIGINT)
-    stdout, err = proc.communicate(timeout=150)
+    out, beats = tmp_path / "sweep", tmp_path / "beats"
+    scenario = _scenario_file(tmp_path, _beating(beats), t_final_s=1000.0)
+    # each point's plant stops at its 100th control period and waits: the points in progress are
+    # mid-run when the signal lands, the one never started stays unfinished
+    proc = _sdreapf("sweep", str(scenario), "--grid", 'agents.di.params.beat=["a", "b", "c"]', "--out", str(out), "--jobs", str(jobs))
+    try:
+        _wait_for(proc, lambda: all((beats / b).is_file() for b in "ab"[:jobs]), f"{jobs} run(s) in their loop")
+        proc.send_signal(signal.SIGINT)
+        stdout, err = proc.communicate(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == 130 and "Traceback" not in err, err
     with (out / "sweep.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     statuses = [r["status"] for r in rows]
-    # the runs in progress end interrupted with their samples (one still setting up on a loaded machine
-    # has none and stays unfinished); the point never started is unfinished
-    assert statuses[0] == "interrupted" and set(statuses[1:jobs]) <= {"interrupted", "unfinished"}, statuses
-    assert statuses[jobs:] == ["unfinished"] * (3 - jobs), statuses
-    for i, status in enumerate(statuses):
-        if status == "interrupted":
-            _assert_whole_folder(out / f"run-{i:04d}", "interrupted")
-    n = statuses.count("interrupted")
-    assert f"{n} interrupted" in stdout and f"{3 - n} unfinished" in stdout
+    assert statuses == ["interrupted"] * jobs + ["unfinished"] * (3 - jobs), statuses
+    for i in range(jobs):
+        _assert_whole_folder(out / f"run-{i:04d}", "interrupted")
+    assert not (beats / "c").exists()
+    assert f"{jobs} interrupted" in stdout and f"{3 - jobs} unfinished" in stdout
 
 
 @pytest.mark.timeout(120)

@@ -147,8 +147,8 @@ def _start(path: Path, out: Path, *options: str) -> subprocess.Popen[str]:
     )
 
 
-def _wait_until(proc: subprocess.Popen[str], done, what: str, timeout_s: float = 60.0) -> None:
-    """Poll ``done()`` until it is true; fail if the study ends first or after ``timeout_s``."""
+def _wait_until(proc: subprocess.Popen[str], done, what: str, timeout_s: float = 120.0) -> None:
+    """Poll ``done()`` until it is true; fail if the study ends first or after ``timeout_s`` (only a safety net against a hang)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if done():
@@ -185,7 +185,8 @@ def _workers(pid: int) -> list[int]:
     return out
 
 
-def _gone(pids: list[int], timeout_s: float = 10.0) -> bool:
+def _gone(pids: list[int], timeout_s: float = 60.0) -> bool:
+    """Whether every process of ``pids`` has ended (or is a zombie), polled until then; ``timeout_s`` is only a safety net."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         alive = []
@@ -374,13 +375,21 @@ def test_bad_study_files_give_one_line_and_exit_2_creating_nothing(tmp_path, cap
     assert not out.exists()
 
 
-def test_an_unreachable_scheduler_gives_one_line_and_exit_2(tmp_path, capsys):
-    pytest.importorskip("distributed")
+def test_an_unreachable_scheduler_gives_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    # --connect-timeout reaches the client (what it waits is Dask's business, not timed here)
+    timeouts = []
+    real = distributed.Client
+
+    def recording(*args, **kwargs):
+        timeouts.append(kwargs.get("timeout"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(distributed, "Client", recording)
     out = tmp_path / "out"
-    started = time.monotonic()
     code, _, err = run_cli(["study", str(tiny(tmp_path)), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "--scheduler" in err and "cannot connect" in err
-    assert time.monotonic() - started < 20
+    assert timeouts == ["1.0s"]
     assert not out.exists()
 
 

@@ -5,6 +5,10 @@ No pytest-playwright plugin (its warnings are errors here): a small fixture arou
 download), a fresh profile under ``tmp_path``. Skipped, with the reason, only when no browser
 binary or no Playwright is present. WebGL runs in software (SwiftShader).
 
+No test races the clock: a drawing is awaited as the page's render count going up
+(:func:`wait_drawn`), and playback runs on Playwright's fake clock (``page.clock``), which the
+test advances by exactly the page time it needs, so a slow machine only makes a test slower.
+
 The helpers (:func:`launch`, :func:`open_page`, :func:`seek`, :func:`canvas_image`) also take the
 screenshots of docs/viewer.md.
 """
@@ -45,26 +49,63 @@ class Opened:
         self.load_ms = float("nan")
 
 
-def open_page(context: Any, html: Path, timeout_ms: float = 30_000) -> Opened:
-    """Open ``html`` from disk, wait for the viewer's first drawing, record its load event time."""
+def open_page(context: Any, html: Path, timeout_ms: float = 30_000, *, fake_clock: bool = False) -> Opened:
+    """Open ``html`` from disk, wait for the viewer's first drawing, record its load event time.
+
+    ``fake_clock``: install Playwright's fake clock first (it then runs with the wall clock until
+    the test pauses it, :func:`pause_clock`). The clock belongs to the whole context: give such a
+    page a context of its own. Its ``performance`` is the fake one, so the load time stays nan.
+    """
     page = context.new_page()
+    if fake_clock:
+        page.clock.install()
     opened = Opened(page)
     page.on("console", lambda m: opened.errors.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
     page.on("pageerror", lambda e: opened.errors.append(f"page error: {e}"))
     page.on("request", lambda r: opened.requests.append(r.url))
     page.goto(html.resolve().as_uri(), wait_until="load", timeout=timeout_ms)
     page.wait_for_function("document.body.dataset.ready === '1'", timeout=timeout_ms)
-    opened.load_ms = float(page.evaluate("performance.getEntriesByType('navigation')[0].loadEventEnd"))
+    if not fake_clock:
+        opened.load_ms = float(page.evaluate("performance.getEntriesByType('navigation')[0].loadEventEnd"))
     return opened
 
 
-def seek(page: Any, fraction: float) -> int:
-    """Move the time slider as a user does (value + input event); return the frame shown."""
+def renders(page: Any) -> int:
+    """How many times the page has drawn the 3-D scene."""
+    return int(page.evaluate("sdreapfViewer.renders"))
+
+
+def wait_drawn(page: Any, before: int, *, paused_clock: bool = False, timeout_ms: float = 30_000) -> None:
+    """Wait until the page has drawn again since its render count was ``before``.
+
+    The page draws on its next animation frame; on a paused fake clock that frame comes only when
+    the test advances the clock, so ``paused_clock`` advances it by one frame's time first.
+    """
+    if paused_clock:
+        page.clock.run_for(50)
+    page.wait_for_function("n => sdreapfViewer.renders > n", arg=before, timeout=timeout_ms)
+
+
+def pause_clock(page: Any) -> None:
+    """Pause the fake clock of a page opened with ``fake_clock=True``: its time moves only by ``page.clock.run_for``."""
+    page.clock.pause_at(int(page.evaluate("Date.now()")) + 1000)
+
+
+def seek(page: Any, fraction: float, *, paused_clock: bool = False) -> int:
+    """Move the time slider as a user does (value + input event), wait for the drawing; return the frame shown."""
+    before = renders(page)
     page.eval_on_selector(
         "#slider", "(s, f) => { s.value = String(Math.round(f * Number(s.max))); s.dispatchEvent(new Event('input', { bubbles: true })); }", fraction
     )
-    page.wait_for_timeout(150)  # one animation frame draws it
+    wait_drawn(page, before, paused_clock=paused_clock)
     return int(page.evaluate("sdreapfViewer.frame"))
+
+
+def click_and_wait_drawn(page: Any, selector: str, *, paused_clock: bool = False) -> None:
+    """Click ``selector`` and wait for the drawing it asks for."""
+    before = renders(page)
+    page.click(selector)
+    wait_drawn(page, before, paused_clock=paused_clock)
 
 
 def canvas_image(page: Any) -> np.ndarray:
@@ -77,16 +118,21 @@ def canvas_image(page: Any) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def browser(tmp_path_factory):
+def playwright(tmp_path_factory):
     if browser_binary() is None:
         pytest.skip(f"no headless Chromium ({BROWSER}: apt-get install --no-install-recommends {BROWSER})")
     sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed (pip install playwright)")
     with sync_api.sync_playwright() as pw:
-        context = launch(pw, tmp_path_factory.mktemp("profile"))
-        try:
-            yield context
-        finally:
-            context.close()
+        yield pw
+
+
+@pytest.fixture(scope="module")
+def browser(playwright, tmp_path_factory):
+    context = launch(playwright, tmp_path_factory.mktemp("profile"))
+    try:
+        yield context
+    finally:
+        context.close()
 
 
 @pytest.fixture(scope="module")
@@ -139,23 +185,52 @@ def test_slider_changes_the_drawing_and_the_cursors(uav):
     assert page.inner_text("#time") != time_text
 
 
-def test_play_advances_and_camera_presets_redraw(uav):
+def shown_time_s(page: Any) -> float:
+    """The time of the frame shown (the ``t = ... s`` label under the slider)."""
+    return float(page.inner_text("#time").split("=")[1].split("s")[0])
+
+
+def test_play_advances_pauses_and_stops_at_the_end(playwright, viewer_pages, tmp_path):
+    # On the fake clock: page time moves only by run_for, however slow the machine (at 2x speed
+    # the 2-s run plays in 1 s of page time, which a loaded machine used to spend between clicks).
+    # The clock is the context's: a context of its own, so the other pages keep the real one.
+    context = launch(playwright, tmp_path / "profile")
+    try:
+        opened = open_page(context, viewer_pages["uav"], fake_clock=True)
+        page = opened.page
+        pause_clock(page)
+        assert seek(page, 0.0, paused_clock=True) == 0
+        n_frames = int(page.evaluate("sdreapfViewer.nFrames"))
+        page.select_option("#speed", "2")
+        page.click("#play")
+        assert "pause" in page.inner_text("#play")
+        page.clock.run_for(250)  # 250 ms of page time at 2x: 0.5 s of the run, less at most one animation frame
+        frame = int(page.evaluate("sdreapfViewer.frame"))
+        assert 0 < frame < n_frames - 1
+        assert 0.4 <= shown_time_s(page) <= 0.5
+        page.click("#play")  # pause
+        assert "play" in page.inner_text("#play")
+        page.clock.run_for(5_000)
+        assert page.evaluate("sdreapfViewer.frame") == frame  # paused
+        page.click("#play")  # resume: 1.5 s of the run left, 0.75 s of page time
+        page.clock.run_for(2_000)
+        assert page.evaluate("sdreapfViewer.frame") == n_frames - 1  # reached the last frame and stopped there
+        assert "play" in page.inner_text("#play")
+        page.click("#play")  # at the end, play starts over
+        assert page.evaluate("sdreapfViewer.frame") == 0
+        assert opened.errors == []
+    finally:
+        context.close()
+
+
+def test_camera_presets_and_spheres_redraw(uav):
     page = uav.page
     seek(page, 0.0)
-    page.select_option("#speed", "2")
-    page.click("#play")
-    page.wait_for_function("sdreapfViewer.frame > 5", timeout=10_000)
-    page.click("#play")  # pause
-    frame = page.evaluate("sdreapfViewer.frame")
-    page.wait_for_timeout(200)
-    assert page.evaluate("sdreapfViewer.frame") == frame  # paused
     free = canvas_image(page)
-    page.click("[data-camera=top]")
-    page.wait_for_timeout(150)
+    click_and_wait_drawn(page, "[data-camera=top]")
     top = canvas_image(page)
     assert np.abs(top - free).mean() > 0.01
-    page.click("#show-spheres")
-    page.wait_for_timeout(150)
+    click_and_wait_drawn(page, "#show-spheres")
     assert np.abs(canvas_image(page) - top).mean() > 0.01  # the protective spheres appear
     assert uav.errors == []
 

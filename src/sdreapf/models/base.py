@@ -31,6 +31,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..riccati.blocks import Blocks
 
 Array = NDArray[np.float64]
@@ -68,6 +69,13 @@ class Plant(Protocol):
         One name per state and input entry; their lengths are n and m.
     state_groups
         Named groups of states for plots (position, attitude, ...).
+
+    Notes
+    -----
+    A plant may also declare ``input_units``, one unit string per input (e.g. ``("N", "N m")``),
+    for the unit of the control effort in the summaries. It is optional and so not a member of
+    the protocol (an ``isinstance`` check would demand it); :func:`input_units_of` reads it, and
+    an input without a declared unit counts as ``u`` (effort in ``(u)^2 s``).
     """
 
     @property
@@ -114,6 +122,25 @@ class SDCModel(Plant, Protocol):
 def dimensions(model: Plant) -> tuple[int, int]:
     """Return (n, m), the state and input dimensions of a model."""
     return len(model.state_names), len(model.input_names)
+
+
+def input_units_of(model: Plant) -> tuple[str | None, ...]:
+    """The model's optional ``input_units``, one per input; None for each input when it declares none.
+
+    Raises
+    ------
+    InputError
+        ``input_units`` is not one non-empty string per input.
+    """
+    m = len(model.input_names)
+    declared = getattr(model, "input_units", None)
+    if declared is None:
+        return (None,) * m
+    # a bare string would otherwise be read one character per input
+    if isinstance(declared, str) or not isinstance(declared, tuple | list) or len(declared) != m or not all(isinstance(u, str) and u.strip() for u in declared):
+        shown = list(declared) if isinstance(declared, tuple | list) else declared
+        raise InputError("input_units", shown, f"must be {m} non-empty unit strings, one per input {list(model.input_names)}")
+    return tuple(u.strip() for u in declared)
 
 
 def christoffel_coriolis(dM: Array, qd: Array) -> Array:

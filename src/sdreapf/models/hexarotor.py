@@ -56,7 +56,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import final
+from typing import ClassVar, final
 
 import numpy as np
 
@@ -181,6 +181,7 @@ class _HexarotorLayout(ModelCapabilities):
     params: HexarotorParams = field(default_factory=HexarotorParams)
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
+    input_units: ClassVar[tuple[str, ...]] = ("N", "N", "N", "N m", "N m", "N m")  # body force and torque (base.input_units_of)
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
 
     def collision_point(self, x: Array) -> Array:

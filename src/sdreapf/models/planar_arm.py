@@ -60,7 +60,7 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, final
+from typing import Any, ClassVar, final
 
 import numpy as np
 
@@ -238,6 +238,7 @@ class PlanarArm(ModelCapabilities):
     goal: Array | None = None
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
+    input_units: ClassVar[tuple[str, ...]] = ("N m", "N m")  # joint torques (base.input_units_of)
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
     compiled: bool = True
     """Use the compiled kernels of :mod:`.planar_arm_kernels` when numba is available (same

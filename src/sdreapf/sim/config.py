@@ -12,7 +12,7 @@ from ..avoidance.responsibility import ResponsibilityRule
 from ..avoidance.scene import DistanceKind
 from ..control.base import Controller
 from ..errors import InputError
-from ..models.base import Array, OutputMap, Plant, dimensions
+from ..models.base import Array, OutputMap, Plant, dimensions, input_units_of
 from ..models.geometry import Geometry, Obstacle, SphereAtPoint
 from .integrators import Integrator
 
@@ -40,6 +40,7 @@ class Agent:
 
     def __post_init__(self) -> None:
         n, m = dimensions(self.plant)
+        input_units_of(self.plant)  # a malformed unit declaration is refused before the run, not after it
         # a controller's design model (SDRE, LQR, APF-force, wrappers: its ``model``) must fit the plant
         design = getattr(self.controller, "model", None)
         if isinstance(design, Plant) and dimensions(design) != (n, m):

@@ -22,20 +22,26 @@ Definitions (units in the names):
   initial value. Mixed units: prefer the arrival figures above.
 * ``control_effort``: ``integral ||u - u_ff||^2 dt``, the feedback part (hover thrust excluded),
   with ``control_effort_unit``; ``control_effort_by_input`` splits it per input
-  and ``control_effort_by_unit`` per unit, e.g. ``{"N^2 s": ..., "(N m)^2 s": ...}``
-  (:data:`INPUT_UNITS` gives the units of the built-in models' inputs; ``(u)^2 s`` stands for
-  the square of an input of unknown unit).
+  and ``control_effort_by_unit`` per unit, e.g. ``{"N^2 s": ..., "(N m)^2 s": ...}``. The units
+  are the model's own declaration (its optional ``input_units``, read by
+  :func:`sdreapf.models.base.input_units_of` and recorded with the trace); ``(u)^2 s`` stands
+  for the square of an input of undeclared unit. An effort beyond the float range is ``inf``.
+
+Norms and sums never overflow on the way to a representable answer (a norm is computed scaled by
+its largest entry); a figure that is itself beyond the float range is ``inf`` (``None`` in the
+summary's JSON for the final errors), without a floating-point warning.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
+from ..errors import InputError
 from .simulate import AgentTrace, SimulationResult
 
 ARRIVAL_TOLERANCE_M: Mapping[str, float] = MappingProxyType({"hexarotor": 0.05, "planar-arm": 0.02})
@@ -43,14 +49,6 @@ ARRIVAL_TOLERANCE_M: Mapping[str, float] = MappingProxyType({"hexarotor": 0.05, 
 
 DEFAULT_ARRIVAL_TOLERANCE_M = 0.05
 """Arrival tolerance (m) of a model not in :data:`ARRIVAL_TOLERANCE_M` (e.g. a ``module:callable``)."""
-
-INPUT_UNITS: Mapping[str, Mapping[str, str]] = MappingProxyType(
-    {
-        "hexarotor": MappingProxyType({"Fx": "N", "Fy": "N", "Fz": "N", "tau_x": "N m", "tau_y": "N m", "tau_z": "N m"}),
-        "planar-arm": MappingProxyType({"tau1": "N m", "tau2": "N m"}),
-    }
-)
-"""Units of the built-in models' inputs, for the unit of the control effort."""
 
 
 def arrival_tolerance_m(model: str, override: float | None = None) -> float:
@@ -107,6 +105,16 @@ def trace_channels(trace: AgentTrace) -> tuple[tuple[str, ...], np.ndarray]:
 def trace_model(trace: AgentTrace, default: str = "unknown") -> str:
     """The model name of one agent (``default`` when the trace has none)."""
     return trace.model or default
+
+
+def trace_input_units(trace: AgentTrace) -> tuple[str | None, ...]:
+    """The unit of each input of one agent as its model declared it (None: undeclared).
+
+    The recorder stores the plant's :func:`~sdreapf.models.base.input_units_of` with the trace; a
+    trace without them (recorded before units were recorded, or built by hand) has none declared.
+    """
+    recorded = trace.input_units
+    return tuple(recorded) if len(recorded) == len(trace.input_names) else (None,) * len(trace.input_names)
 
 
 def trace_shapes(trace: AgentTrace) -> tuple[dict[str, object], ...]:
@@ -229,31 +237,87 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def agent_summary(trace: AgentTrace, t: np.ndarray, dt: float, *, arrival_tolerance: float | None = None, model: str | None = None) -> AgentSummary:
+def _pow2_scale(a: np.ndarray, axis: int) -> np.ndarray:
+    """A power of two per row (axis=1) or column (axis=0) with the largest finite ``|a|`` / it in [1, 2).
+
+    Dividing by a power of two is exact, so squares and sums of the scaled values round exactly as
+    the unscaled ones would (their exponents shifted): the scaled results carry the same bits.
+    """
+    peak = np.max(np.where(np.isfinite(a), a, 0.0), axis=axis, initial=0.0)
+    _, exponent = np.frexp(peak)
+    return np.ldexp(1.0, exponent - 1)  # at most 2^1023: finite
+
+
+def row_norms(v: np.ndarray) -> np.ndarray:
+    """The 2-norm of each row of ``v``, (N,): ``np.linalg.norm(v, axis=1)`` without the overflow of the squares.
+
+    Computed on the rows scaled by a power of two, so the result has the same bits wherever the
+    squares stay in range; a norm beyond the float range (or of a row with an inf) is inf, a row
+    with a NaN is NaN, without a floating-point warning.
+    """
+    a = np.abs(v)
+    scale = _pow2_scale(a, axis=1)
+    with np.errstate(over="ignore"):  # only a norm beyond the float range itself overflows (to inf)
+        return scale * np.sqrt(np.sum((a / scale[:, None]) ** 2, axis=1))
+
+
+def square_integrals(u: np.ndarray, dt: float) -> np.ndarray:
+    """``sum_k u[k, j]^2 dt`` of each column j, (m,): ``np.sum(u ** 2, axis=0) * dt`` without the overflow of the squares.
+
+    Scaled by a power of two per column as :func:`row_norms`; an integral beyond the float range
+    is inf, without a floating-point warning.
+    """
+    a = np.abs(u)
+    scale = _pow2_scale(a, axis=0)
+    with np.errstate(over="ignore"):  # only an integral beyond the float range itself overflows (to inf)
+        return np.sum((a / scale[None, :]) ** 2, axis=0) * dt * scale * scale
+
+
+def agent_summary(
+    trace: AgentTrace,
+    t: np.ndarray,
+    dt: float,
+    *,
+    arrival_tolerance: float | None = None,
+    model: str | None = None,
+    input_units: Sequence[str | None] | None = None,
+) -> AgentSummary:
     """Compute one agent's figures of merit from its trace.
 
     ``arrival_tolerance`` (m) overrides the model's default (:func:`arrival_tolerance_m`);
-    ``model`` is the model name when the trace has none.
+    ``model`` is the model name when the trace has none; ``input_units`` (one per input, None
+    for an undeclared unit) replaces the units recorded with the trace (:func:`trace_input_units`).
     """
     model = trace_model(trace, model or "unknown")
     tol = arrival_tolerance_m(model, arrival_tolerance)
+    units = tuple(input_units) if input_units is not None else trace_input_units(trace)
+    if len(units) != len(trace.input_names):
+        raise InputError("input_units", list(units), f"must be one unit (or None) per input {list(trace.input_names)}")
     n = trace.states.shape[0]
-    err = np.linalg.norm(trace.states - trace.goal, axis=1)
-    pos_err = np.linalg.norm(trace.points - trace.goal_point, axis=1)
+    # a difference beyond the float range is honestly inf (its norm is then inf, reported as None),
+    # and inf - inf (an inf input and feed-forward) honestly NaN
+    with np.errstate(over="ignore", invalid="ignore"):
+        state_diff = trace.states - trace.goal
+        point_diff = trace.points - trace.goal_point
+        feedback = trace.inputs - trace.feedforward
+    err = row_norms(state_diff)
+    pos_err = row_norms(point_diff)
     arrival = arrival_time(t, pos_err, tol)
     attitude = next((g for g in trace.state_groups if g.name == "attitude"), None)
     att_err: float | None = None
     if attitude is not None and n:
         idx = list(attitude.indices)
-        att_err = float(np.linalg.norm(_wrap(trace.states[-1, idx] - trace.goal[idx])))
-    feedback = trace.inputs - trace.feedforward
+        last = state_diff[-1, idx]
+        # an angle difference that is not finite has no wrapped value: NaN (reported as None)
+        att_err = float(np.linalg.norm(_wrap(last))) if np.all(np.isfinite(last)) else math.nan
     # u_k is held over [t_k, t_k + dt): a rectangle rule is exact for the applied input.
-    by_input = np.sum(feedback[:-1] ** 2, axis=0) * dt if n > 1 else np.zeros(len(trace.input_names))
-    units = INPUT_UNITS.get(model, {})
+    by_input = square_integrals(feedback[:-1], dt) if n > 1 else np.zeros(len(trace.input_names))
     by_unit: dict[str, float] = {}
-    for name, value in zip(trace.input_names, by_input, strict=True):
-        key = effort_unit([units.get(name)])
-        by_unit[key] = by_unit.get(key, 0.0) + float(value)
+    for unit, value in zip(units, by_input, strict=True):
+        key = effort_unit([unit])
+        by_unit[key] = by_unit.get(key, 0.0) + float(value)  # Python floats: a sum beyond the range is inf, no warning
+    with np.errstate(over="ignore"):  # a total beyond the float range is inf
+        total_effort = float(np.sum(by_input))
     names, values = trace_channels(trace)
     max_q: float | None = None
     if "apf.q" in names and n:
@@ -269,8 +333,8 @@ def agent_summary(trace: AgentTrace, t: np.ndarray, dt: float, *, arrival_tolera
         final_attitude_error_rad=_finite_or_none(att_err) if att_err is not None else None,
         final_error=_finite_or_none(float(err[-1])) if n else None,
         settling_time_s=settling_time(t, err),
-        control_effort=float(np.sum(by_input)),
-        control_effort_unit=effort_unit([units.get(name) for name in trace.input_names]),
+        control_effort=total_effort,
+        control_effort_unit=effort_unit(list(units)),
         control_effort_by_unit=by_unit,
         control_effort_by_input={name: float(v) for name, v in zip(trace.input_names, by_input, strict=True)},
         max_q=max_q,

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from ..control.base import ControllerReport
 from ..errors import InputError
-from ..models.base import Array, StateGroup
+from ..models.base import Array, StateGroup, input_units_of
 from .config import Agent, SimulationConfig
 
 PAIR_SERIES_MAX_AGENTS = 32
@@ -146,6 +146,7 @@ class AgentTrace:
     shapes: tuple[dict[str, object], ...] = ()
     output_names: tuple[str, ...] = ()
     outputs: Array | None = None  # (N, k)
+    input_units: tuple[str | None, ...] = ()  # the plant's declared unit per input (models.base.input_units_of); None: undeclared
 
     def channel(self, name: str) -> Array:
         """One diagnostic channel, (N,); KeyError naming the known ones."""
@@ -323,6 +324,7 @@ class Recorder:
                 shapes=a.geometry.describe(),
                 output_names=tuple(a.outputs.output_names) if a.outputs is not None else (),
                 outputs=None if (out := self.outputs[i]) is None else out[:n],
+                input_units=input_units_of(a.plant),
             )
             for i, a in enumerate(agents)
         )
