@@ -380,3 +380,39 @@ def test_an_uncreatable_out_folder_is_refused_before_any_kernel_is_compiled(tmp_
     with pytest.raises(AssertionError, match="warm-up reached"):  # a creatable folder passes the check
         main(["run", "paper-uav", "--no-plot", "--out", str(target)])
     assert not (tmp_path / "new").exists() and not list(tmp_path.glob(".sdreapf-probe-*"))
+
+
+def test_dt_longer_than_t_final_is_reported_once_as_written():
+    with pytest.raises(ConfigError) as err:
+        load_scenario("paper-uav", ["simulation.dt_s=5"])
+    assert [str(i) for i in err.value.issues] == ["simulation.t_final_s: 4.0 is shorter than dt_s = 5"]
+
+
+@pytest.mark.parametrize(
+    "scenario, overrides, issue",
+    [
+        ("paper-arms-1", ["agents.left.goal_point=[1]"], "agents.0.goal_point: [1] has 1 number(s); a planar-arm point has 2 (m)"),
+        ("paper-arms-1", ["agents.right.initial_point=[1, 2, 3]"], "agents.1.initial_point: [1, 2, 3] has 3 number(s); a planar-arm point has 2 (m)"),
+    ],
+)
+def test_a_point_of_the_wrong_length_is_refused_with_the_value_as_written(scenario, overrides, issue):
+    with pytest.raises(ConfigError) as err:
+        load_scenario(scenario, overrides)
+    assert [str(i) for i in err.value.issues] == [issue]
+
+
+def test_a_short_hexarotor_point_is_refused_not_padded(tmp_path, capsys):
+    text = (resources.files("sdreapf.scenarios") / "paper-uav.toml").read_text(encoding="utf-8")
+    lines = [("goal_point = [1]" if line.startswith("goal = [-1.0") else line) for line in text.splitlines()]
+    path = tmp_path / "short.toml"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ConfigError) as err:
+        load_scenario(str(path))  # numpy would broadcast [1] to the goal (1, 1, 1)
+    assert [str(i) for i in err.value.issues] == ["agents.0.goal_point: [1] has 1 number(s); a hexarotor point has 3 (m)"]
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(path), "--out", str(tmp_path / "o")])
+    _, stderr = capsys.readouterr()
+    assert info.value.code == 2 and stderr.strip().splitlines() == [
+        f"error: {path}: 1 error: agents.0.goal_point: [1] has 1 number(s); a hexarotor point has 3 (m)"
+    ]
+    assert not (tmp_path / "o").exists()

@@ -109,7 +109,23 @@ def test_compile_notice_is_printed_without_a_terminal(tmp_path, capsys, monkeypa
 
     if not accel.AVAILABLE:
         pytest.skip("no compiled kernels")
-    monkeypatch.setattr(runner, "COMPILE_NOTICE_AFTER_S", 0.0)  # any warm-up counts as a compile here
+
+    class FiresAtOnce:
+        """threading.Timer whose time is already up when it starts: any warm-up counts as a compile here.
+
+        (A real timer of 0 s raced the warm-up: 20 cached control periods can end before its thread runs.)
+        """
+
+        def __init__(self, interval, function):
+            self.function, self.daemon = function, True
+
+        def start(self):
+            self.function()
+
+        def cancel(self):
+            pass
+
+    monkeypatch.setattr(runner.threading, "Timer", FiresAtOnce)
     code, _, err = run_cli(["run", "paper-uav", "--out", str(tmp_path), "--no-plot", *SHORT], capsys)
     assert code == 0 and runner.COMPILE_NOTICE in err
 
@@ -206,3 +222,109 @@ def test_run_whose_figures_cannot_be_drawn_says_so_in_one_line_and_keeps_the_res
     assert code == 1
     assert err.strip().count("\n") == 0 and "No space left on device" in err and "results are written" in err and "Traceback" not in err
     assert "closest approach" in out and (tmp_path / "summary.json").is_file() and (tmp_path / "timeseries.csv").is_file()
+
+
+def test_a_full_disk_while_writing_the_timeseries_is_one_line_and_keeps_the_rest(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from sdreapf.experiments import results
+
+    real = results.atomic_write_text
+
+    def full_disk(path, text):
+        if path.name == "timeseries.csv":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, text)
+
+    monkeypatch.setattr(results, "atomic_write_text", full_disk)
+    code, out, err = run_cli(["run", "paper-uav", "--out", str(tmp_path), *SHORT], capsys)
+    assert code == 1 and "Traceback" not in err
+    assert err.strip().splitlines() == [
+        f"error: cannot write the results in {tmp_path}: timeseries.csv: No space left on device (the other files are written; summary.json records it)"
+    ]
+    assert "closest approach" in out and "NOT WRITTEN: timeseries.csv (No space left on device)" in out  # the run's summary is still shown
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["unwritten"] == {"timeseries.csv": "No space left on device"} and summary["status"] == "completed"
+    assert (tmp_path / "scenario.toml").is_file() and not (tmp_path / "timeseries.csv").exists() and not list(tmp_path.glob("fig_*"))
+    code, _, err = run_cli(["plot", str(tmp_path)], capsys)
+    assert code == 2 and "missing timeseries.csv" in err
+
+
+def test_bench_refuses_an_unwritable_report_before_benchmarking(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from sdreapf.experiments import bench, results
+
+    def no_benchmark(**kwargs):
+        raise AssertionError("benchmark reached")
+
+    monkeypatch.setattr(bench, "run_benchmark", no_benchmark)
+    (tmp_path / "a-file").write_text("x")
+    cases = [
+        (tmp_path / "a-file" / "bench.json", f"{tmp_path / 'a-file'} exists and is not a folder"),
+        (tmp_path, "is a folder; give the report's file name (e.g. bench.json in it)"),
+    ]
+    for out, said in cases:
+        code, stdout, err = run_cli(["bench", "--quick", "--parts", "solve", "--out", str(out)], capsys)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and lines[0].startswith("error: --out = '") and lines[0].endswith(f": {said}") and stdout == ""
+
+    def read_only(**kwargs):  # what root meets on a read-only mount or /proc, where os.access says yes
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(results.tempfile, "mkdtemp", read_only)
+    code, _, err = run_cli(["bench", "--quick", "--parts", "solve", "--out", str(tmp_path / "bench.json")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and err.strip().endswith(f": cannot write in {tmp_path}: Read-only file system")
+    assert sorted(tmp_path.iterdir()) == [tmp_path / "a-file"]
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("short") / "run"
+    with pytest.raises(SystemExit) as info:
+        from sdreapf.cli import main
+
+        main(["run", "paper-uav", "--out", str(folder), "--no-plot", "--no-view", *SHORT])
+    assert info.value.code == 0
+    return folder
+
+
+@pytest.mark.parametrize("command", ["plot", "view", "animate"])
+def test_a_foreign_or_cut_short_folder_is_named_in_one_line(command, short_run, tmp_path, capsys):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "summary.json").write_text('{"name": "another tool", "runs": 3}\n')
+    (foreign / "timeseries.csv").write_text("time,x\n0,1\n1,2\n")
+    cut = tmp_path / "cut"
+    shutil.copytree(short_run, cut)
+    text = (cut / "timeseries.csv").read_text()
+    (cut / "timeseries.csv").write_text(text[: len(text) // 2])
+    rows = text[: len(text) // 2].count("\n") - 1  # whole rows after the header
+    for folder, said in (
+        (foreign, f"{foreign} is not a results folder of sdreapf (summary.json has no 'scenario')"),
+        (cut, f"{cut}: timeseries.csv ends at row {rows} of 21 (truncated?)"),
+    ):
+        code, out, err = run_cli([command, str(folder)], capsys)
+        assert code == 2 and err.strip().splitlines() == [f"error: {said}"] and out == ""
+    assert sorted(p.name for p in cut.iterdir() if not p.name.startswith(".")) == ["geometry.json", "scenario.toml", "summary.json", "timeseries.csv"]
+
+
+def test_run_of_a_folder_says_what_to_do_with_it(short_run, tmp_path, capsys):
+    code, _, err = run_cli(["run", str(short_run), "--out", str(tmp_path / "o")], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "no such file" not in err
+    assert f"is a results folder, not a scenario: see it with `sdreapf plot {short_run}` or `sdreapf view {short_run}`" in lines[0]
+    assert f"rerun its scenario: `sdreapf run {short_run / 'scenario.toml'}`" in lines[0]
+    code, _, err = run_cli(["sweep", str(tmp_path), "--grid", "avoidance.power=[1, 2]", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "is a folder, not a scenario: give a built-in name" in err and not (tmp_path / "o").exists()
+
+
+def test_inputs_saturated_under_limits_are_on_the_console(tmp_path, capsys):
+    limits = ["--set", "controller.limits.upper=[20, 20, 20, 1, 1, 1]", "--set", "controller.limits.lower=[-20, -20, -20, -1, -1, -1]"]
+    code, out, _ = run_cli(["run", "paper-uav", "--out", str(tmp_path / "limited"), "--no-plot", "--no-view", *SHORT, *limits], capsys)
+    counts = {a: v["controller"]["counts"]["saturated_samples"] for a, v in json.loads((tmp_path / "limited" / "summary.json").read_text())["agents"].items()}
+    assert code == 0 and counts["uav2"] > 0
+    for agent, count in counts.items():
+        assert f"  {agent}: inputs saturated in {count} of 21 samples (controller.limits)" in out.splitlines()
+    code, out, _ = run_cli(["run", "paper-uav", "--out", str(tmp_path / "free"), "--no-plot", "--no-view", *SHORT], capsys)
+    assert code == 0 and "inputs saturated" not in out

@@ -347,3 +347,116 @@ def test_arm_geometry_has_capsules(tmp_path):
     geometry = load_results(tmp_path).geometry
     kinds = [shape["kind"] for shape in geometry["agents"]["left"]["shapes"]]
     assert geometry["agents"]["left"]["model"] == "planar-arm" and "capsule" in kinds
+
+
+def _saved(tmp_path: Path) -> Path:
+    spec, result = _simulate(scenario_file(tmp_path, THREE, t_final_s=0.2))
+    save_run(result, tmp_path / "out", spec)
+    return tmp_path / "out"
+
+
+def test_a_cut_short_or_damaged_timeseries_says_where(tmp_path):
+    from sdreapf.experiments.results import ResultsFolderError
+
+    folder = _saved(tmp_path)
+    csv = folder / "timeseries.csv"
+    whole = csv.read_text()
+    lines = whole.splitlines(keepends=True)
+    cases = [
+        (len(lines[0]) + len(lines[1]) + len(lines[2]) + 5, "timeseries.csv ends at row 2 of 21 (truncated?)"),  # inside row 3
+        ("".join(lines[:11]), "timeseries.csv ends at row 10 of 21 (truncated?)"),  # at the end of a row
+        ("".join(lines[:4]) + "1,2\n" + "".join(lines[5:]), "timeseries.csv row 4 has 2 values"),
+        ("".join(lines[:4]) + lines[4].replace(",", ",abc", 1) + "".join(lines[5:]), "timeseries.csv is damaged"),
+    ]
+    for cut, message in cases:
+        csv.write_text(whole[:cut] if isinstance(cut, int) else cut)
+        with pytest.raises(ResultsFolderError) as info:
+            load_results(folder)
+        assert str(info.value).startswith(f"{folder}: {message}"), str(info.value)
+        assert info.value.field == "folder"
+    csv.write_text(whole)
+    assert load_results(folder).t.size == 21
+
+
+def test_a_folder_of_another_tool_is_named_as_such(tmp_path):
+    from sdreapf.experiments.results import ResultsFolderError, require_results_folder
+
+    folder = _saved(tmp_path)
+    summary = json.loads((folder / "summary.json").read_text())
+    cases = [
+        ('{"runs": 3}', "timeseries.csv", "(summary.json has no 'scenario')"),
+        ("[1, 2]", "timeseries.csv", "(summary.json is not a JSON object)"),
+        ("not json", "timeseries.csv", "(summary.json is not JSON: "),
+        (json.dumps(summary), "time,x\n0,1\n", "(timeseries.csv has no column 't')"),
+    ]
+    for text, series, why in cases:
+        other = tmp_path / "other"
+        other.mkdir(exist_ok=True)
+        for name, content in (("summary.json", text), ("timeseries.csv", series)):
+            (other / name).unlink(missing_ok=True)
+            if content:
+                (other / name).write_text(content)
+        if series == "timeseries.csv":
+            (other / "timeseries.csv").write_text((folder / "timeseries.csv").read_text())
+        with pytest.raises(ResultsFolderError) as info:
+            load_results(other)
+        assert str(info.value).startswith(f"{other} is not a results folder of sdreapf {why}"), str(info.value)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(FileNotFoundError):  # as before: a missing file is an OSError of load_results
+        load_results(empty)
+    with pytest.raises(ResultsFolderError, match=r"empty is not a results folder of sdreapf \(missing summary.json, timeseries.csv\)"):
+        require_results_folder(empty)
+
+
+def test_a_file_that_cannot_be_written_is_recorded_and_the_others_are_kept(tmp_path, monkeypatch):
+    import errno
+    import pickle
+
+    from sdreapf.experiments import results
+    from sdreapf.experiments.results import ResultsNotWritten
+
+    spec, result = _simulate(scenario_file(tmp_path, THREE, t_final_s=0.2))
+    folder = tmp_path / "out"
+    save_run(result, folder, spec)
+    stale = (folder / "timeseries.csv").read_text()
+    real = results.atomic_write_text
+
+    def full_disk(path: Path, text: str) -> None:
+        if path.name == "timeseries.csv":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, text)
+
+    monkeypatch.setattr(results, "atomic_write_text", full_disk)
+    with pytest.raises(ResultsNotWritten) as info:
+        results.write_results(folder, result, spec.model_dump(mode="json", exclude_none=True), "points")  # over the earlier run
+    err = info.value
+    assert err.unwritten == {"timeseries.csv": "No space left on device"} and "summary.json records it" in str(err)
+    assert not (folder / "timeseries.csv").exists() and stale  # the earlier run's copy is not left next to the new summary
+    on_disk = RunSummary.from_json((folder / "summary.json").read_text())
+    assert on_disk.unwritten == {"timeseries.csv": "No space left on device"} and on_disk == err.summary
+    assert (folder / "scenario.toml").is_file() and (folder / "geometry.json").is_file()
+    again = pickle.loads(pickle.dumps(err))  # a sweep's worker sends it to the parent
+    assert str(again) == str(err) and again.summary == err.summary
+    monkeypatch.undo()
+    assert json.loads(save_run(result, tmp_path / "fine", spec).to_json())["unwritten"] == {}
+
+
+def test_check_writable_probes_the_folder_itself(tmp_path, monkeypatch):
+    import errno
+
+    from sdreapf.errors import InputError
+    from sdreapf.experiments import results
+
+    results.check_writable(tmp_path)
+    results.check_writable(tmp_path / "new" / "deeper")
+    assert list(tmp_path.iterdir()) == []  # nothing created
+
+    def read_only(**kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(results.tempfile, "mkdtemp", read_only)  # what root meets where os.access says yes
+    with pytest.raises(InputError, match=f"cannot write in {tmp_path}: Read-only file system"):
+        results.check_writable(tmp_path, "--out")
+    with pytest.raises(InputError, match="cannot create the folder: Read-only"):
+        results.check_writable(tmp_path / "new", "--out")

@@ -101,3 +101,49 @@ def test_failed_runs_are_marked_counted_and_exit_1(tmp_path, capsys):
 def test_sweep_help_documents_the_exit_codes(capsys):
     code, out, _ = run_cli(["sweep", "--help"], capsys)
     assert code == 0 and "1 some run failed" in " ".join(out.split())
+
+
+@pytest.mark.parametrize(
+    "grids, fixed, said",
+    [
+        (["avoidance.power=[3, 5]", "avoidance.power=[7]"], [], "avoidance.power is swept by two --grid options"),
+        (["avoidance.power=[3, 3]"], [], "avoidance.power=[3, 3] repeats 3 (the same run twice)"),
+        (["avoidance.power=[3, 3.0]"], [], "avoidance.power=3 and avoidance.power=3.0 give the same scenario"),
+        (["agents.uav1.r=[[0.01, 0.01, 0.01, 1, 1, 1], [0.1, 0.1, 0.1, 1, 1, 1]]", "agents.0.r=[[1, 1, 1, 1, 1, 1]]"], [], "give the same scenario"),
+        (["avoidance.power=[3, 5]"], ["avoidance.power=2"], "avoidance.power is both swept and set by --set avoidance.power=2"),
+    ],
+    ids=["key in two grids", "repeated value", "equal values", "one key spelled two ways", "swept and set"],
+)
+def test_a_grid_that_would_lose_or_repeat_runs_is_refused(grids, fixed, said, tmp_path, capsys):
+    with pytest.raises(ConfigError, match="--grid") as info:
+        run_sweep("paper-uav", [parse_grid(g) for g in grids], tmp_path / "lib", fixed=[*SHORT, *fixed])
+    assert said in str(info.value)
+    args = ["sweep", "paper-uav", "--out", str(tmp_path / "cli"), "--set", SHORT[0]]
+    args += [a for g in grids for a in ("--grid", g)] + [a for f in fixed for a in ("--set", f)]
+    code, out, err = run_cli(args, capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and said in err and "Traceback" not in err and out == ""
+    assert not any(tmp_path.iterdir())  # nothing created, nothing run
+
+
+def test_a_run_whose_files_could_not_be_written_stops_the_sweep_and_is_run_again(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from sdreapf.experiments import results
+
+    real = results.atomic_write_text
+
+    def full_disk(path, text):
+        if path.name == "timeseries.csv" and path.parent.name == "run-0001":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, text)
+
+    monkeypatch.setattr(results, "atomic_write_text", full_disk)
+    args = ["sweep", "paper-uav", "--grid", "avoidance.power=[3, 7]", "--out", str(tmp_path), "--set", SHORT[0]]
+    code, _, err = run_cli(args, capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "run-0001: timeseries.csv: No space left on device" in err and "Traceback" not in err
+    assert json.loads((tmp_path / "run-0001" / "summary.json").read_text())["unwritten"] == {"timeseries.csv": "No space left on device"}
+    monkeypatch.undo()
+    said = []
+    again = run_sweep("paper-uav", [parse_grid("avoidance.power=[3, 7]")], tmp_path, fixed=SHORT, log=said.append)
+    assert again.kept == 1 and "kept 1 finished run(s) of 2" in said[0]  # run-0001 is run again, not kept without its timeseries
+    assert (tmp_path / "run-0001" / "timeseries.csv").is_file() and again.exit_code == 0

@@ -9,7 +9,6 @@ sweep: any of its runs), 130 interrupted (SIGINT or SIGTERM).
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -30,10 +29,11 @@ from .commands.common import (
     out_console,
 )
 from .commands.common import fail as _fail
-from .commands.common import require_results_folder as _require_results_folder
-from .errors import SdreapfError
+from .commands.common import load_run as _load_run
+from .errors import InputError, SdreapfError
 
 if TYPE_CHECKING:
+    from .experiments.results import LoadedRun
     from .experiments.summary import RunSummary
 
 # Heavy parts (SciPy, numba, matplotlib, the pydantic schema, rich's progress bars) are imported
@@ -114,7 +114,7 @@ def run(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from .config.scenario import load_scenario
-    from .experiments.results import check_folder
+    from .experiments.results import ResultsNotWritten, check_folder, load_results
     from .experiments.runner import COMPILE_NOTICE, run_scenario
 
     try:
@@ -148,6 +148,9 @@ def run(
                     err_console.print(COMPILE_NOTICE, markup=False)
 
             outcome = run_scenario(spec, out, progress=advance, on_warm_up=compiling, overwrite=overwrite, arrival_tolerance_m=arrival_tolerance)
+    except ResultsNotWritten as err:  # e.g. a full disk: the files that could be written are, summary.json says which are not
+        _print_summary(err.summary, out)
+        raise _fail(str(err), EXIT_FAILED_RUN) from None
     except SdreapfError as err:
         raise _fail(str(err)) from None
     finally:
@@ -155,10 +158,9 @@ def run(
     _print_summary(outcome.summary, out)
     if (plot or view) and outcome.result.n_samples > 1:
         try:
-            written = _draw_folder(out, figures=plot, page=view)
+            written = _draw_folder(out, load_results(out), figures=plot, page=view)
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as err:  # e.g. a full disk: the results are kept
-            err_console.print(f"error: drawing the figures or the page of {out} failed: {err} (the results are written)", markup=False, soft_wrap=True)
-            raise typer.Exit(EXIT_FAILED_RUN) from None
+            raise _fail(f"drawing the figures or the page of {out} failed: {err} (the results are written)", EXIT_FAILED_RUN) from None
         for path in written:
             if path.suffix == ".html":
                 out_console.print(f"  3-D page: {path} (open it in a browser; `sdreapf view --help`)", markup=False)
@@ -170,8 +172,6 @@ def run(
 
 def _check_tolerance(value: float | None) -> None:
     import math
-
-    from .errors import InputError
 
     if value is not None and not (math.isfinite(value) and value > 0):
         raise InputError("--arrival-tolerance", value, "must be a finite number of metres > 0")
@@ -185,11 +185,8 @@ def _print_summary(summary: RunSummary, out: Path) -> None:
     out_console.print(f"  results in {out}", markup=False)
 
 
-def _draw_folder(folder: Path, *, figures: bool, page: bool) -> list[Path]:
-    """Figures and/or the viewer page of a results folder, reading it once; the paths written."""
-    from .experiments.results import load_results
-
-    run = load_results(folder)
+def _draw_folder(folder: Path, run: LoadedRun, *, figures: bool, page: bool) -> list[Path]:
+    """Figures and/or the viewer page of the results folder ``folder`` (read once, ``run``); the paths written."""
     written: list[Path] = []
     if figures:
         from .viz.figures import save_figures
@@ -205,12 +202,12 @@ def _draw_folder(folder: Path, *, figures: bool, page: bool) -> list[Path]:
 @app.command()
 def plot(folder: Annotated[Path, typer.Argument(help="A results folder written by `sdreapf run`.")]) -> None:
     """Draw the figures of a results folder (PNG and PDF next to the data)."""
-    _require_results_folder(folder)
+    run = _load_run(folder)
+    samples = run.run_summary.samples
+    if samples < 2:  # a run that failed at once: there is no curve to draw
+        raise _fail(f"cannot plot {folder}: the run recorded {samples} sample(s)")
     try:
-        samples = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["samples"]
-        if samples < 2:  # a run that failed at once: there is no curve to draw
-            raise _fail(f"cannot plot {folder}: the run recorded {samples} sample(s)")
-        written = _draw_folder(folder, figures=True, page=False)
+        written = _draw_folder(folder, run, figures=True, page=False)
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise _fail(f"cannot plot {folder}: {err}") from None
     for path in written:
@@ -237,6 +234,7 @@ def sweep(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from .experiments.results import ResultsNotWritten
     from .experiments.sweep import parse_grid, run_sweep
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -259,6 +257,8 @@ def sweep(
                 overwrite=overwrite,
                 arrival_tolerance_m=arrival_tolerance,
             )
+    except ResultsNotWritten as err:  # a run's files (e.g. a full disk): run the sweep again to resume once there is room
+        raise _fail(str(err), EXIT_FAILED_RUN) from None
     except SdreapfError as err:
         raise _fail(str(err)) from None
     finally:
@@ -347,13 +347,19 @@ def bench(
     import json
 
     from .experiments.bench import PARTS, format_tables, run_benchmark
+    from .experiments.results import check_writable
 
     chosen = tuple(p.strip() for p in parts.split(",") if p.strip()) if parts else None
     unknown = sorted(set(chosen or ()) - set(PARTS))
     if unknown:
         raise _fail(f"--parts: unknown {', '.join(unknown)}; known: {', '.join(PARTS)}")
-    try:
+    try:  # before any benchmarking: a report that cannot be written is found in a second, not after the run
+        if out.is_dir():
+            raise InputError("--out", str(out), "is a folder; give the report's file name (e.g. bench.json in it)")
+        check_writable(out.parent, "--out", str(out))
         out.parent.mkdir(parents=True, exist_ok=True)
+    except SdreapfError as err:
+        raise _fail(str(err)) from None
     except OSError as err:
         raise _fail(f"cannot create {out.parent}: {err.strerror}") from None
     if quick:

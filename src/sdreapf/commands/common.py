@@ -10,6 +10,8 @@ import typer
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from ..experiments.results import LoadedRun
+
 
 class LazyConsole:
     """A rich ``Console`` made on first use, so that ``sdreapf list`` and ``--help`` never import rich.
@@ -48,16 +50,21 @@ OVERWRITE_HELP = "Write into OUT even if it holds files of something else (only 
 TOLERANCE_HELP = "Arrival tolerance of the collision point in m (default per model: hexarotor 0.05, planar-arm 0.02, others 0.05)."
 
 
-def fail(message: str) -> typer.Exit:
-    """Print ``error: message`` on stderr; return the exit (code 2) for the caller to raise."""
+def fail(message: str, code: int = EXIT_USAGE) -> typer.Exit:
+    """Print ``error: message`` on stderr; return the exit (code 2, or ``code``) for the caller to raise."""
     err_console.print(f"error: {message}", markup=False, soft_wrap=True)
-    return typer.Exit(EXIT_USAGE)
+    return typer.Exit(code)
 
 
-def require_results_folder(folder: Path) -> None:
-    """Exit with code 2 unless ``folder`` is a results folder of ``sdreapf run``."""
-    from ..experiments.results import is_results_folder
+def load_run(folder: Path) -> LoadedRun:
+    """Read the results folder ``folder``, or exit with code 2 and one line (not a results folder, a damaged or unreadable file)."""
+    from ..errors import SdreapfError
+    from ..experiments.results import load_results, require_results_folder
 
-    missing = is_results_folder(folder)
-    if missing:
-        raise fail(f"{folder} is not a results folder (missing {', '.join(missing)})")
+    try:
+        require_results_folder(folder)
+        return load_results(folder)
+    except SdreapfError as err:
+        raise fail(str(err)) from None
+    except OSError as err:
+        raise fail(f"cannot read {err.filename or folder}: {err.strerror or err}") from None

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from ..errors import SdreapfError
-from .common import fail, out_console, require_results_folder
+from .common import fail, load_run, out_console
 
 
 def register(app: typer.Typer) -> None:
@@ -35,7 +35,7 @@ def view(
         raise fail(f"{folder} is not a folder")
     try:
         if not is_results_folder(folder):
-            path = write_page(folder, out, max_frames=max_frames)
+            path = write_page(folder, out, max_frames=max_frames, run=load_run(folder))
         else:
             path = write_index(folder, out, pages=pages, max_frames=max_frames)
     except SdreapfError as err:
@@ -57,14 +57,12 @@ def animate(
     ] = None,
 ) -> None:
     """Animate a run (GIF via Pillow; MP4 via the optional imageio-ffmpeg): arms in their workspace, other robots in 3-D with a top view."""
-    from ..experiments.results import load_results
     from ..viz.video import default_name, write_video
 
-    require_results_folder(folder)
     if duration is not None and not duration > 0:
         raise fail(f"--duration = {duration}: must be > 0")
+    run = load_run(folder)
     try:
-        run = load_results(folder)
         path = write_video(run, out if out is not None else folder / default_name(run), fps=fps, duration_s=duration)
     except SdreapfError as err:
         raise fail(str(err)) from None

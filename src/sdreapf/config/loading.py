@@ -18,7 +18,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..errors import ConfigError, ConfigIssue
-from .schema import Scenario
+from .schema import FieldIssue, Scenario
 
 _UNION_TAGS = ("float", "int", "str", "bool", "sphere", "cylinder", "box", "ground")
 
@@ -29,18 +29,71 @@ def _dotted(loc: Sequence[int | str]) -> str:
 
 
 def validate_document(document: Mapping[str, Any], source: str = "scenario") -> Scenario:
-    """Validate a parsed document against the schema; raise ConfigError listing every problem."""
+    """Validate a parsed document against the schema; raise ConfigError listing every problem.
+
+    Values are echoed as the document gives them (``[1, 2]``, not the schema's ``[1.0, 2.0]``).
+    Points (``initial_point``, ``goal_point``) are checked against their model's point: a
+    hexarotor's has 3 coordinates, a planar arm's 2.
+    """
     try:
-        return Scenario.model_validate(document)
+        scenario = Scenario.model_validate(document)
     except ValidationError as err:
         issues: dict[str, ConfigIssue] = {}
         for e in err.errors():
             path = _dotted(e["loc"])
-            message = "required field missing" if e["type"] == "missing" else f"{e['msg']} (got {e.get('input')!r})"
+            own = e.get("ctx", {}).get("error")
+            if isinstance(own, FieldIssue):  # a section's own check: its field and its words
+                path = f"{path}.{own.field}" if path else own.field
+                message = own.message
+            elif e["type"] == "missing":
+                message = "required field missing"
+            else:
+                message = f"{e['msg']} (got {e.get('input')!r})"
             if path in issues and e["loc"] != tuple(path.split(".")):
                 message = "must be a list of numbers or a list of lists of numbers" if path.split(".")[-1] in ("q", "r") else message
             issues[path] = ConfigIssue(path, message)
         raise ConfigError(list(issues.values()), source) from None
+    issues_found = _point_issues(scenario, document)
+    if issues_found:
+        raise ConfigError(issues_found, source)
+    return scenario
+
+
+def _point_issues(scenario: Scenario, document: Mapping[str, Any]) -> list[ConfigIssue]:
+    """Points whose length is not the model's (a model turns a point into a state at rest, and numpy would pad a short one).
+
+    The model is made as :func:`~sdreapf.config.build.build` makes it; a model that cannot be
+    made is left to ``build`` to report.
+    """
+    issues: list[ConfigIssue] = []
+    for i, agent in enumerate(scenario.agents):
+        full = {"initial_point": agent.initial_state, "goal_point": agent.goal}
+        given = [key for key in full if getattr(agent, key) is not None and full[key] is None]  # both given: build reports that, once
+        if not given:
+            continue
+        dim = _point_dim(agent.model, agent.params, agent.plant)
+        for key in given:
+            value = getattr(agent, key)
+            if dim is not None and len(value) != dim:
+                written = document["agents"][i].get(key, value)
+                issues.append(ConfigIssue(f"agents.{i}.{key}", f"{written!r} has {len(value)} number(s); a {agent.model} point has {dim} (m)"))
+    return issues
+
+
+def _point_dim(model: str, params: Mapping[str, Any], plant: str | None) -> int | None:
+    """Coordinates of the model's collision point; None when the model cannot be made or takes no points (``build`` reports why)."""
+    import numpy as np
+
+    from ..models.base import dimensions
+    from ..models.registry import build_bundle
+
+    try:
+        bundle = build_bundle(model, params, plant)
+        if bundle.state_from_point is None:
+            return None
+        return int(np.asarray(bundle.design.collision_point(np.zeros(dimensions(bundle.design)[0]))).size)
+    except Exception:  # the model's code, possibly a user's: whatever it raises, build reports it
+        return None
 
 
 def builtin_scenarios() -> dict[str, str]:
@@ -57,6 +110,8 @@ def read_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     """Read a built-in scenario by name or a TOML file by path; return (document, source label)."""
     text: str
     path = Path(name_or_path)
+    if path.is_dir():
+        raise ConfigError([ConfigIssue("", _folder_hint(path))], str(path))
     if path.suffix == ".toml" or path.is_file():
         try:
             text = path.read_text(encoding="utf-8")
@@ -74,6 +129,22 @@ def read_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([ConfigIssue("", f"not valid TOML: {err}")], source) from None
+
+
+def _folder_hint(path: Path) -> str:
+    """What to do with a folder given where a scenario is expected (a results folder: draw it or rerun its scenario)."""
+    from ..experiments.results import folder_kind, is_results_folder
+
+    rerun = f"`sdreapf run {path / 'scenario.toml'}`"
+    kind = folder_kind(path)
+    if kind == "run" or not is_results_folder(path):
+        again = f", or rerun its scenario: {rerun}" if (path / "scenario.toml").is_file() else ""
+        return f"is a results folder, not a scenario: see it with `sdreapf plot {path}` or `sdreapf view {path}`{again}"
+    if kind is not None:
+        return f"is a {kind} folder, not a scenario: see it with `sdreapf view {path}`"
+    if (path / "scenario.toml").is_file():
+        return f"is a folder, not a scenario: did you mean {rerun}?"
+    return "is a folder, not a scenario: give a built-in name (`sdreapf list`) or a .toml file"
 
 
 def parse_override(assignment: str) -> tuple[list[str], Any]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ModelWrapValidatorHandler, model_validator
 
 from ..avoidance.potentials import AvoidanceLaw
 from ..riccati.core import RiccatiChecks
@@ -22,6 +22,19 @@ _CHECKS = RiccatiChecks()
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Matrix = list[float] | list[list[float]]
+
+
+class FieldIssue(ValueError):
+    """A problem that a section's own check finds in one of its fields.
+
+    pydantic reports it at the section's path; :func:`sdreapf.config.loading.validate_document`
+    adds ``field`` to that path and shows ``message`` as it is.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}")
 
 
 class _Strict(BaseModel):
@@ -39,6 +52,17 @@ class SimulationSection(_Strict):
     """A collision is a surface distance below this (m): 0 is contact of the robots' shapes."""
     stop_on_collision: bool = _SIM.stop_on_collision
     failure_policy: Literal["stop", "hold"] = "stop"
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _one_step_at_least(cls, data: Any, handler: ModelWrapValidatorHandler[SimulationSection]) -> SimulationSection:
+        """``t_final_s >= dt_s``, reported once, with the numbers as written."""
+        section = handler(data)
+        if section.t_final_s < section.dt_s:
+            written = data if isinstance(data, dict) else {}
+            t_final, dt = (written.get(key, getattr(section, key)) for key in ("t_final_s", "dt_s"))
+            raise FieldIssue("t_final_s", f"{t_final} is shorter than dt_s = {dt}")
+        return section
 
 
 class LawSection(_Strict):

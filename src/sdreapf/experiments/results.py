@@ -29,7 +29,12 @@ A folder belongs to the run that wrote it (the marker): writing a run into it ag
 its result files; a non-empty folder without the marker (or of another kind) is refused unless
 ``overwrite`` is given (:func:`claim_folder`). Every file is written to a temporary name in the
 same folder and renamed into place, so a killed process never leaves a half-written file that
-loads as if whole; ``summary.json`` is written last.
+loads as if whole; ``summary.json`` is written last. A file that cannot be written (a full disk)
+does not stop the others: ``summary.json`` lists it under ``unwritten`` and the writer raises
+:class:`ResultsNotWritten`.
+
+:func:`load_results` checks what it reads: a folder of another tool or a damaged file raises
+:class:`ResultsFolderError` (one sentence naming the folder and what is wrong).
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ import numpy as np
 import tomli_w
 
 from .._version import __version__
-from ..errors import InputError
+from ..errors import InputError, SdreapfError
 from ..sim import metrics
 from ..sim.simulate import SimulationResult
 from .summary import RunSummary, summarize
@@ -70,6 +75,45 @@ class ColumnClash(InputError):
 
 class FolderInUse(InputError):
     """The output folder holds something else than a run of this kind (``--overwrite`` to replace)."""
+
+
+class ResultsFolderError(InputError):
+    """A folder that :func:`load_results` cannot read: not a results folder of ``sdreapf run``, or a damaged one.
+
+    ``field`` is ``"folder"``, ``value`` the folder; the message is one sentence that names the
+    folder and what is wrong (``DIR is not a results folder of sdreapf (...)``,
+    ``DIR: timeseries.csv ends at row N of M (truncated?)``).
+    """
+
+    def __init__(self, folder: Path, message: str) -> None:
+        super().__init__("folder", str(folder), message)
+        self.args = (message,)
+
+
+class ResultsNotWritten(SdreapfError):
+    """Some result files of a run could not be written (e.g. a full disk); the others were.
+
+    Attributes
+    ----------
+    out_dir
+        The results folder.
+    unwritten
+        File name -> why it was not written (``"No space left on device"``).
+    summary
+        The run's summary (its ``unwritten`` says the same; it is in ``summary.json`` unless
+        ``summary.json`` itself is one of the unwritten files).
+    """
+
+    def __init__(self, out_dir: Path, unwritten: Mapping[str, str], summary: RunSummary) -> None:
+        self.out_dir = out_dir
+        self.unwritten = dict(unwritten)
+        self.summary = summary
+        what = "; ".join(f"{name}: {why}" for name, why in self.unwritten.items())
+        recorded = "summary.json not written either" if "summary.json" in self.unwritten else "summary.json records it"
+        super().__init__(f"cannot write the results in {out_dir}: {what} (the other files are written; {recorded})")
+
+    def __reduce__(self) -> tuple[Any, ...]:  # pickled from a sweep's worker process
+        return (type(self), (self.out_dir, self.unwritten, self.summary))
 
 
 # --- atomic files --------------------------------------------------------------------------------
@@ -111,26 +155,35 @@ def folder_kind(folder: Path) -> str | None:
         return None
 
 
-def check_folder(folder: Path, kind: str, *, overwrite: bool = False, option: str = "--out") -> None:
-    """Raise if ``folder`` cannot take a ``kind`` results folder; creates nothing.
+def check_writable(folder: Path, option: str = "--out", value: object = None) -> None:
+    """Raise :class:`~sdreapf.errors.InputError` unless files can be made in ``folder`` (or, if it is missing, ``folder`` can be made); creates nothing.
 
-    Accepted: a missing or empty folder, a folder whose marker has this ``kind``, anything with
-    ``overwrite``. The folder (or its nearest existing parent) must be writable.
+    ``option`` and ``value`` (default: the folder) name what the user gave in the error.
     """
+    shown = str(folder) if value is None else value
     if folder.exists() and not folder.is_dir():
-        raise InputError(option, str(folder), "exists and is not a folder")
+        raise InputError(option, shown, f"{folder} exists and is not a folder")
     probe = folder
     while not probe.exists():
         if probe.parent == probe:
             break
         probe = probe.parent
     if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(option, str(folder), f"cannot write there ({probe} is not a writable folder)")
-    if probe != folder:  # os.access says yes to root everywhere (even /proc): make and remove a folder there
-        try:
-            os.rmdir(tempfile.mkdtemp(prefix=".sdreapf-probe-", dir=probe))
-        except OSError as err:
-            raise InputError(option, str(folder), f"cannot create the folder: {err.strerror or err}") from None
+        raise InputError(option, shown, f"cannot write there ({probe} is not a writable folder)")
+    try:  # os.access says yes to root everywhere (even /proc): make and remove a folder there
+        os.rmdir(tempfile.mkdtemp(prefix=".sdreapf-probe-", dir=probe))
+    except OSError as err:
+        what = "create the folder" if probe != folder else f"write in {folder}"
+        raise InputError(option, shown, f"cannot {what}: {err.strerror or err}") from None
+
+
+def check_folder(folder: Path, kind: str, *, overwrite: bool = False, option: str = "--out") -> None:
+    """Raise if ``folder`` cannot take a ``kind`` results folder; creates nothing.
+
+    Accepted: a missing or empty folder, a folder whose marker has this ``kind``, anything with
+    ``overwrite``. The folder (or its nearest existing parent) must be writable (:func:`check_writable`).
+    """
+    check_writable(folder, option)
     if not folder.is_dir() or overwrite:
         return
     found = folder_kind(folder)
@@ -266,6 +319,12 @@ def write_results(
     removed first and the new one is written last, so a folder interrupted while writing never
     pairs old and new files. The folder's ownership is the caller's business
     (:func:`claim_folder`); :func:`save_run` does both.
+
+    Raises
+    ------
+    ResultsNotWritten
+        A file could not be written (a full disk, ...): the others are, an old copy of it is
+        removed, and ``summary.json`` lists it under ``unwritten``.
     """
     names, data = timeseries_columns(result)
     models = _models_from(scenario_document)
@@ -273,16 +332,30 @@ def write_results(
     geometry = geometry_document(result, scenario_document, models)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").unlink(missing_ok=True)
+    unwritten: dict[str, str] = {}
+
+    def put(name: str, text: str) -> None:
+        try:
+            atomic_write_text(out_dir / name, text)
+        except OSError as err:
+            unwritten[name] = err.strerror or str(err)
+            (out_dir / name).unlink(missing_ok=True)  # never an old copy next to the new summary
+
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-    atomic_write_text(out_dir / "timeseries.csv", buf.getvalue())
+    put("timeseries.csv", buf.getvalue())
+    del buf
     if scenario_document is not None:
-        atomic_write_text(out_dir / "scenario.toml", tomli_w.dumps(dict(scenario_document)))
+        put("scenario.toml", tomli_w.dumps(dict(scenario_document)))
     if geometry is not None:
-        atomic_write_text(out_dir / "geometry.json", json.dumps(geometry, indent=2, default=float) + "\n")
+        put("geometry.json", json.dumps(geometry, indent=2, default=float) + "\n")
     else:
         (out_dir / "geometry.json").unlink(missing_ok=True)
-    atomic_write_text(out_dir / "summary.json", summary.to_json())
+    if unwritten:
+        summary = summary.with_updates(unwritten=dict(unwritten))
+    put("summary.json", summary.to_json())
+    if unwritten:
+        raise ResultsNotWritten(out_dir, unwritten, summary.with_updates(unwritten=dict(unwritten)))
     return summary
 
 
@@ -417,26 +490,106 @@ def is_results_folder(folder: Path) -> list[str]:
     return [name for name in ("summary.json", "timeseries.csv") if not (folder / name).is_file()]
 
 
+def _foreign(folder: Path, why: str) -> ResultsFolderError:
+    return ResultsFolderError(folder, f"{folder} is not a results folder of sdreapf ({why})")
+
+
+def require_results_folder(folder: Path) -> None:
+    """Raise :class:`ResultsFolderError` if ``folder`` lacks the files of a results folder (:func:`is_results_folder`)."""
+    missing = is_results_folder(folder)
+    if missing:
+        raise _foreign(folder, f"missing {', '.join(missing)}")
+
+
+def _read_json(folder: Path, name: str) -> Any:
+    try:
+        return json.loads((folder / name).read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise _foreign(folder, f"{name} is not text") from None
+    except json.JSONDecodeError as err:
+        raise _foreign(folder, f"{name} is not JSON: {err}") from None
+
+
+def _read_summary(folder: Path) -> dict[str, Any]:
+    """``summary.json``, checked to be one that :class:`RunSummary` reads."""
+    summary = _read_json(folder, "summary.json")
+    if not isinstance(summary, dict):
+        raise _foreign(folder, "summary.json is not a JSON object")
+    try:
+        RunSummary.from_dict(summary)
+    except KeyError as err:
+        raise _foreign(folder, f"summary.json has no {err}") from None
+    except (TypeError, ValueError, AttributeError, IndexError) as err:
+        raise _foreign(folder, f"summary.json does not read as a run summary: {err}") from None
+    return summary
+
+
+def _damage(folder: Path, body: str, width: int, samples: int) -> ResultsFolderError | None:
+    """What is wrong with a ``timeseries.csv`` body that should hold ``samples`` rows of ``width`` values, or None."""
+    lines = body.split("\n")
+    cut = lines.pop() != ""  # savetxt ends every row with a newline: text after the last one is a row cut short
+    for k, line in enumerate(lines):
+        if line.count(",") != width - 1:
+            return ResultsFolderError(folder, f"{folder}: timeseries.csv row {k + 1} has {line.count(',') + 1} values, its header {width} (damaged?)")
+    if cut or len(lines) < samples:
+        return ResultsFolderError(folder, f"{folder}: timeseries.csv ends at row {len(lines)} of {samples} (truncated?)")
+    if len(lines) != samples:
+        return ResultsFolderError(folder, f"{folder}: timeseries.csv has {len(lines)} rows, its summary.json says {samples} samples")
+    return None
+
+
+def _read_timeseries(folder: Path, summary: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """``timeseries.csv`` as named columns; a foreign, damaged or cut-short file raises :class:`ResultsFolderError`."""
+    try:
+        with (folder / "timeseries.csv").open(encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+            body = fh.read()
+    except UnicodeDecodeError:
+        raise _foreign(folder, "timeseries.csv is not text") from None
+    agents = summary["agents"]
+    needed = ["t", *(f"{a}.x.{s}" for a in agents for s in agents[a]["state_names"])]
+    missing = [name for name in needed if name not in header]
+    if missing:
+        raise _foreign(folder, f"timeseries.csv has no column {missing[0]!r}")
+    samples = int(summary["samples"])
+    cut = bool(body) and not body.endswith("\n")
+    found = _damage(folder, body, len(header), samples) if cut or body.count("\n") != samples else None
+    if found is not None:
+        raise found
+    # A run that failed before its first sample has a header only (loadtxt would warn).
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2) if body.strip() else np.zeros((0, len(header)))
+    except ValueError as err:
+        raise _damage(folder, body, len(header), samples) or ResultsFolderError(folder, f"{folder}: timeseries.csv is damaged: {err}") from None
+    return {name: data[:, i] for i, name in enumerate(header)} if data.size else {name: np.zeros(0) for name in header}
+
+
 def load_results(out_dir: Path | str) -> LoadedRun:
     """Read a results folder written by :func:`write_results` or :func:`save_run`.
 
     Without ``scenario.toml`` (a library save), ``scenario`` holds the name and the agents'
     names and models only.
+
+    Raises
+    ------
+    ResultsFolderError
+        ``out_dir`` holds files of another tool or damaged ones (``timeseries.csv`` cut short,
+        unreadable TOML or JSON).
+    OSError
+        A file could not be read; ``FileNotFoundError`` for a missing ``summary.json`` or
+        ``timeseries.csv`` (:func:`require_results_folder` says it in one sentence).
     """
     out_dir = Path(out_dir)
-    summary = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
+    summary = _read_summary(out_dir)
     scenario_path = out_dir / "scenario.toml"
     if scenario_path.is_file():
-        scenario = tomllib.loads(scenario_path.read_text(encoding="utf-8"))
+        try:
+            scenario = tomllib.loads(scenario_path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+            raise _foreign(out_dir, f"scenario.toml is not valid TOML: {err}") from None
     else:
         agents = [{"name": name, "model": a.get("model", "unknown")} for name, a in summary.get("agents", {}).items()]
         scenario = {"name": summary.get("scenario", "run"), "agents": agents}
-    geometry_path = out_dir / "geometry.json"
-    geometry = json.loads(geometry_path.read_text(encoding="utf-8")) if geometry_path.is_file() else {}
-    with (out_dir / "timeseries.csv").open(encoding="utf-8") as fh:
-        header = fh.readline().strip().split(",")
-        body = fh.read()
-    # A run that failed before its first sample has a header only (loadtxt would warn).
-    data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2) if body.strip() else np.zeros((0, len(header)))
-    columns = {name: data[:, i] for i, name in enumerate(header)} if data.size else {name: np.zeros(0) for name in header}
+    geometry = _read_json(out_dir, "geometry.json") if (out_dir / "geometry.json").is_file() else {}
+    columns = _read_timeseries(out_dir, summary)
     return LoadedRun(summary, columns, scenario, geometry)

@@ -12,7 +12,11 @@ Top-level keys of ``summary.json``::
     min_distance_pair, min_centre_distance_m, t_min_centre_distance_s, min_centre_distance_pair,
     arrived_all, pairs, obstacles, agents, riccati, avoidance_guards, sampling, events,
     samples, t_end_s, wall_time_s, real_time_factor, kernel_warm_up_s, dt_s, t_final_s,
-    substeps, integrator, distance_kind, responsibility_rule, arrival_tolerance_m, sdreapf_version
+    substeps, integrator, distance_kind, responsibility_rule, arrival_tolerance_m, unwritten,
+    sdreapf_version
+
+``unwritten`` maps the result files that could not be written (a full disk) to the reason; it is
+empty for a whole folder.
 
 ``outcome`` is one word for tables: ``success`` (completed, no collision, every agent arrived),
 ``collision``, ``not-arrived``, ``failed`` (diverged, numerical, control or Riccati failure),
@@ -150,7 +154,7 @@ class AgentResult(metrics.AgentSummary):
             final_attitude_error_rad=d["final_attitude_error_rad"],
             final_error=d["final_error"],
             settling_time_s=d["settling_time_s"],
-            control_effort=float(d["control_effort"]),
+            control_effort=math.inf if d["control_effort"] is None else float(d["control_effort"]),  # JSON null: an effort beyond the float range
             control_effort_unit=d["control_effort_unit"],
             control_effort_by_input=dict(d["control_effort_by_input"]),
             control_effort_by_unit=dict(d["control_effort_by_unit"]),
@@ -215,6 +219,8 @@ class RunSummary:
     arrival_tolerance_m: float | None = None
     """The ``arrival_tolerance_m`` option the run was summarized with (None: model defaults)."""
     kernel_warm_up_s: float | None = None
+    unwritten: dict[str, str] = field(default_factory=dict)
+    """Result files that could not be written (file name -> why, e.g. ``No space left on device``); empty: all were."""
     sdreapf_version: str = field(default=__version__)
 
     # --- derived -------------------------------------------------------------------------------
@@ -291,7 +297,7 @@ class RunSummary:
         doc["real_time_factor"] = self.real_time_factor
         for key in ("kernel_warm_up_s", "dt_s", "t_final_s", "substeps", "integrator", "distance_kind", "responsibility_rule", "arrival_tolerance_m"):
             doc[key] = raw[key]
-        for key in ("sdreapf_version",):
+        for key in ("unwritten", "sdreapf_version"):
             doc[key] = raw[key]
         return _json_safe(doc)
 
@@ -337,6 +343,7 @@ class RunSummary:
             responsibility_rule=d.get("responsibility_rule", ""),
             arrival_tolerance_m=d.get("arrival_tolerance_m"),
             kernel_warm_up_s=d.get("kernel_warm_up_s"),
+            unwritten=dict(d.get("unwritten") or {}),
             sdreapf_version=d.get("sdreapf_version", "unknown"),
         )
 
@@ -518,6 +525,9 @@ def console_lines(s: RunSummary) -> list[str]:
             errors += f", {a.final_attitude_error_rad:.3g} rad"
         effort = " + ".join(f"{v:.4g} {unit}" for unit, v in a.control_effort_by_unit.items()) or "0"
         lines.append(f"  {name}: {where}; {errors}; effort {effort}")
+        saturated = _saturated_samples(a)
+        if saturated is not None:
+            lines.append(f"  {name}: inputs saturated in {saturated} of {_control_samples(s)} samples (controller.limits)")
     arrived = [(a.arrival_time_s, n) for n, a in s.agents.items() if a.arrived and a.arrival_time_s is not None]
     if len(s.agents) > 1 and arrived:
         order = ", ".join(f"{n} ({t:.3f} s)" for t, n in sorted(arrived))
@@ -531,4 +541,23 @@ def console_lines(s: RunSummary) -> list[str]:
     warm = s.kernel_warm_up_s
     if warm is not None and warm > 2.0:
         lines.append(f"  compiled kernels took {warm:.1f} s to prepare (a first run on this machine compiles them; later runs load them from the cache)")
+    for name, why in s.unwritten.items():
+        lines.append(f"  NOT WRITTEN: {name} ({why})")
     return lines
+
+
+def _control_samples(s: RunSummary) -> int:
+    """Control samples the run went through (every one, also where the record keeps every k-th only)."""
+    return s.samples if s.t_end_s is None or s.dt_s <= 0 else round(s.t_end_s / s.dt_s) + 1
+
+
+def _saturated_samples(a: AgentResult) -> int | None:
+    """Samples at which the agent's inputs were clipped to ``controller.limits``; None without limits.
+
+    Clipped methods (sdre, lqr, apf-force) record the channel ``limits.saturated`` exactly when limits
+    are set; ORCA counts clipping in its report whether or not limits are set (0 without them).
+    """
+    count = None if a.controller is None else a.controller.counts.get("saturated_samples")
+    if count is None or not (count or "limits.saturated" in a.channel_names):
+        return None
+    return int(count)

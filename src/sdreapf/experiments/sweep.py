@@ -35,7 +35,7 @@ from typing import Any
 
 import tomli_w
 
-from ..config.scenario import Scenario, build, load_scenario
+from ..config.scenario import Scenario, build, load_scenario, parse_override
 from ..errors import ConfigError, ConfigIssue, InputError
 from .results import FolderInUse, atomic_write_text, check_folder, claim_folder, folder_kind
 from .runner import COMPILE_NOTICE, run_scenario
@@ -65,6 +65,46 @@ def parse_grid(assignment: str) -> GridAxis:
     return GridAxis(key.strip(), tuple(values))
 
 
+def check_axes(axes: Sequence[GridAxis], fixed: Sequence[str] = ()) -> None:
+    """Raise :class:`~sdreapf.errors.ConfigError` for a grid that would lose or repeat runs.
+
+    Refused, every case at once: a key swept by two axes (the last would win), a value given twice
+    in one axis (the same point would run twice), a swept key that a ``fixed`` override also sets
+    (the grid would win).
+    """
+    issues: list[ConfigIssue] = []
+    seen: set[str] = set()
+    for axis in axes:
+        if axis.key in seen:
+            issues.append(ConfigIssue("--grid", f"{axis.key} is swept by two --grid options (the last would win): give all its values in one"))
+        seen.add(axis.key)
+        texts = [json.dumps(v, sort_keys=True) for v in axis.values]
+        repeated = list(dict.fromkeys(t for t in texts if texts.count(t) > 1))
+        if repeated:
+            issues.append(ConfigIssue("--grid", f"{axis.key}={json.dumps(list(axis.values))} repeats {', '.join(repeated)} (the same run twice)"))
+    for assignment in fixed:
+        key = ".".join(parse_override(assignment)[0])
+        if key in seen:
+            issues.append(ConfigIssue("--grid", f"{key} is both swept and set by --set {assignment} (the grid would win): drop one"))
+    if issues:
+        raise ConfigError(issues, "--grid")
+
+
+def _same_points(points: Sequence[Sequence[str]], scenarios: Sequence[Scenario], fixed: int) -> None:
+    """Raise :class:`~sdreapf.errors.ConfigError` if two grid points resolve to the same scenario (e.g. ``[3, 3.0]``)."""
+    first: dict[str, int] = {}
+    issues = []
+    for i, scenario in enumerate(scenarios):
+        key = json.dumps(scenario.model_dump(mode="json", exclude_none=True), sort_keys=True)
+        if key in first:
+            a, b = (", ".join(points[k][fixed:]) for k in (first[key], i))
+            issues.append(ConfigIssue("--grid", f"{a} and {b} give the same scenario (the same run twice)"))
+        else:
+            first[key] = i
+    if issues:
+        raise ConfigError(issues, "--grid")
+
+
 def expand(axes: Sequence[GridAxis]) -> list[list[str]]:
     """Return the override lists of every grid point, last axis varying fastest."""
     combos = itertools.product(*(axis.values for axis in axes))
@@ -79,7 +119,8 @@ def _canonical(document: dict[str, Any]) -> dict[str, Any]:
 def _kept_summary(folder: Path, scenario: Scenario, arrival_tolerance_m: float | None, *, interrupted: bool = False) -> RunSummary | None:
     """The summary of a finished run of this very scenario in ``folder``, or None (run it again).
 
-    ``interrupted`` accepts an interrupted run as well.
+    ``interrupted`` accepts an interrupted run as well; a run whose files were not all written is
+    run again.
     """
     try:
         if folder_kind(folder) != "run":
@@ -88,7 +129,7 @@ def _kept_summary(folder: Path, scenario: Scenario, arrival_tolerance_m: float |
         on_disk = tomllib.loads((folder / "scenario.toml").read_text(encoding="utf-8"))
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    if (summary.interrupted and not interrupted) or summary.arrival_tolerance_m != arrival_tolerance_m:
+    if (summary.interrupted and not interrupted) or summary.arrival_tolerance_m != arrival_tolerance_m or summary.unwritten:
         return None
     return summary if on_disk == _canonical(scenario.model_dump(mode="json", exclude_none=True)) else None
 
@@ -235,13 +276,16 @@ def run_sweep(
     """Run every grid point of ``base`` (with ``fixed`` overrides first); write ``sweep.csv``.
 
     The base and every grid point are validated (and built) before anything is created, so a
-    typo fails at once and leaves nothing behind. ``log`` receives one-line notices (how many
+    typo fails at once and leaves nothing behind; so is a grid that would lose or repeat runs
+    (:func:`check_axes`; two points that resolve to the same scenario). ``log`` receives one-line notices (how many
     finished runs a resumed sweep kept). See the module docstring for resuming and interrupts.
     """
     if arrival_tolerance_m is not None and not (math.isfinite(arrival_tolerance_m) and arrival_tolerance_m > 0):
         raise InputError("--arrival-tolerance", arrival_tolerance_m, "must be a finite number > 0")
+    check_axes(axes, fixed)
     points = [list(fixed) + combo for combo in expand(axes)]
     scenarios = [load_scenario(base, overrides) for overrides in points]
+    _same_points(points, scenarios, len(fixed))
     for scenario in scenarios:
         build(scenario)
     record = sweep_record(base, axes, fixed)

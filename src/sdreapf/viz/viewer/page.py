@@ -16,7 +16,7 @@ from typing import Any
 
 from ..._version import __version__
 from ...errors import InputError
-from ...experiments.results import LoadedRun, atomic_write_text, is_results_folder, load_results
+from ...experiments.results import LoadedRun, atomic_write_text, load_results, require_results_folder
 from .data import MAX_FRAMES, MAX_VALUES, page_data
 
 PAGE_NAME = "view.html"
@@ -80,9 +80,7 @@ def write_page(
         ``folder`` is not a results folder, or ``max_frames`` / ``max_values`` are not positive integers.
     """
     folder = Path(folder)
-    missing = is_results_folder(folder)
-    if missing:
-        raise InputError("folder", str(folder), f"is not a results folder (missing {', '.join(missing)})")
+    require_results_folder(folder)
     for name, value in (("max_frames", max_frames), ("max_values", max_values)):
         if not (isinstance(value, int) and value >= 2):
             raise InputError(name, value, "must be an integer >= 2")
