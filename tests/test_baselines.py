@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import importlib.util
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -199,6 +201,56 @@ def test_every_kind_respects_the_input_limits(kind):
         report = result.agents[0].report
         assert report.counts["saturated_samples"] > 0
         assert np.max(result.agents[0].channel("limits.saturated")) == 1.0
+
+
+# Tight on all six inputs: the hover thrust (11.8 N) fits in [11, 12.5] N, the torques' 5 mN m is far below what the
+# regulators ask for the tilted start and the yaw turn of _tilted_head_on
+TIGHT_HEX = ([-1.0, -1.0, 11.0, -0.005, -0.005, -0.005], [1.0, 1.0, 12.5, 0.005, 0.005, 0.005])
+TIGHT_DI = ([-0.4, -0.3], [0.4, 0.3])  # N, on the point masses of examples/double_integrators.toml
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _tilted_head_on(kind: str) -> dict:
+    """The head-on pair, started rolled and pitched by 0.05 rad and turning 0.3 rad in yaw: every input is asked for."""
+    doc = _head_on(kind, 0.05, t_final_s=0.5)
+    for agent, yaw in zip(doc["agents"], (0.3, -0.3), strict=True):
+        start, goal = agent.pop("initial_point"), agent.pop("goal_point")
+        agent["initial_state"] = [*start, 0.05, -0.05, 0.0] + [0.0] * 6
+        agent["goal"] = [*goal, 0.0, 0.0, yaw] + [0.0] * 6
+    return doc
+
+
+def _double_integrators(kind: str) -> dict:
+    doc = tomllib.loads((EXAMPLES / "double_integrators.toml").read_text(encoding="utf-8"))
+    doc["controller"] = {"kind": kind}
+    doc["simulation"]["t_final_s"] = 3.0
+    return doc
+
+
+@pytest.mark.parametrize("model", ["hexarotor", "double-integrator"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_applied_input_of_every_method_stays_within_tight_limits(kind, model, monkeypatch):
+    # the CBF-QP puts the limits of the inputs in its QP as bounds and must clip the others (the hexarotor's torques,
+    # which enter no row) itself; the others clip after the fact: whichever way, no applied input leaves the box
+    if kind == "cbf-qp":
+        pytest.importorskip("daqp")
+    if model == "hexarotor":
+        doc, (lower, upper), binding = _tilted_head_on(kind), TIGHT_HEX, [0, 1, 3, 4, 5]
+    else:
+        monkeypatch.syspath_prepend(str(EXAMPLES))
+        doc, (lower, upper), binding = _double_integrators(kind), TIGHT_DI, [0, 1]
+    doc["controller"]["limits"] = {"lower": lower, "upper": upper}
+    result = build(validate_document(doc)).simulate()
+    assert result.status.value == "completed", result.message
+    lo, hi = np.array(lower), np.array(upper)
+    slack = 1e-9 * (1.0 + np.abs(hi))  # the QP's bounds hold to its tolerance, not to the bit
+    reached = np.zeros(lo.shape[0], dtype=bool)
+    for agent in result.agents:
+        u = agent.inputs
+        assert np.all(u <= hi + slack) and np.all(u >= lo - slack), f"{agent.name}: {u.min(axis=0)} .. {u.max(axis=0)}"
+        reached |= np.any(np.isclose(u, hi, rtol=0, atol=1e-9) | np.isclose(u, lo, rtol=0, atol=1e-9), axis=0)
+    # the limits bind on these inputs (the torques included): else the test could not tell a clip from no clip
+    assert reached[binding].all(), reached
 
 
 def test_input_limits_are_validated():

@@ -18,7 +18,7 @@ import pytest
 
 from sdreapf.control import orca_lp
 from sdreapf.control.limits import InputLimits
-from sdreapf.control.orca import ORCAParams, hexarotor_point_velocities, obstacle_anchors, orca_team, preferred_velocities
+from sdreapf.control.orca import HOVER, ORCAParams, hexarotor_point_velocities, obstacle_anchors, orca_team, preferred_velocities
 from sdreapf.errors import InputError
 from sdreapf.models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, SphereAtPoint, SphereObstacle
 from sdreapf.models.hexarotor import HexarotorHover
@@ -195,7 +195,7 @@ def test_a_robot_flies_around_a_pillar():
     model = HexarotorHover()
     pillar = CylinderObstacle("pillar", centre_m=(0.0, 0.05), radius_m=0.3, z_min_m=0.0, z_max_m=3.0)
     goal = _state([3.0, 0.0, 1.0])
-    ctrl = orca_team([model], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[pillar])[0]
+    ctrl = orca_team([model], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[pillar], trackers=[HOVER])[0]
     agent = Agent("r", model, ctrl, _state([-3.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS))
     result = simulate([agent], SimulationConfig(t_final_s=6.0, dt_s=0.005), world=World(obstacles=(pillar,)))
     clearance = result.obstacle_distances.min()
@@ -265,7 +265,7 @@ def _swap(n: int, jitter_m: float, t_final_s: float, dt_s: float = 0.005, **para
     """The hexarotor circle swap of the notes (ring 4 m at N = 16) under ORCA; returns (result, controllers, goals)."""
     starts, goals = _ring(n, 4.0, jitter_m)
     model = HexarotorHover()
-    controllers = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [None] * n, ORCAParams(**params), dt_s)
+    controllers = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [None] * n, ORCAParams(**params), dt_s, trackers=[HOVER] * n)
     agents = [Agent(f"r{i}", model, controllers[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
     return simulate(agents, SimulationConfig(t_final_s=t_final_s, dt_s=dt_s)), controllers, goals
 
@@ -318,7 +318,7 @@ def test_controller_channels_report_limits_and_float32_mode():
     model = HexarotorHover()
     limits = InputLimits.symmetric(np.array([3.0, 3.0, 14.0, 0.2, 0.2, 0.2]))
     for precision in ("float64", "float32"):
-        ctrls = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [limits] * n, ORCAParams(precision=precision), 0.005)
+        ctrls = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [limits] * n, ORCAParams(precision=precision), 0.005, trackers=[HOVER] * n)
         agents = [Agent(f"r{i}", model, ctrls[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
         result = simulate(agents, SimulationConfig(t_final_s=0.5, dt_s=0.005))
         assert result.status.value == "completed"
@@ -339,9 +339,21 @@ def test_controller_channels_report_limits_and_float32_mode():
 def test_orca_team_rejects_bad_inputs():
     hexa = HexarotorHover()
     goal = _state([1.0, 0.0, 1.0])
-    with pytest.raises(InputError, match="hexarotor"):
-        arm = PlanarArm()
-        orca_team([arm], [np.zeros(4)], [0.1], [None], ORCAParams(), 0.005)
+    with pytest.raises(InputError, match="rank Bp = 1") as info:  # the stretched arm: its tip cannot accelerate along the arm
+        orca_team([PlanarArm()], [np.zeros(4)], [0.1], [None], ORCAParams(), 0.005)
+    assert info.value.field == "models[0]"
+    with pytest.raises(InputError) as info:
+        orca_team([hexa, PlanarArm()], [goal, np.array([0.3, 0.2, 0.0, 0.0])], [RADIUS, 0.1], [None, None], ORCAParams(), 0.005)
+    assert info.value.field == "models" and "same 2 or 3 coordinates" in info.value.reason
+    with pytest.raises(InputError) as info:
+        orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(), 0.005, trackers=["quadrotor"])
+    assert info.value.field == "trackers[0]"
+    with pytest.raises(InputError) as info:
+        orca_team([PlanarArm()], [np.array([0.3, 0.2, 0.0, 0.0])], [0.1], [None], ORCAParams(), 0.005, trackers=[HOVER])
+    assert info.value.field == "models[0]" and "12 states, 6 inputs" in info.value.reason
+    with pytest.raises(InputError) as info:
+        orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(tracker_time_constant_s=0.004), 0.005)
+    assert info.value.field == "tracker_time_constant_s"
     with pytest.raises(InputError) as info:
         orca_team([hexa], [goal[:3]], [RADIUS], [None], ORCAParams(), 0.005)
     assert info.value.field == "goals[0]"
@@ -355,8 +367,8 @@ def test_orca_team_rejects_bad_inputs():
 
 def test_every_robot_of_the_scene_must_be_in_the_team():
     hexa = HexarotorHover()
-    ctrl = orca_team([hexa], [_state([1.0, 0.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005)[0]
-    other = orca_team([hexa], [_state([0.0, 3.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005)[0]
+    ctrl = orca_team([hexa], [_state([1.0, 0.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, trackers=[HOVER])[0]
+    other = orca_team([hexa], [_state([0.0, 3.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, trackers=[HOVER])[0]
     agents = [
         Agent("a", hexa, ctrl, _state([0.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS)),
         Agent("b", hexa, other, _state([0.0, 2.0, 1.0]), geometry=SphereAtPoint(RADIUS)),

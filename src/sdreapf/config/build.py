@@ -3,7 +3,13 @@
 :func:`build` checks the document against the models it names (lengths, PSD weights, robots
 named by the rules, starts outside obstacles) and returns a :class:`BuiltScenario` ready for
 :func:`sdreapf.sim.simulate.simulate`; every problem is collected into one
-:class:`~sdreapf.errors.ConfigError` with dotted paths.
+:class:`~sdreapf.errors.ConfigError` with dotted paths. Before any controller is made, each robot's
+models are evaluated once at its initial state (:func:`check_model_shapes`: the shapes of
+``f``, ``A``, ``B`` and the feed-forward) and its weights are checked against the method
+(:func:`check_regulated_weights`: a regulator that runs on ``q`` alone must see every state that
+does not settle by itself), so that such a scenario is refused here, with the path and value to
+change, instead of failing at t = 0 with an empty results folder. A user's model code that raises
+is reported the same way, as ``TypeName: message`` at the agent's ``model``.
 """
 
 from __future__ import annotations
@@ -11,7 +17,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-from collections.abc import Mapping, Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,11 +30,12 @@ from ..avoidance.weights import StateWeight, weight_matrix
 from ..control.apf_force import APFForceController, APFForceParams
 from ..control.base import Controller
 from ..control.limits import InputLimits, LimitedController
-from ..control.lqr import LQRController
+from ..control.lqr import LQRController, goal_linearization, undetected_states
 from ..control.sdre import FailurePolicy, SDREController
 from ..errors import ConfigError, ConfigIssue, InputError, RiccatiError, SdreapfError
-from ..models.base import Array, SDCModel, dimensions, sdc_blocks_of
+from ..models.base import Array, Plant, SDCModel, compiled_rk4_of, dimensions, sdc_blocks_of, sdc_function
 from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
+from ..models.kinematics import point_dynamics
 from ..models.registry import ModelBundle, build_bundle
 from ..riccati.core import RiccatiChecks, ScipyCareSolver, check_weights
 from ..riccati.select import make_solver
@@ -128,9 +136,158 @@ def _state(agent: AgentSection, which: str, bundle_point: Any, n: int, where: st
         return None
     try:
         return np.asarray(bundle_point(np.asarray(point, dtype=np.float64)), dtype=np.float64)
-    except (SdreapfError, ArithmeticError, ValueError) as err:  # the map is the model's, possibly a user's
-        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}" if isinstance(err, SdreapfError) else f"{type(err).__name__}: {err}"))
+    except Exception as err:  # the map is the model's, possibly a user's: whatever it raises is reported
+        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}" if isinstance(err, SdreapfError) else _raised(err)))
         return None
+
+
+def _raised(err: BaseException) -> str:
+    """``TypeName: message`` of an exception, on one line."""
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _shape_of(value: object) -> tuple[int, ...] | str:
+    """The shape of an array-like of numbers, or the type name of anything else."""
+    try:
+        return np.asarray(value, dtype=np.float64).shape
+    except (TypeError, ValueError):
+        return type(value).__name__
+
+
+def check_model_shapes(plant: Plant, design: SDCModel, x0: Array, dt_s: float, substeps: int, *, design_f: bool = True) -> tuple[list[str], Array | None]:
+    """Evaluate the models once at the initial state ``x0`` (n,): (one sentence per problem, A(x0) or None).
+
+    Checked, with n states and m inputs of the design model: the plant has the same n and m;
+    ``u_ff(x0)`` is (m,); ``A(x0)`` is (n, n) and ``B(x0)`` (n, m) (through the model's ``sdc``
+    when it declares one, as the SDRE evaluates them); with ``design_f`` (the method evaluates the
+    design model's ``f``: lqr, and the point dynamics of apf-force, cbf-qp, orca) the design
+    model's ``f(x0, u_ff(x0))`` is (n,); the plant's ``f(x0, u_ff(x0))`` is (n,), or, when the
+    plant declares a compiled RK4 control period (what the loop then integrates with), one period
+    of it from ``x0`` is (n,); every value is finite. An exception raised by the model's code is
+    reported as ``TypeName: message``. Each sentence names the function, the expected and the
+    actual shape.
+    """
+    n, m = dimensions(design)
+    if dimensions(plant) != (n, m):
+        n_p, m_p = dimensions(plant)
+        return [f"the plant has {n_p} states and {m_p} inputs, the design model {n} and {m}: they must have the same layout"], None
+    problems: list[str] = []
+
+    def checked(name: str, expected: tuple[int, ...], compute: Callable[[], object]) -> Array | None:
+        try:
+            got = compute()
+        except Exception as err:  # the model's code, possibly a user's
+            problems.append(f"{name} at the initial state raised {_raised(err)}")
+            return None
+        shape = _shape_of(got)
+        if shape != expected:
+            problems.append(f"{name} at the initial state has shape {shape}, expected {expected} (n = {n} states, m = {m} inputs)")
+            return None
+        array = np.asarray(got, dtype=np.float64)
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            count = f"{bad.shape[0]} non-finite entr{'y' if bad.shape[0] == 1 else 'ies'}"
+            problems.append(f"{name} at the initial state has {count}, the first at {tuple(int(i) for i in bad[0])}")
+            return None
+        return array
+
+    u_ff = checked("feedforward(x)", (m,), lambda: design.feedforward(x0.copy()))
+    A = B = None
+    try:
+        A, B = sdc_function(design)(x0.copy())
+    except Exception as err:  # the model's code, possibly a user's
+        problems.append(f"A(x), B(x) at the initial state raised {_raised(err)}")
+    else:
+        A = checked("A(x)", (n, n), lambda: A)
+        checked("B(x)", (n, m), lambda: B)
+    if u_ff is not None:
+        rk4 = compiled_rk4_of(plant)
+        if plant is not design and design_f:
+            checked("f(x, u) of the design model", (n,), lambda: design.f(x0.copy(), u_ff.copy()))
+        if rk4 is None:
+            checked("f(x, u)" if plant is design else "f(x, u) of the plant", (n,), lambda: plant.f(x0.copy(), u_ff.copy()))
+        else:
+            checked("the plant's compiled RK4 period", (n,), lambda: rk4(x0.copy(), u_ff.copy(), dt_s, substeps))
+    return problems, A
+
+
+_POINT_KINDS = ("apf-force", "cbf-qp", "orca")
+"""Methods that act on the reference point's acceleration p'' = a0(x) + Bp(x) u (models/kinematics.py)."""
+
+
+def _weight_words(q: list[float] | list[list[float]], unseen: tuple[int, ...], state_names: Sequence[str]) -> tuple[str, str]:
+    """(what is zero, an example q with weights there) for the message of :func:`check_regulated_weights`."""
+    names = [state_names[j] for j in unseen]
+    if q and all(isinstance(v, int | float) for v in q):
+        zero = ", ".join(f"q[{j}] ({name})" for j, name in zip(unseen, names, strict=True))
+        example = [1.0 if j in unseen else float(v) for j, v in enumerate(q)]  # type: ignore[arg-type]
+        return f"{zero} {'is' if len(unseen) == 1 else 'are'} 0", f", e.g. q = {example}"
+    return f"q gives no weight to a mode of {', '.join(names)}", ""
+
+
+def check_regulated_weights(
+    spec: AgentSection, scenario: Scenario, section: ControllerSection, section_where: str, Q0: Array, A: Array, state_names: Sequence[str]
+) -> str | None:
+    r"""The one weight rule of every method, or None: a regulator must see every state that does not settle by itself.
+
+    The weight a robot's regulator runs on at *every* sample is ``q`` (Q_0), plus the APF terms
+    that are never off for it: the term over other robots when the robot is in
+    ``avoidance.responsible`` under the static rule (it yields to every other robot, always) and
+    the obstacle term when the scenario has obstacles (both with gain > 0). Which regulator:
+    ``lqr`` runs on Q_0 alone; ``apf-force`` and ``cbf-qp`` on their nominal SDRE's weight, Q_0
+    alone unless ``nominal_avoidance = true``; ``sdre`` on its Q(x). ``orca`` does not read ``q``
+    (its tracker has its own weights): nothing to check. Rule: :math:`(A, Q_{always})` must be
+    detectable (:func:`~sdreapf.control.lqr.undetected_states`), with ``A`` the matrix of the
+    regulator's first solve (the goal linearization for ``lqr``, A(x0) of the SDC form otherwise).
+    Otherwise the CARE has no stabilizing solution the first time Q(x) falls back to those
+    weights (at t = 0 for a regulator on Q_0 alone). Returns the message for ``agents.<i>.q``: the
+    value, the zero weights, why the regulator runs without them, and what to write instead.
+    """
+    kind = section.kind
+    if kind == "orca":
+        return None
+    n = Q0.shape[0]
+    av, rule = scenario.avoidance, scenario.responsibility.rule
+    entries = np.asarray(spec.avoidance_entries if spec.avoidance_entries is not None else np.zeros(n), dtype=np.float64)
+    obstacle_entries = np.asarray(spec.obstacle_entries if spec.obstacle_entries is not None else entries, dtype=np.float64)
+    yields_always = rule == "static" and spec.name in av.responsible and len(scenario.agents) > 1 and av.gain > 0
+    obstacles_always = bool(scenario.obstacles) and (av.obstacles.gain if av.obstacles is not None else av.gain) > 0
+    carries = kind == "sdre" or section.nominal_avoidance
+    always = Q0.copy()
+    if carries:
+        always[np.diag_indices(n)] += (entries if yields_always else 0.0) + (obstacle_entries if obstacles_always else 0.0)
+    unseen = undetected_states(A, always)
+    if not unseen:
+        return None
+    regulator = "its SDRE" if kind == "sdre" else f"the nominal SDRE of {kind}"
+    if kind == "lqr":
+        why = "lqr regulates on q alone (it has no APF term)"
+    elif not carries:
+        why = f"{regulator} regulates on q alone (nominal_avoidance = false)"
+    elif av.gain <= 0:
+        why = f"{regulator} has no APF term (avoidance.gain = 0)"
+    elif rule != "static":
+        why = f"under the {rule!r} rule {spec.name} carries the APF term only while it yields to another robot, and {regulator} runs on q alone otherwise"
+    elif spec.name not in av.responsible:
+        why = f"{spec.name} is not in avoidance.responsible, so {regulator} regulates on q alone"
+    else:
+        why = f"{spec.name} has no other robot to yield to, so {regulator} regulates on q alone"
+    # would the APF term fix it, where the user can turn it on for good?
+    with_term = Q0.copy()
+    with_term[np.diag_indices(n)] += entries + (obstacle_entries if obstacles_always else 0.0)
+    alternative = ""
+    if spec.avoidance_entries is not None and av.gain > 0 and len(scenario.agents) > 1 and not undetected_states(A, with_term):
+        if rule == "static" and kind in ("apf-force", "cbf-qp") and not carries and spec.name in av.responsible:
+            alternative = f" (the additive form), or set {section_where}.nominal_avoidance = true to keep the APF term in the nominal SDRE"
+        elif rule == "static" and carries and spec.name not in av.responsible:
+            alternative = f" (the additive form), or list {spec.name!r} in avoidance.responsible"
+    zero, example = _weight_words(spec.q, unseen, state_names)
+    names = ", ".join(state_names[j] for j in unseen)
+    return (
+        f"{spec.q!r}: {zero} and {why}, so nothing regulates {names} to the goal ((A, Q) is not detectable: the CARE has no stabilizing"
+        f" solution); write a weight > 0 there{example}{alternative or ' (the additive form: an APF term, where there is one, adds to it)'}"
+    )
 
 
 def build(scenario: Scenario) -> BuiltScenario:
@@ -202,12 +359,12 @@ def _robot(
 ) -> _Robot | None:
     """One robot's model, states, weights and controller section, or None with its issues appended."""
     try:
-        bundle = build_bundle(spec.model, spec.params, spec.plant)
+        bundle = build_bundle(spec.model, spec.params, spec.plant)  # any exception of a user's factory arrives as an InputError at model
     except InputError as err:
         issues.append(ConfigIssue(f"{where}.{err.field}", f"{err.value!r}: {err.reason}"))
         return None
-    except (SdreapfError, TypeError, ValueError, KeyError, AttributeError, ArithmeticError) as err:  # a user factory's own failure
-        issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r} could not build this agent: {type(err).__name__}: {err}"))
+    except SdreapfError as err:  # a user factory's own typed error
+        issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r} could not build this agent: {err}"))
         return None
     n, m = dimensions(bundle.design)
     x0 = _state(spec, "initial", bundle.state_from_point, n, where, issues)
@@ -259,6 +416,35 @@ def _robot(
     except SdreapfError as err:
         field = f"{where}.{err.field}" if isinstance(err, InputError) else where
         issues.append(ConfigIssue(field, str(err)))
+        return None
+    except Exception as err:  # the goal's design model comes from the model's code, possibly a user's
+        issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the design model for the goal could not be made: {_raised(err)}"))
+        return None
+    sim = scenario.simulation
+    problems, A0 = check_model_shapes(bundle.plant, design, x0, sim.dt_s, sim.substeps, design_f=section.kind != "sdre")
+    if problems or A0 is None:
+        issues.extend(ConfigIssue(f"{where}.model", f"{spec.model!r}: {problem}") for problem in problems)
+        return None
+    if section.kind in _POINT_KINDS:
+        try:
+            point_dynamics(design, x0)
+        except InputError as err:
+            why = f"{section.kind} acts on the point's acceleration p'' = a0(x) + Bp(x) u; at the initial state, {err.field} {err.reason}"
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: {why}"))
+            return None
+        except Exception as err:  # the model's collision point or f, possibly a user's
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the point dynamics at the initial state raised {_raised(err)}"))
+            return None
+    A_first = A0  # the matrix of the regulator's first solve: A(x0), or the goal linearization for lqr
+    if section.kind == "lqr":
+        try:
+            A_first = goal_linearization(design, goal)[0]
+        except Exception as err:  # the model's f near the goal, possibly a user's
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: f(x, u_ff(x)) near the goal raised {_raised(err)}"))
+            return None
+    weights = check_regulated_weights(spec, scenario, section, section_where, Q0, A_first, design.state_names)  # type: ignore[arg-type]
+    if weights is not None:
+        issues.append(ConfigIssue(f"{where}.q", weights))
         return None
     return _Robot(spec, where, section, section_where, bundle, design, x0, goal, Q0, R, weight, limits, policy)  # type: ignore[arg-type]
 
@@ -422,12 +608,20 @@ def _team(
             nominals = [_sdre(r, scenario, checks, avoidance=r.section.nominal_avoidance) for r in team]
             controllers = module.cbf_team(nominals, designs, radii, limits, all_params[0], obstacles=obstacles)
         else:
-            controllers = module.orca_team(designs, [r.goal for r in team], radii, limits, all_params[0], scenario.simulation.dt_s, obstacles=obstacles)
+            goals, dt_s = [r.goal for r in team], scenario.simulation.dt_s
+            trackers = [r.bundle.velocity_tracker for r in team]  # what each model's bundle declares (None: the point tracker)
+            controllers = module.orca_team(designs, goals, radii, limits, all_params[0], dt_s, obstacles=obstacles, trackers=trackers)
     except RiccatiError as err:
         issues.append(ConfigIssue(f"{first.section_where}.kind", f"{kind}: a design was rejected: {err}"))
         return None
     except InputError as err:
-        # the team functions name scenario paths (controller.kind) or their own arguments (a params field)
+        # the team functions name scenario paths (controller.kind), a robot (models[k]: robot k of the team is
+        # robot k of the scene) or their own arguments (a params field)
+        named = re.fullmatch(r"models\[(\d+)\]", err.field)
+        if named is not None:
+            who = team[int(named.group(1))]
+            issues.append(ConfigIssue(f"{who.where}.model", f"{who.spec.model!r}: {err.reason}"))
+            return None
         field = first.section_where + err.field[len("controller") :] if err.field.startswith("controller") else f"{first.section_where}.{key}.{err.field}"
         issues.append(ConfigIssue(field, f"{err.value!r}: {err.reason}"))
         return None

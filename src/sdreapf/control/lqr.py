@@ -21,6 +21,15 @@ a rejected solve raises :class:`~sdreapf.errors.RiccatiError` then, never during
 
 No diagnostic channels; report: ``solves`` = 1, ``max_residual`` (normalized CARE residual) and
 ``spectral_abscissa`` (1/s, of :math:`A_g - B_g G`).
+
+**Weights that leave a state to nobody.** The CARE has a stabilizing solution only if
+:math:`(A_g, Q_0)` is detectable: every mode of :math:`A_g` that does not decay by itself
+(:math:`\mathrm{Re}\,\lambda \ge 0`) must be seen by :math:`Q_0`. A position weight of 0 (the
+"replacement form" of the APF term, where q(d) stands in for the position weights) leaves the
+position's integrator unseen: :func:`undetected_states` finds such states (PBH, on the largest
+:math:`A_g`-invariant subspace inside :math:`\ker Q_0`), and the LQR refuses them with an
+:class:`~sdreapf.errors.InputError` naming them, before any solve. The scenario builder applies the
+same rule to every regulator that runs on ``q`` alone (``sdreapf.config.build``).
 """
 
 from __future__ import annotations
@@ -40,6 +49,8 @@ if TYPE_CHECKING:
 
 JACOBIAN_STEP = 1e-6
 """Relative central-difference step of the goal linearization."""
+DETECTABILITY_TOL = 1e-7
+"""Relative size, to 1 + ||A||_2, below which a direction counts as kept inside ker Q and a mode as not decaying."""
 
 
 def goal_linearization(model: SDCModel, goal: Array) -> tuple[Array, Array]:
@@ -64,6 +75,44 @@ def goal_linearization(model: SDCModel, goal: Array) -> tuple[Array, Array]:
     return A, B
 
 
+def undetected_states(A: Array, Q: Array, tol: float = DETECTABILITY_TOL) -> tuple[int, ...]:
+    r"""The states of the modes of ``A`` (n, n) that ``Q`` (n, n, PSD) does not see and that do not decay by themselves.
+
+    :math:`(A, Q)` is detectable iff no mode with :math:`\mathrm{Re}\,\lambda \ge 0` lies in the
+    unobservable subspace of :math:`(A, Q^{1/2})`, the largest :math:`A`-invariant subspace inside
+    :math:`\ker Q`. It is computed from :math:`V_0 = \ker Q` by
+    :math:`V_{k+1} = \{v \in V_k : A v \in V_k\}` until it stops shrinking (orthonormal bases,
+    singular values below ``tol`` (1 + ||A||_2) count as zero); the modes of :math:`A` restricted
+    to it with :math:`\mathrm{Re}\,\lambda \ge -\text{tol}\,(1 + \|A\|_2)` are the undetected
+    ones. Returns the indices of the states those modes involve (entries above 1e-6 of the largest),
+    ascending; ``()`` when :math:`(A, Q)` is detectable.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    Q = np.asarray(Q, dtype=np.float64)
+    weights, vectors = np.linalg.eigh(0.5 * (Q + Q.T))
+    largest = float(np.max(np.abs(weights))) if weights.size else 0.0
+    V = vectors[:, weights <= 1e-12 * largest]  # ker Q (every direction when Q = 0)
+    scale = 1.0 + float(np.linalg.norm(A, 2))
+    while V.shape[1]:
+        AV = A @ V
+        outside = AV - V @ (V.T @ AV)  # the part of A V that leaves span V
+        _, singular, vh = np.linalg.svd(outside)
+        size = np.zeros(V.shape[1])
+        size[: singular.size] = singular
+        kept = size <= tol * scale
+        if kept.all():
+            break
+        V = V @ vh[kept].T
+    if not V.shape[1]:
+        return ()
+    eigenvalues, modes = np.linalg.eig(V.T @ A @ V)
+    stuck = eigenvalues.real >= -tol * scale
+    if not stuck.any():
+        return ()
+    involved = np.max(np.abs(V @ modes[:, stuck]), axis=1)
+    return tuple(int(j) for j in np.flatnonzero(involved > 1e-6 * float(np.max(involved))))
+
+
 class LQRController:
     """Constant-gain LQR toward a fixed goal (implements :class:`~sdreapf.control.base.Controller`).
 
@@ -83,7 +132,8 @@ class LQRController:
     Raises
     ------
     InputError
-        Bad goal or weights.
+        Bad goal or weights, or Q_0 leaves a state of the goal linearization that does not decay
+        by itself unweighted (:func:`undetected_states`; field ``Q``).
     RiccatiError
         The goal linearization's CARE is rejected (e.g. not stabilizable).
     """
@@ -107,6 +157,11 @@ class LQRController:
         self.Q = Qm
         self.R = Rm
         self.A_goal, self.B_goal = goal_linearization(model, goal)
+        unseen = undetected_states(self.A_goal, Qm)
+        if unseen:
+            names = ", ".join(model.state_names[j] for j in unseen)
+            why = f"leaves {names} unweighted, and they do not settle by themselves: give them a weight > 0 ((A_g, Q) must be detectable)"
+            raise InputError("Q", np.diag(Qm).tolist(), why)
         self.result: RiccatiResult = (solver if solver is not None else ScipyCareSolver()).solve(self.A_goal, self.B_goal, Qm, Rm)
         self.gain: Array = self.result.gain
 

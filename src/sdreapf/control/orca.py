@@ -1,4 +1,4 @@
-r"""ORCA in 3-D (``controller.kind = "orca"``): reciprocal velocity obstacles, tracked on the hexarotor.
+r"""ORCA (``controller.kind = "orca"``): reciprocal velocity obstacles, tracked on any robot whose point has relative degree 2.
 
 Two layers per robot i, every ``replan_period_s`` (the ORCA period :math:`\Delta t_o`, a multiple
 of the control period) and at every control period respectively:
@@ -16,28 +16,59 @@ of the control period) and at every control period respectively:
    neighbour (and one per static obstacle, see :func:`obstacle_anchors`) give the command :math:`v^*_i`, the velocity closest to :math:`v^{pref}_i` in the ball
    :math:`\|v\| \le v_{max}` and in every half-space (or the 4-D fallback's least violation, channel
    ``orca.lp`` = 1, counted as ``lp_fallbacks``). :math:`v^*_i` is held until the next ORCA sample.
-2. **Velocity tracker**: a constant-gain LQR of the hexarotor hover model's attitude, body velocity
-   and body rates :math:`z = [\eta, \upsilon_1, \upsilon_2]` (the model's states 3..11; position
-   is left to ORCA, whose next sample sees where the robot is). Its design pair is the SDC form at
-   the goal at rest, without the position rows and columns: ``A[3:, 3:]``, ``B[3:, :]``, solved once
-   with :class:`~sdreapf.riccati.core.ScipyCareSolver` with Bryson weights
-   :math:`Q = \mathrm{diag}(1/\text{tol}^2)`, :math:`R = \mathrm{diag}(1/\text{scale}^2)`
-   (``tracker_*`` fields). The law, with :math:`\upsilon_1^{ref} = R(\eta)^\top v^*` (so that
-   :math:`\dot p = R\upsilon_1 = v^*`) and :math:`z^{ref} = [\eta_g, \upsilon_1^{ref}, 0]`:
+   The LP is 3-D; a team of planar robots (points of 2 coordinates, m) is solved in the plane
+   :math:`z = 0` of it (every half-space normal and the preferred velocity lie in that plane, so
+   does the answer; its third coordinate is dropped).
+2. **Velocity tracker**, one per robot, chosen by what the robot's model declares
+   (``trackers``, from :attr:`~sdreapf.models.registry.ModelBundle.velocity_tracker` in a scenario):
 
-   .. math::
+   * ``None`` (any model): :class:`PointVelocityTracker`, through the point dynamics
+     :math:`\ddot p = a_0(x) + B_p(x)\,u` of :mod:`sdreapf.models.kinematics`. The desired point
+     acceleration is a first-order approach of :math:`v^*` with the time constant
+     :math:`\tau_v` (``tracker_time_constant_s``), mapped into the inputs by least squares around
+     the model's feed-forward :math:`u_{ff}(x)`:
 
-       u = u_{ff}(x) + \begin{bmatrix} R^\top D\,\upsilon_1^{ref} \\ 0 \end{bmatrix} - G\,(z - z^{ref}),
+     .. math::
 
-   the gravity feed-forward of the model plus the drag at the commanded velocity (which makes
-   :math:`\upsilon_1 = \upsilon_1^{ref}` an equilibrium of the hover model's
-   :math:`\dot\upsilon_1 = (R F_B - m g e_3 - D\upsilon_1)/m`). Input limits, when given, clip
-   :math:`u` (ORCA's LP is over velocities: the limits cannot enter it).
+         a^{des} = (v^* - v)/\tau_v, \qquad
+         u = u_{ff}(x) + B_p^{+}\big(a^{des} - a_0 - B_p u_{ff}(x)\big),
+
+     so :math:`\ddot p = a^{des}` wherever :math:`B_p` has full row rank (checked at the goal), and
+     the inputs in the null space of :math:`B_p` keep their feed-forward value: states the point
+     does not determine (e.g. a hexarotor's attitude) are left to their own dynamics. The
+     velocity error decays by :math:`1 - \Delta t/\tau_v` per control period, so
+     :math:`\tau_v \ge \Delta t` is required. The rule for a model to be served: its point must
+     have **relative degree 2**, i.e. no input moves the point's velocity directly:
+     :math:`|J_h(x)\,\partial f/\partial u\, e_j| \le 10^{-6}(1 + |\partial f/\partial u\, e_j|)` for
+     every input j (checked at the goal, :class:`~sdreapf.errors.InputError` naming the model
+     otherwise); a kinematic model (:math:`\dot p = u`, relative degree 1) is refused.
+   * ``"hexarotor-hover"`` (:class:`HoverVelocityTracker`, declared by the hexarotor bundle): a
+     constant-gain LQR of the hexarotor hover model's attitude, body velocity and body rates
+     :math:`z = [\eta, \upsilon_1, \upsilon_2]` (the model's states 3..11; position is left to
+     ORCA, whose next sample sees where the robot is). Its design pair is the SDC form at the goal
+     at rest, without the position rows and columns: ``A[3:, 3:]``, ``B[3:, :]``, solved once with
+     :class:`~sdreapf.riccati.core.ScipyCareSolver` with Bryson weights
+     :math:`Q = \mathrm{diag}(1/\text{tol}^2)`, :math:`R = \mathrm{diag}(1/\text{scale}^2)`
+     (``tracker_*_tol_*``, ``tracker_*_scale_*`` fields). The law, with
+     :math:`\upsilon_1^{ref} = R(\eta)^\top v^*` (so that :math:`\dot p = R\upsilon_1 = v^*`) and
+     :math:`z^{ref} = [\eta_g, \upsilon_1^{ref}, 0]`:
+
+     .. math::
+
+         u = u_{ff}(x) + \begin{bmatrix} R^\top D\,\upsilon_1^{ref} \\ 0 \end{bmatrix} - G\,(z - z^{ref}),
+
+     the gravity feed-forward of the model plus the drag at the commanded velocity (which makes
+     :math:`\upsilon_1 = \upsilon_1^{ref}` an equilibrium of the hover model's
+     :math:`\dot\upsilon_1 = (R F_B - m g e_3 - D\upsilon_1)/m`). A team whose every robot declares
+     it reads positions and velocities vectorized (:func:`hexarotor_point_velocities`).
+
+   Input limits, when given, clip :math:`u` (ORCA's LP is over velocities: the limits cannot enter it).
 
 Channels: ``orca.lp`` (0 feasible, 1 fallback, of the ORCA sample in force), ``orca.speed``
-(:math:`\|v^*\|`, m/s). Report counts: ``lp_fallbacks``, ``orca_updates``, ``saturated_samples``.
-Only the hexarotor hover design model is supported (the tracker uses its layout), and every robot
-of the scene must belong to the team (ORCA needs every neighbour's velocity and radius).
+(:math:`\|v^*\|`, m/s). Report counts: ``lp_fallbacks``, ``orca_updates``, ``saturated_samples``;
+maximum ``tracker_spectral_abscissa`` (1/s: the hover LQR's closed loop, :math:`-1/\tau_v` for the
+point tracker). Every robot of the scene must belong to the team (ORCA needs every neighbour's
+velocity and radius), and every robot's point has the same number of coordinates (2 or 3).
 """
 
 from __future__ import annotations
@@ -46,7 +77,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,7 +85,7 @@ from numpy.typing import NDArray
 from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions, sdc_function
 from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
-from ..models.hexarotor import HexarotorHover, HexarotorRigidBody, rotation_zyx
+from ..models.hexarotor import HexarotorHover, rotation_zyx
 from ..models.kinematics import point_dynamics
 from ..riccati.core import ScipyCareSolver
 from . import orca_lp
@@ -90,7 +121,11 @@ class ORCAParams:
     tracker_rate_tol_rad_s          rad/s    ... of the body rates
     tracker_force_scale_n           N        Bryson scale of the force inputs
     tracker_torque_scale_n_m        N m      ... of the torque inputs
+    tracker_time_constant_s         s        tau_v of the point tracker's velocity approach (>= the control period)
     ==============================  =======  ===========================================================
+
+    The ``tracker_*_tol_*`` and ``tracker_*_scale_*`` fields are the hexarotor hover tracker's;
+    ``tracker_time_constant_s`` is the point tracker's (every other model).
     """
 
     time_horizon_s: float = 2.0
@@ -108,6 +143,7 @@ class ORCAParams:
     tracker_rate_tol_rad_s: float = 1.0
     tracker_force_scale_n: float = 5.0
     tracker_torque_scale_n_m: float = 0.1
+    tracker_time_constant_s: float = 0.1
 
     def __post_init__(self) -> None:
         positive = {"time_horizon_s", "neighbor_dist_m", "max_speed_m_s", "goal_time_constant_s"}
@@ -153,15 +189,16 @@ def hexarotor_point_velocities(X: Array) -> Array:
 
 
 def obstacle_anchors(obstacles: Sequence[Obstacle], positions: Array) -> tuple[Array, Array]:
-    """Each robot's zero-velocity sphere for each obstacle: centres (N, M, 3) m, radii (M,) m.
+    """Each robot's zero-velocity sphere for each obstacle: centres (N, M, dim) m, radii (M,) m.
 
-    A sphere is itself; a vertical cylinder is a sphere of its radius at the axis point nearest the
-    robot (exact for motion at a height within the cylinder's, the usual pillar); a box and the
-    ground are their nearest point (radius 0): a half-space that is refreshed every ORCA period,
-    a local approximation of a large flat face.
+    ``positions`` are the robots' points, (N, dim) m. A sphere is itself; a vertical cylinder
+    (dim 3) is a sphere of its radius at the axis point nearest the robot (exact for motion at a
+    height within the cylinder's, the usual pillar); a box and the ground (dim 3) are their
+    nearest point (radius 0): a half-space that is refreshed every ORCA period, a local
+    approximation of a large flat face.
     """
-    n = positions.shape[0]
-    centres, radii = np.empty((n, len(obstacles), 3)), np.empty(len(obstacles))
+    n, dim = positions.shape
+    centres, radii = np.empty((n, len(obstacles), dim)), np.empty(len(obstacles))
     for k, ob in enumerate(obstacles):
         if isinstance(ob, SphereObstacle):
             centres[:, k], radii[k] = ob.centre_m, ob.radius_m
@@ -178,12 +215,28 @@ def obstacle_anchors(obstacles: Sequence[Obstacle], positions: Array) -> tuple[A
     return centres, radii
 
 
+def _in_space(a: Array) -> Array:
+    """Planar rows (..., 2) as rows of the 3-D LP in the plane z = 0 (..., 3); 3-D rows unchanged (the same array)."""
+    if a.shape[-1] == 3:
+        return a
+    out = np.zeros((*a.shape[:-1], 3))
+    out[..., :2] = a
+    return out
+
+
+HOVER = "hexarotor-hover"
+"""The declared tracker of the hexarotor hover layout (:class:`HoverVelocityTracker`)."""
+
+
 class ORCATeam:
     """The ORCA layer of a team: every robot's command v* from one sample, recomputed every ORCA period.
 
     ``update(scene)`` is called by each member's ``step``; the first call of a sample computes
-    (at ORCA samples) and the others read. ``velocities`` (N, 3) m/s and ``status`` (N,) hold the
-    commands in force. ``wall_s`` and ``agent_steps`` time the layer (ORCA samples only).
+    (at ORCA samples) and the others read. ``velocities`` (N, dim) m/s and ``status`` (N,) hold the
+    commands in force (dim = 2 or 3, the robots' point). ``wall_s`` and ``agent_steps`` time the
+    layer (ORCA samples only). ``trackers`` are the robots' declared trackers (None: the point
+    tracker); a team that declares :data:`HOVER` for every robot reads positions and velocities
+    vectorized from the hexarotor layout.
     """
 
     def __init__(
@@ -194,6 +247,7 @@ class ORCATeam:
         params: ORCAParams,
         dt_s: float,
         obstacles: Sequence[Obstacle] = (),
+        trackers: Sequence[str | None] | None = None,
     ) -> None:
         n = len(models)
         if n < 1 or len(goals) != n or len(radii_m) != n:
@@ -203,14 +257,20 @@ class ORCATeam:
         ratio = max(1, round(params.replan_period_s / dt_s))
         if params.replan_period_s > 0 and abs(ratio * dt_s - params.replan_period_s) > 1e-9 * params.replan_period_s:
             raise InputError("replan_period_s", params.replan_period_s, f"must be a multiple of the control period {dt_s} s")
+        declared = tuple(trackers) if trackers is not None else (None,) * n
+        if len(declared) != n:
+            raise InputError("trackers", len(declared), f"need one entry (or None) per model: {n}")
         self.params = params
         self.models = tuple(models)
-        self._hexarotors = all(isinstance(mdl, HexarotorHover | HexarotorRigidBody) for mdl in models)
+        self._hexarotors = all(t == HOVER for t in declared)
         self.ratio = ratio
         self.period_s = ratio * dt_s
-        self.goal_points = np.array([point_dynamics(mdl, np.asarray(g, dtype=np.float64)).p for mdl, g in zip(models, goals, strict=True)])
-        if self.goal_points.shape != (n, 3):
-            raise InputError("models", self.goal_points.shape, "ORCA is 3-D: every robot's point must have 3 coordinates")
+        points = [point_dynamics(mdl, np.asarray(g, dtype=np.float64)).p for mdl, g in zip(models, goals, strict=True)]
+        sizes = sorted({point.shape for point in points})
+        if len(sizes) != 1 or sizes[0] not in ((2,), (3,)):
+            raise InputError("models", [list(s) for s in sizes], "ORCA needs every robot's point to have the same 2 or 3 coordinates")
+        self.goal_points = np.array(points)
+        self.dim = self.goal_points.shape[1]
         radii = np.array(radii_m, dtype=np.float64)
         if not np.all(np.isfinite(radii) & (radii >= 0)):
             raise InputError("radii_m", radii.tolist(), "must be finite and >= 0 (m)")
@@ -219,16 +279,19 @@ class ORCATeam:
         self.responsibility = np.full((n, n), params.responsibility)
         np.fill_diagonal(self.responsibility, 0.0)
         for k, ob in enumerate(obstacles):
-            supported = isinstance(ob, CylinderObstacle | GroundObstacle) or (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (3,))
-            if not supported:
-                raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D spheres, vertical cylinders, 3-D boxes and the ground")
+            if self.dim == 3:
+                supported = isinstance(ob, CylinderObstacle | GroundObstacle) or (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (3,))
+                if not supported:
+                    raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D spheres, vertical cylinders, 3-D boxes and the ground")
+            elif not (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (2,)):
+                raise InputError(f"obstacles[{k}]", ob.describe(), "a planar ORCA team avoids 2-D spheres (discs) and 2-D boxes")
         self.obstacles = tuple(obstacles)
         self.reset()
 
     def reset(self) -> None:
         """Forget the commands, the last sample seen and the timing."""
         n = len(self.models)
-        self.velocities = np.zeros((n, 3))
+        self.velocities = np.zeros((n, self.dim))
         self.status = np.zeros(n, dtype=np.int8)
         self.updates = 0
         self.wall_s = 0.0
@@ -251,12 +314,13 @@ class ORCATeam:
             X = np.array(scene.states)
             positions, velocities = X[:, 0:3], hexarotor_point_velocities(X)
         else:
-            positions, velocities = np.empty((n, 3)), np.empty((n, 3))
+            positions, velocities = np.empty((n, self.dim)), np.empty((n, self.dim))
             for i, (model, x) in enumerate(zip(self.models, scene.states, strict=True)):
                 point = point_dynamics(model, x)
                 positions[i], velocities[i] = point.p, point.v
         preferred = preferred_velocities(positions, self.goal_points, p.max_speed_m_s, p.goal_time_constant_s)
         obstacle_centres, obstacle_radii = obstacle_anchors(self.obstacles, positions)
+        positions, velocities, preferred, obstacle_centres = (_in_space(a) for a in (positions, velocities, preferred, obstacle_centres))
         dtype = np.float32 if p.precision == "float32" else np.float64
         arrays: tuple[NDArray[Any], ...] = (np.ascontiguousarray(positions), velocities, preferred, self.radii, self.max_speed, self.responsibility)
         if dtype is np.float32:
@@ -272,19 +336,38 @@ class ORCATeam:
             obstacle_responsibility=p.obstacle_responsibility,
             head_on=1 if p.head_on == "right" else 0,
         )
-        self.velocities = out.astype(np.float64, copy=False)
+        velocities_out = out.astype(np.float64, copy=False)
+        self.velocities = velocities_out if self.dim == 3 else np.ascontiguousarray(velocities_out[:, : self.dim])
         self.status = status
         self.updates += 1
         self.wall_s += time.perf_counter() - started
         self.agent_steps += n
 
 
-class VelocityTracker:
-    """The constant-gain LQR that makes the hexarotor hover model's point velocity follow v* (module docstring)."""
+class VelocityTracker(Protocol):
+    """What :class:`ORCAController` needs from a tracker: the input that makes the point's velocity follow v*."""
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """The largest real part of the tracker's closed-loop design poles, 1/s."""
+        ...
+
+    def __call__(self, x: Array, v_star: Array) -> tuple[Array, Array]:
+        """(u, u_ff), (m,) each, for state ``x`` (n,) and command ``v_star`` (dim,) m/s."""
+        ...
+
+
+class HoverVelocityTracker:
+    """The constant-gain LQR that makes the hexarotor hover model's point velocity follow v* (module docstring).
+
+    For a design model with the hover layout (12 states, 6 inputs, ``params`` of
+    :class:`~sdreapf.models.hexarotor.HexarotorParams`): the tracker a hexarotor bundle declares
+    (:data:`HOVER`).
+    """
 
     def __init__(self, model: SDCModel, goal: Array, params: ORCAParams) -> None:
-        if not isinstance(model, HexarotorHover):
-            raise InputError("model", type(model).__name__, "ORCA's velocity tracker is designed for the hexarotor hover model")
+        if dimensions(model) != (12, 6):
+            raise InputError("model", dimensions(model), f"the {HOVER!r} tracker needs the hover model's layout: 12 states, 6 inputs")
         self.model = model
         self.eta_goal = np.array(goal[3:6], dtype=np.float64)
         at_rest = np.array(goal, dtype=np.float64)
@@ -296,7 +379,12 @@ class VelocityTracker:
         Q, R = np.diag(1.0 / np.square(q)), np.diag(1.0 / np.square(r))
         self.design = ScipyCareSolver().solve(A[3:, 3:], B[3:, :], Q, R)
         self.gain = self.design.gain  # (6, 9)
-        self.drag = np.array(model.params.drag_kg_per_s, dtype=np.float64)
+        self.drag = np.array(cast(HexarotorHover, model).params.drag_kg_per_s, dtype=np.float64)  # the declared layout's parameters
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """The LQR design's closed-loop spectral abscissa, 1/s."""
+        return self.design.spectral_abscissa
 
     def __call__(self, x: Array, v_star: Array) -> tuple[Array, Array]:
         """(u, u_ff), (6,) each: the input that drives the point velocity R v1 to ``v_star`` (3,)."""
@@ -310,8 +398,57 @@ class VelocityTracker:
         return u_ff - self.gain @ error, u_ff
 
 
+class PointVelocityTracker:
+    r"""Velocity tracking through the point dynamics p'' = a0 + Bp u, for any model whose point has relative degree 2.
+
+    :math:`u = u_{ff}(x) + B_p^{+}((v^* - v)/\tau_v - a_0 - B_p u_{ff}(x))` (module docstring).
+
+    Raises
+    ------
+    InputError
+        ``tracker_time_constant_s`` below the control period ``dt_s``; at the goal, the point does
+        not have relative degree 2 (field ``model``), or the inputs do not reach every direction of
+        its acceleration (rank of B_p below the point's coordinates).
+    """
+
+    def __init__(self, model: SDCModel, goal: Array, params: ORCAParams, dt_s: float) -> None:
+        tau = params.tracker_time_constant_s
+        if tau < dt_s:
+            raise InputError("tracker_time_constant_s", tau, f"must be >= the control period {dt_s} s (the velocity error decays by 1 - dt / tau per period)")
+        try:
+            at_goal = point_dynamics(model, np.asarray(goal, dtype=np.float64))
+        except InputError as err:
+            if not err.field.startswith("input "):  # not the relative-degree check: a bad goal
+                raise
+            why = f"ORCA tracks its velocity command through p'' = a0(x) + Bp(x) u; at the goal, {err.field} {err.reason}"
+            raise InputError("model", type(model).__name__, why) from None
+        dim = at_goal.p.shape[0]
+        rank = int(np.linalg.matrix_rank(at_goal.Bp))
+        if rank < dim:
+            why = f"ORCA needs the inputs to move the point's acceleration in all {dim} directions: rank Bp = {rank} at the goal"
+            raise InputError("model", type(model).__name__, why)
+        self.model = model
+        self.rate = 1.0 / tau
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """-1/tau_v, 1/s: the pole of the point velocity's approach."""
+        return -self.rate
+
+    def __call__(self, x: Array, v_star: Array) -> tuple[Array, Array]:
+        """(u, u_ff), (m,) each: the input whose point acceleration is (v* - v)/tau_v, least squares around u_ff(x)."""
+        point = point_dynamics(self.model, x)
+        u_ff = np.asarray(self.model.feedforward(x), dtype=np.float64)
+        demand = (v_star - point.v) * self.rate - point.acceleration(u_ff)
+        return u_ff + np.linalg.lstsq(point.Bp, demand, rcond=None)[0], u_ff
+
+
+TRACKERS = {HOVER: HoverVelocityTracker}
+"""The trackers a model can declare by name (``ModelBundle.velocity_tracker``); None is the point tracker."""
+
+
 class ORCAController:
-    """One robot of an :class:`ORCATeam` with its :class:`VelocityTracker` (a :class:`~sdreapf.control.base.Controller`)."""
+    """One robot of an :class:`ORCATeam` with its velocity tracker (a :class:`~sdreapf.control.base.Controller`)."""
 
     kind = "orca"
     channel_names = ("orca.lp", "orca.speed")
@@ -360,7 +497,7 @@ class ORCAController:
         return ControllerReport(
             kind=self.kind,
             counts={"lp_fallbacks": self.fallbacks, "orca_updates": self.team.updates, "saturated_samples": self.saturated},
-            maxima={"tracker_spectral_abscissa": self.tracker.design.spectral_abscissa},
+            maxima={"tracker_spectral_abscissa": self.tracker.spectral_abscissa},
             events=tuple(self._events),
         )
 
@@ -374,20 +511,27 @@ def orca_team(
     dt_s: float,
     *,
     obstacles: Sequence[Obstacle] = (),
+    trackers: Sequence[str | None] | None = None,
 ) -> list[ORCAController]:
     """One :class:`ORCAController` per robot, sharing one :class:`ORCATeam` (robot i = scene robot i).
 
     ``goals`` are goal states (n,) of the models; ``radii_m`` the robots' protective sphere radii;
     ``limits`` one entry (or None) per robot; ``dt_s`` the control period; ``obstacles`` static
     obstacles (spheres, vertical cylinders, boxes, the ground; :func:`obstacle_anchors`), avoided
-    with ``obstacle_responsibility``. Raises :class:`InputError` for
-    inconsistent inputs, :class:`~sdreapf.errors.RiccatiError` if a tracker design is rejected.
+    with ``obstacle_responsibility``; ``trackers`` each robot's declared tracker (a key of
+    :data:`TRACKERS`, e.g. ``"hexarotor-hover"``, or None: :class:`PointVelocityTracker`; default
+    None for every robot). Raises :class:`InputError` for inconsistent inputs (``models[k]``: a
+    model the point tracker cannot serve, with the rule), :class:`~sdreapf.errors.RiccatiError`
+    if a hover tracker's design is rejected.
     """
     if len(limits) != len(models):
         raise InputError("limits", len(limits), f"need one entry (or None) per robot: {len(models)}")
+    declared = tuple(trackers) if trackers is not None else (None,) * len(models)
+    if len(declared) != len(models):
+        raise InputError("trackers", len(declared), f"need one entry (or None) per robot: {len(models)}")
     for k, (model, goal) in enumerate(zip(models, goals, strict=False)):
-        if not isinstance(model, HexarotorHover):
-            raise InputError(f"models[{k}]", type(model).__name__, "ORCA's velocity tracker is designed for the hexarotor hover model")
+        if declared[k] is not None and declared[k] not in TRACKERS:
+            raise InputError(f"trackers[{k}]", declared[k], f"unknown tracker; known: {', '.join(TRACKERS)} (or None: the point tracker)")
         n, m = dimensions(model)
         g = np.asarray(goal, dtype=np.float64)
         if g.shape != (n,) or not np.all(np.isfinite(g)):
@@ -395,5 +539,14 @@ def orca_team(
         lim = limits[k]
         if lim is not None and lim.lower.shape != (m,):
             raise InputError(f"limits[{k}]", lim.lower.tolist(), f"must have {m} entries")
-    team = ORCATeam(models, goals, radii_m, params, dt_s, obstacles)
-    return [ORCAController(team, k, goal, VelocityTracker(model, goal, params), limits[k]) for k, (model, goal) in enumerate(zip(models, goals, strict=True))]
+    chosen: list[VelocityTracker] = []
+    for k, (model, goal) in enumerate(zip(models, goals, strict=True)):
+        key = declared[k]
+        try:
+            chosen.append(TRACKERS[key](model, goal, params) if key is not None else PointVelocityTracker(model, goal, params, dt_s))
+        except InputError as err:
+            if err.field != "model":
+                raise
+            raise InputError(f"models[{k}]", err.value, err.reason) from None
+    team = ORCATeam(models, goals, radii_m, params, dt_s, obstacles, declared)
+    return [ORCAController(team, k, goal, tracker, limits[k]) for k, (goal, tracker) in enumerate(zip(goals, chosen, strict=True))]

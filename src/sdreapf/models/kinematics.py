@@ -49,6 +49,11 @@ _STEP_V = _EPS ** (1.0 / 3.0)  # central first derivative: truncation t^2 agains
 _STEP_A = _EPS**0.25  # nested central differences: truncation t^2 against rounding eps/t^2
 RELATIVE_DEGREE_TOL = 1e-6
 """Largest ``|J_h G e_j| / (1 + |G e_j|)`` accepted as "the input does not move the point's velocity"."""
+RELATIVE_DEGREE_RULE = (
+    "the reference point must have relative degree 2: no input may move its velocity directly "
+    f"(|J_h(x) df/du e_j| <= {RELATIVE_DEGREE_TOL:g} (1 + |df/du e_j|) for every input j)"
+)
+"""The rule of every method that acts on the point's acceleration (apf-force, cbf-qp, orca): the reason of the refusal ends with it."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,7 +148,7 @@ def _numerical(model: Plant, x: Array, n: int, m: int) -> PointDynamics:
             raise InputError(
                 f"input {model.input_names[j]}",
                 size,
-                "moves the collision point's velocity directly (|J_h df/du| too large): the point does not have relative degree 2",
+                f"moves the collision point's velocity directly (|J_h df/du e_j| = {size:.3g}): {RELATIVE_DEGREE_RULE}",
             )
         columns.append(g_j)
     p = np.asarray(model.collision_point(x), dtype=np.float64).copy()

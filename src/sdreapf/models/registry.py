@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, SdreapfError
 from .base import Array, OutputMap, Plant, SDCModel
 from .geometry import Capsules, Geometry, SphereAtPoint
 from .hexarotor import HexarotorHover, HexarotorParams, HexarotorRigidBody, RotorAllocation
@@ -46,6 +46,12 @@ class ModelBundle:
         the goal state to the design model that regulates to it; None if ``design`` serves all.
     geometry
         The robot's collision shapes (default: a point at the collision point).
+    velocity_tracker
+        The name of a velocity tracker written for this design model's state layout, which ORCA
+        uses instead of its generic one (``"hexarotor-hover"``: the hover model's LQR, see
+        :mod:`sdreapf.control.orca`); None (the default): ORCA tracks its command through the
+        point dynamics p'' = a0(x) + Bp(x) u, which serves any model whose point has
+        relative degree 2.
     """
 
     plant: Plant
@@ -54,6 +60,7 @@ class ModelBundle:
     state_from_point: Callable[[Array], Array] | None = None
     design_for_goal: Callable[[Array], SDCModel] | None = None
     geometry: Geometry = field(default_factory=SphereAtPoint)
+    velocity_tracker: str | None = None
 
     def design_regulating_to(self, goal: Array) -> SDCModel:
         """Return the design model for a controller that regulates to ``goal``."""
@@ -106,7 +113,8 @@ def hexarotor_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundl
 
     # the protective sphere: arm plus propeller radius (0.325 m with the paper's values)
     geometry = SphereAtPoint(hp.collision_radius_m)
-    return ModelBundle(plants[choice], design, RotorAllocation(hp) if options["rotor_allocation"] else None, at_rest, geometry=geometry)
+    outputs = RotorAllocation(hp) if options["rotor_allocation"] else None
+    return ModelBundle(plants[choice], design, outputs, at_rest, geometry=geometry, velocity_tracker="hexarotor-hover")
 
 
 def _arm_chain(params: PlanarArmParams, x: Array) -> Array:
@@ -199,14 +207,34 @@ def resolve_factory(name: str) -> BundleFactory:
             name,
             f"cannot import: {err} ('module:callable' imports the module as Python does: from the working directory, PYTHONPATH or the installed packages)",
         ) from None
+    except Exception as err:  # the user's module failed while it was imported: its own error, one line
+        raise InputError("model", name, f"importing {module_name!r} raised {_one_line(err)}") from None
     if not callable(factory):
         raise InputError("model", name, "is not callable")
     return factory
 
 
+def _one_line(err: BaseException) -> str:
+    """``TypeName: message`` of an exception on one line."""
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
 def build_bundle(name: str, params: Mapping[str, Any], plant: str | None) -> ModelBundle:
-    """Build the bundle for a model name; errors are :class:`InputError` with a dotted field."""
-    bundle = resolve_factory(name)(params, plant)
+    """Build the bundle for a model name; errors are :class:`InputError` with a dotted field.
+
+    An :class:`~sdreapf.errors.SdreapfError` of the factory passes through (the built-in factories
+    name their ``params.<field>``); any other exception of a user's factory (a ``RuntimeError``, a
+    ``TypeError`` from a bad signature, ...) becomes an :class:`InputError` at ``model`` that names
+    the factory and the exception, on one line.
+    """
+    factory = resolve_factory(name)
+    try:
+        bundle = factory(params, plant)
+    except SdreapfError:
+        raise
+    except Exception as err:  # the user's code: whatever it raises is reported, not a traceback
+        raise InputError("model", name, f"the factory raised {_one_line(err)}") from None
     if not isinstance(bundle, ModelBundle):
         raise InputError("model", name, f"factory returned {type(bundle).__name__}, expected ModelBundle")
     return bundle
