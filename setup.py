@@ -25,4 +25,7 @@ def _aot_extensions() -> list:
         sys.path.pop(0)
 
 
-setup(ext_modules=_aot_extensions())
+# Package data is what pyproject.toml lists ([tool.setuptools.package-data]), not what the manifest holds:
+# the manifest also lists the extension's sources, numba's C helpers given by absolute paths, which
+# setuptools refuses there ("setup script specifies an absolute path"): pip install, -e or not, failed (setuptools 84).
+setup(ext_modules=_aot_extensions(), include_package_data=False)

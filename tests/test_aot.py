@@ -27,7 +27,9 @@ def test_every_export_names_a_jit_kernel_once():
     names = [aot_build.export_name(m, f) for m, f in aot_build.EXPORTS]
     assert len(set(names)) == len(names)
     for module, function in aot_build.EXPORTS:
-        assert isinstance(accel.dispatcher(getattr(importlib.import_module(f"sdreapf.{module}"), function)), CPUDispatcher)
+        kernel = aot_build.jit_kernel(module, function)  # a module's kernel, or a compiled copy (orca_lp)
+        assert isinstance(accel.dispatcher(kernel), CPUDispatcher)
+        assert kernel.py_func.__module__ == f"sdreapf.{module}" and kernel.py_func.__name__ == function
     assert set(aot_build._signatures()) == set(aot_build.EXPORTS)
     assert aot_build.module_name() == "_aot_" + accel.kernel_sources_stamp().hex()[:16]
 
@@ -88,6 +90,46 @@ def test_ahead_of_time_warm_solve_gives_the_jit_bits():
     assert all(np.array_equal(a, b) for a, b in zip(warm_a, warm_b, strict=True))
 
 
+def _orca_team(n: int, seed: int):
+    """A crowded team (some robots' LPs infeasible: the 4-D fallback) with two static spheres, as ``team_velocities`` passes it."""
+    from sdreapf.control import orca_lp
+
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-1.5, 1.5, (n, 3))
+    velocities, preferred = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    radii, max_speed = np.full(n, 0.325), rng.uniform(0.5, 2.0, n)
+    responsibility = np.full((n, n), 0.5)
+    neighbors = orca_lp.neighbor_table(positions, 2.0, 6, compiled=False)
+    obstacle_centres = np.ascontiguousarray(np.broadcast_to([[0.0, 0.0, 0.0], [1.0, -0.5, 0.2]], (n, 2, 3)))
+    obstacle_radii = np.array([0.4, 0.3])
+    return [positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii, 1.0, 2.0, 2.0, 0.01, 1]
+
+
+@needs_aot
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ahead_of_time_orca_kernels_give_the_jit_bits(seed):
+    aot = accel.aot_module()
+    team, knn = (accel.dispatcher(aot_build.jit_kernel("control.orca_lp", name)) for name in ("_team", "_knn"))
+    args = _orca_team(40, seed)
+    outs = []
+    for kernel in (team, getattr(aot, aot_build.export_name("control.orca_lp", "_team"))):
+        out, status = np.empty((40, 3)), np.zeros(40, dtype=np.int8)
+        kernel(*args, out, status)
+        outs.append((out, status))
+    (out_jit, status_jit), (out_aot, status_aot) = outs
+    assert np.array_equal(out_jit, out_aot) and np.array_equal(status_jit, status_aot)
+    assert set(status_jit.tolist()) == {0, 1}  # both the LP and its fallback ran
+    from sdreapf.control import orca_lp
+
+    reference = orca_lp.neighbor_table(args[0], 1.0, 4, compiled=False)
+    counts = (reference >= 0).sum(axis=1)
+    assert counts.max() == 4 and counts.min() < 4  # full rows and padded ones
+    for kernel in (knn, getattr(aot, aot_build.export_name("control.orca_lp", "_knn"))):
+        table = np.zeros((40, 4), dtype=np.int64)
+        kernel(args[0], 1.0, table)
+        assert np.array_equal(table, reference)
+
+
 @needs_aot
 def test_model_entry_points_accept_what_a_user_passes():
     """Lists, float32 and strided arrays reach an ahead-of-time export only as C-contiguous float64."""
@@ -109,8 +151,8 @@ from sdreapf import accel
 from sdreapf.config.scenario import load_scenario
 from sdreapf.experiments.runner import warm_up_kernels
 assert accel.aot_module() is not None
-for name in ("paper-uav", "paper-arms-2", "circle-swap"):
-    warm_up_kernels(load_scenario(name))
+for name, overrides in (("paper-uav", []), ("paper-arms-2", []), ("circle-swap", []), ("circle-swap", ['controller.kind="orca"'])):
+    warm_up_kernels(load_scenario(name, overrides))
 numba_imported = "numba" in sys.modules  # no just-in-time kernel was needed, so numba was never imported
 from numba.core.registry import CPUDispatcher
 compiled = [f"{n}.{k}" for n, m in list(sys.modules.items()) if n.startswith("sdreapf") for k, v in vars(m).items()

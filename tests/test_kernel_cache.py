@@ -1,7 +1,10 @@
 """The on-disk cache of the compiled kernels is keyed on every kernel source, not on the caller's file alone."""
 
+import importlib
+import json
+import os
 import pathlib
-import re
+import pkgutil
 import shutil
 import subprocess
 import sys
@@ -9,20 +12,130 @@ import textwrap
 
 import pytest
 
+import sdreapf
 from sdreapf import accel
 
 PACKAGE = pathlib.Path(accel.__file__).parent
 pytestmark = pytest.mark.skipif(not accel.AVAILABLE, reason="needs the compiled kernels (pip install sdreapf[fast])")
 
 
+def _package_copy(tmp_path: pathlib.Path) -> pathlib.Path:
+    """A copy of the package's sources (no caches, no extension) under ``tmp_path / "src"``."""
+    copy = tmp_path / "src" / "sdreapf"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "_aot_*"))
+    return copy
+
+
+def _defs(text: str) -> list[tuple[int, str]]:
+    return [(n, line) for n, line in enumerate(text.splitlines()) if line.lstrip().startswith("def ")]
+
+
 def test_every_file_with_compiled_kernels_is_in_the_stamp():
-    users = {
-        str(path.relative_to(PACKAGE))
-        for path in PACKAGE.rglob("*.py")
-        if re.search(r"^@njit|from \.+accel import .*njit", path.read_text(), flags=re.MULTILINE)
-    }
-    assert users <= set(accel.KERNEL_SOURCES) | {"accel.py"}, users - set(accel.KERNEL_SOURCES)
-    assert "riccati/compiled.py" in users and "avoidance/scene.py" in users
+    """Every kernel the package makes, in whatever style (``@njit``, ``accel.njit(copy)``), has its file stamped."""
+    for module in pkgutil.walk_packages(sdreapf.__path__, "sdreapf."):
+        if not module.name.rpartition(".")[2].startswith(("_aot_", "__main__")):
+            importlib.import_module(module.name)
+    files = {str(pathlib.Path(getattr(k, "py_func", k).__code__.co_filename).resolve().relative_to(PACKAGE.resolve())) for k in accel.kernels()}
+    files = {f.replace(os.sep, "/") for f in files}
+    assert files <= set(accel.kernel_sources()), files - set(accel.kernel_sources())
+    # the styles in use: decorated module functions, and orca_lp's compiled copies made by calling accel.njit
+    assert {"riccati/compiled.py", "avoidance/scene.py", "control/orca_lp.py"} <= files
+    assert {"accel.py", "aot_build.py"} <= set(accel.kernel_sources())
+
+
+_NEW_KERNEL_FILES = {
+    "decorated": "from ..accel import njit\n\n\n@njit\ndef plus(x):\n    return x + 1.0\n",
+    "copy compiled by a call": "from .. import accel\n\n\ndef plus(x):\n    return x + 1.0\n\n\nPLUS = accel.njit(plus)\n",
+    "numba directly": "import numba\n\n\n@numba.jit(nopython=True, cache=True)\ndef plus(x):\n    return x + 1.0\n",
+}
+
+
+@pytest.mark.parametrize("text", list(_NEW_KERNEL_FILES.values()), ids=list(_NEW_KERNEL_FILES))
+def test_a_new_file_with_a_kernel_joins_the_stamp(tmp_path, monkeypatch, text):
+    copy = _package_copy(tmp_path)
+    monkeypatch.setattr(accel, "_PACKAGE_DIR", str(copy))
+    before = accel.kernel_sources_stamp()
+    (copy / "control" / "extra_kernels.py").write_text(text)
+    monkeypatch.setattr(accel, "_scanned", {})  # a new process: a file outside the stamp is not watched during a session
+    assert "control/extra_kernels.py" in accel.kernel_sources()
+    with_file = accel.kernel_sources_stamp()
+    assert with_file != before
+    (copy / "control" / "extra_kernels.py").write_text(text.replace("x + 1.0", "x + 2.0"))  # a body edit: no def line moves
+    assert accel.kernel_sources_stamp() != with_file
+
+
+def test_files_without_kernels_stay_out_of_the_stamp(tmp_path, monkeypatch):
+    """Only kernels and what they import: an edit of the command line or a new plain module recompiles nothing."""
+    copy = _package_copy(tmp_path)
+    monkeypatch.setattr(accel, "_PACKAGE_DIR", str(copy))
+    before = accel.kernel_sources_stamp()
+    assert "cli.py" not in accel.kernel_sources()
+    with open(copy / "cli.py", "a") as f:
+        f.write("\n# an edit\n")
+    (copy / "control" / "plain.py").write_text("def plus(x):\n    return x + 1.0\n")
+    monkeypatch.setattr(accel, "_scanned", {})  # a new process reads the whole package again
+    assert accel.kernel_sources_stamp() == before
+
+
+@pytest.mark.parametrize(
+    ("name", "old", "new"),
+    [
+        # the inlined solver of every model's control step
+        ("riccati/compiled.py", "def warm_solve(", "def warm_solve("),
+        # ORCA's cone leg scaled by 1.01: a helper's body, no def line moves (numba keys _team on _team's own bytecode)
+        ("control/orca_lp.py", "return True, unit_ww, _scale(leg - ww_length, unit_ww)", "return True, unit_ww, _scale(1.01 * (leg - ww_length), unit_ww)"),
+        # a constant the compiled solver reads from another file (numba freezes globals into the code)
+        ("riccati/core.py", "SHRINK = 0.9", "SHRINK = 0.8"),
+    ],
+    ids=["inlined solver", "orca cone leg", "imported constant"],
+)
+def test_the_stamp_follows_an_edit_of_a_kernel_source(tmp_path, monkeypatch, name, old, new):
+    copy = _package_copy(tmp_path)
+    monkeypatch.setattr(accel, "_PACKAGE_DIR", str(copy))
+    before = accel.kernel_sources_stamp()
+    assert before == accel.kernel_sources_stamp()
+    text = (copy / name).read_text()
+    assert text.count(old) == 1
+    edited = text.replace(old, new) + ("\n# an edit\n" if old == new else "")
+    assert _defs(edited) == _defs(text)
+    (copy / name).write_text(edited)
+    assert name in accel.kernel_sources()
+    assert accel.kernel_sources_stamp() != before
+
+
+_NEIGHBOURS = """
+import json
+import numpy as np
+from sdreapf.control import orca_lp
+points = np.random.default_rng(0).uniform(-2.0, 2.0, (12, 3))
+compiled, reference = orca_lp.neighbor_table(points, 1.5, 4), orca_lp.neighbor_table(points, 1.5, 4, compiled=False)
+print(json.dumps([int(compiled.min()), int(reference.min())]))
+"""
+
+
+def test_an_edit_of_orca_lp_is_compiled_not_loaded_stale(tmp_path):
+    """The compiled ORCA neighbour table after an edit numba's own key cannot see (a constant; same bytecode, same lines).
+
+    Two processes share a numba cache: the first compiles ``_knn`` (pads -1), the second runs
+    the edited source (pads -2) and must compile it again rather than load the first one's code.
+    """
+    copy = _package_copy(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(copy.parent), "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "SDREAPF_AOT": "0"}
+
+    def pads() -> list[int]:
+        done = subprocess.run([sys.executable, "-c", _NEIGHBOURS], capture_output=True, text=True, timeout=600, check=False, env=env, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return list(json.loads(done.stdout.strip().splitlines()[-1]))
+
+    assert pads() == [-1, -1]
+    source = copy / "control" / "orca_lp.py"
+    text = source.read_text()
+    assert text.count("            out[i, slot] = -1\n") == 1
+    edited = text.replace("            out[i, slot] = -1\n", "            out[i, slot] = -2\n")
+    knn = [next(c for c in compile(t, "orca_lp.py", "exec").co_consts if getattr(c, "co_name", "") == "_knn") for t in (text, edited)]
+    assert knn[0].co_code == knn[1].co_code  # numba's own index key (the bytecode) does not change
+    source.write_text(edited)
+    assert pads() == [-2, -2]
 
 
 def test_a_model_kernel_is_stamped_with_every_kernel_source():
@@ -32,37 +145,59 @@ def test_a_model_kernel_is_stamped_with_every_kernel_source():
     assert locator.get_source_stamp() == accel.kernel_sources_stamp()
 
 
-def test_the_stamp_follows_an_edit_of_the_inlined_solver(tmp_path, monkeypatch):
-    copy = tmp_path / "sdreapf"
-    for name in accel.KERNEL_SOURCES:
-        (copy / name).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(PACKAGE / name, copy / name)
-    monkeypatch.setattr(accel, "_PACKAGE_DIR", str(copy))
-    before = accel.kernel_sources_stamp()
-    assert before == accel.kernel_sources_stamp()
-    with open(copy / "riccati" / "compiled.py", "a") as f:
-        f.write("\n# an edit\n")
-    assert accel.kernel_sources_stamp() != before
+_LOCATORS = """
+import json
+import numba
+import numpy as np
+from numba.core import caching
+
+@numba.njit(cache=True)
+def before_ours(x):
+    return x + 1
+
+from sdreapf import accel
+from sdreapf.riccati import compiled
+
+kernel = accel.dispatcher(compiled._fro)  # binds every kernel: the package's locators are now first in numba's list
+assert caching.CacheImpl._locator_classes[0].__name__.startswith("sdreapf")
+
+@numba.njit(cache=True)
+def after_ours(x):
+    return x + 1
+
+user = after_ours._cache._impl.locator
+print(json.dumps({
+    "numba_picks": type(before_ours._cache._impl.locator).__name__,
+    "user": type(user).__name__,
+    "user_class_is_numbas": type(user).__module__ == caching.__name__,
+    "user_stamp_is_numbas": user.get_source_stamp() == before_ours._cache._impl.locator.get_source_stamp(),
+    "package": type(kernel._cache._impl.locator).__name__,
+    "package_stamp": kernel._cache._impl.locator.get_source_stamp() == accel.kernel_sources_stamp(),
+    "result": after_ours(1),
+}))
+"""
 
 
-def test_functions_outside_the_package_keep_numbas_own_cache_key(tmp_path):
-    script = tmp_path / "user_kernel.py"
-    script.write_text(
-        textwrap.dedent(
-            """
-            import numba
-            import sdreapf.accel
-
-            @numba.njit(cache=True)
-            def plus_one(x):
-                return x + 1
-
-            print(type(plus_one._cache._impl.locator).__name__, plus_one(1))
-            """
-        )
-    )
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True, cwd=tmp_path).stdout.split()
-    assert out == ["InTreeCacheLocator", "2"]
+@pytest.mark.parametrize("cache_dir", [None, "numba-cache"], ids=["numba's default folder", "NUMBA_CACHE_DIR set"])
+def test_functions_outside_the_package_keep_numbas_own_cache_key(tmp_path, cache_dir):
+    """Whichever locator numba picks for the environment: a user's function gets that one, the package's kernels ours."""
+    (tmp_path / "user_kernels.py").write_text(_LOCATORS)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / cache_dir)
+    done = subprocess.run([sys.executable, "user_kernels.py"], capture_output=True, text=True, timeout=600, check=False, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    picks = "UserProvidedCacheLocator" if cache_dir is not None else "InTreeCacheLocator"
+    assert out == {
+        "numba_picks": picks,
+        "user": picks,
+        "user_class_is_numbas": True,
+        "user_stamp_is_numbas": True,
+        "package": f"sdreapf{picks}",
+        "package_stamp": True,
+        "result": 2,
+    }
 
 
 def test_numba_is_imported_when_a_kernel_is_first_needed():

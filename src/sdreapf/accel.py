@@ -16,6 +16,7 @@ import functools
 import hashlib
 import importlib.util
 import os
+import re
 import threading
 from collections.abc import Callable
 from types import ModuleType
@@ -26,34 +27,128 @@ F = TypeVar("F", bound=Callable[..., Any])
 AVAILABLE = os.environ.get("SDREAPF_NUMBA", "1") != "0" and importlib.util.find_spec("numba") is not None
 """True when compiled kernels can be used (numba is installed; it is imported on first use)."""
 
-KERNEL_SOURCES = (
-    "accel.py",
-    "aot_build.py",
-    "riccati/compiled.py",
-    "riccati/kernels.py",
-    "models/hexarotor_kernels.py",
-    "models/planar_arm_kernels.py",
-    "avoidance/scene.py",
-)
-"""The package's files (relative to it) that hold compiled kernels; each kernel's cache entry is
-keyed on all of them together (see :func:`kernel_sources_stamp`)."""
-
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+_PACKAGE = __name__.rpartition(".")[0]
+
+_STAMPED_ALWAYS = ("accel.py", "aot_build.py")
+"""Stamped whatever they hold: the kernels' options and cache locator, and the ahead-of-time build spec."""
+
+_COMPILES = (
+    re.compile(rb"njit"),  # njit / njit_inline: a decorator, a call (``accel.njit(f)``) or an import
+    re.compile(rb"numba\s*\.\s*(?:jit|vectorize|guvectorize|cfunc|stencil)\b"),
+    re.compile(rb"from[ \t]+numba[ \t]+import[^\n]*\b(?:jit|vectorize|guvectorize|cfunc|stencil)\b"),
+)
+"""A file that compiles a kernel names :func:`njit` / :func:`njit_inline` or one of numba's compilers (one literal-led pattern each: fast)."""
+
+_FROM_IMPORT = re.compile(rb"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)", re.MULTILINE)
+"""``from .x import a, b`` (relative, or absolute from the package): where a kernel file's globals come from."""
+
+
+def _imported_files(name: str, text: bytes, present: set[str]) -> set[str]:
+    """The package's files that the file ``name`` (a path relative to the package) imports names from."""
+    here = name.split("/")[:-1]
+    found: set[str] = set()
+    for dots, module, names in _FROM_IMPORT.findall(text):
+        parts = [part for part in module.decode().split(".") if part]
+        if dots:
+            up = len(dots) - 1
+            if up > len(here):
+                continue
+            target = here[: len(here) - up] + parts
+        elif parts[:1] == [_PACKAGE]:
+            target = parts[1:]
+        else:  # another package's module
+            continue
+        for imported in names.strip(b"()").split(b","):
+            words = imported.split()
+            candidates = [target + [words[0].decode()]] if words else []  # a submodule, as in ``from .. import accel``
+            candidates.append(target)  # else the module that defines the name
+            for path in candidates:
+                hit = next((f for f in ("/".join(path) + ".py", "/".join([*path, "__init__.py"])) if f in present), None)
+                if hit is not None:
+                    found.add(hit)
+                    break
+    return found
+
+
+def _scan(root: str) -> tuple[tuple[str, ...], tuple[tuple[int, int], ...], bytes]:
+    """Read every ``.py`` file under ``root``: the stamped files (see :func:`kernel_sources`), their stats and their stamp.
+
+    Each file's (mtime in ns, size) is taken before it is read: a file that changes while the
+    package is read shows other stats at the next call, which then reads it again.
+    """
+    texts: dict[str, bytes] = {}
+    stats: dict[str, tuple[int, int]] = {}
+    for folder, subfolders, names in os.walk(root):
+        subfolders[:] = [d for d in subfolders if d != "__pycache__" and not d.startswith(".")]
+        for name in names:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                key = os.path.relpath(path, root).replace(os.sep, "/")
+                info = os.stat(path)
+                stats[key] = (info.st_mtime_ns, info.st_size)
+                with open(path, "rb") as source:
+                    texts[key] = source.read()
+    kernels = {name for name, text in texts.items() if any(pattern.search(text) for pattern in _COMPILES)}
+    stamped = kernels | {name for name in _STAMPED_ALWAYS if name in texts}
+    for name in kernels:
+        stamped |= _imported_files(name, texts[name], set(texts))
+    ordered = tuple(sorted(stamped))
+    digest = hashlib.sha256()
+    for name in ordered:
+        digest.update(f"{name}\0{len(texts[name])}\0".encode())
+        digest.update(texts[name])
+    return ordered, tuple(stats[name] for name in ordered), digest.digest()
+
+
+def _file_stats(root: str, names: tuple[str, ...]) -> tuple[tuple[int, int], ...] | None:
+    """(mtime in ns, size) of each file, or None when one is gone."""
+    try:
+        return tuple((info.st_mtime_ns, info.st_size) for info in (os.stat(os.path.join(root, name)) for name in names))
+    except OSError:
+        return None
+
+
+_scanned: dict[str, tuple[tuple[str, ...], tuple[tuple[int, int], ...], bytes]] = {}
+"""Per package folder: the stamped files, their stats when they were read, and the stamp."""
+
+
+def _sources_and_stamp() -> tuple[tuple[str, ...], bytes]:
+    root = _PACKAGE_DIR
+    known = _scanned.get(root)
+    if known is None or _file_stats(root, known[0]) != known[1]:
+        known = _scanned[root] = _scan(root)
+    return known[0], known[2]
+
+
+def kernel_sources() -> tuple[str, ...]:
+    """The package's files (paths relative to it, sorted) whose contents stamp every cached kernel.
+
+    Found by reading the package, never listed by hand: every file that compiles a kernel (it
+    names ``njit``/``njit_inline``, or one of numba's compilers), the package's files those import
+    names from (numba freezes a global such as ``riccati.core.SHRINK`` into the compiled code), and
+    ``accel.py`` and ``aot_build.py`` (the kernels' options and cache locator, the ahead-of-time build).
+    """
+    return _sources_and_stamp()[0]
 
 
 def kernel_sources_stamp() -> bytes:
-    """SHA-256 over the contents of :data:`KERNEL_SOURCES`: the freshness stamp of every cached kernel.
+    """SHA-256 over the names and contents of :func:`kernel_sources`: the freshness stamp of every cached kernel.
 
-    Numba keys a cached function on its own file only, but a model's control step inlines the
-    solver of ``riccati/compiled.py``: an edit there would otherwise leave a stale compiled step
-    in the cache. Re-read on every call, so an edit during a session is seen by the next compile.
+    Numba keys a cached function on its own file and bytecode, but a model's control step inlines
+    the solver of ``riccati/compiled.py``, ORCA's ``_team`` links its helpers, and a kernel reads
+    constants of other files: an edit there would otherwise leave stale compiled code in the
+    cache. This stamp replaces numba's own for the package's kernels, so a file with kernels
+    missing from it would lose even numba's protection (``control/orca_lp.py`` once did).
+
+    Numba asks for the stamp once per kernel (about 50 when the kernels are bound),
+    :func:`aot_module` once. The package is read once per process (about 1 MB, some ms); a later
+    call stats the stamped files only (a fraction of a ms) and reads the package again when one
+    of them has changed (mtime or size), so an edit of a stamped file during a session is seen
+    by the next compile. A kernel added to another file during a session joins the stamp in
+    the next process, whose stamp then differs: nothing cached under the old one is loaded.
     """
-    digest = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        digest.update(name.encode())
-        with open(os.path.join(_PACKAGE_DIR, name), "rb") as source:
-            digest.update(source.read())
-    return digest.digest()
+    return _sources_and_stamp()[1]
 
 
 def _install_cache_locators() -> None:  # pragma: no cover - depends on the environment
@@ -139,16 +234,45 @@ def dispatcher(kernel: Any) -> Any:
     return _dispatcher_of(kernel) if isinstance(kernel, _LazyKernel) else kernel
 
 
+_made: list[Any] = []
+
+
+def kernels() -> tuple[Any, ...]:
+    """Every kernel :func:`njit` and :func:`njit_inline` have made so far, in order: stand-ins, dispatchers, or without numba the functions themselves.
+
+    Each one's Python function is its ``py_func`` (the function itself without numba); its file is
+    in :func:`kernel_sources` (``tests/test_kernel_cache.py``).
+    """
+    return tuple(_made)
+
+
+def kernel(module: str, name: str) -> Any:
+    """The kernel made from the function ``name`` of ``module`` (e.g. ``"sdreapf.control.orca_lp"``, ``"_team"``), once ``module`` is imported.
+
+    Also finds a kernel that is no module attribute, such as the compiled copies of
+    :mod:`sdreapf.control.orca_lp`. KeyError when there is none (or without numba, when
+    :func:`njit` returns the function itself).
+    """
+    for made in reversed(_made):  # the latest, should a module be re-imported
+        function = getattr(made, "py_func", None)
+        if function is not None and function.__module__ == module and function.__name__ == name:
+            return made
+    raise KeyError(f"{module}.{name}")
+
+
 def _compiled(function: F, **options: Any) -> F:
     if not AVAILABLE:
+        _made.append(function)
         return function
     options = {"cache": True, "nogil": True, **options}
     if _numba is not None:  # defined after the others were bound (a module imported later)
-        return cast(F, _numba.njit(**options)(function))
-    kernel = _LazyKernel(function, options)
-    _lazy.append(kernel)
+        made = _numba.njit(**options)(function)
+    else:
+        made = _LazyKernel(function, options)
+        _lazy.append(made)
+    _made.append(made)
     # A numba Dispatcher (and this stand-in for one) is called as the function it compiles.
-    return cast(F, kernel)
+    return cast(F, made)
 
 
 def njit(function: F) -> F:

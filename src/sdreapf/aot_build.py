@@ -30,6 +30,8 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("riccati.compiled", "warm_solve"),
     ("avoidance.scene", "_pair_matrices"),
     ("avoidance.scene", "_masked_row_minima"),
+    ("control.orca_lp", "_team"),
+    ("control.orca_lp", "_knn"),
 )
 
 
@@ -52,6 +54,7 @@ def _signatures() -> dict[tuple[str, str], Any]:
     a1, a2 = types.Array(f8, 1, "C"), types.Array(f8, 2, "C")
     a2_readonly = types.Array(f8, 2, "C", readonly=True)
     i1, c2 = types.Array(i8, 1, "C"), types.Array(types.complex128, 2, "C")
+    a3, i2, b1 = types.Array(f8, 3, "C"), types.Array(i8, 2, "C"), types.Array(types.int8, 1, "C")
     # x, p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info
     step = i8(a1, a1, a1, a2, a2_readonly, a1, f8, i1, a1, a2, c2, a2, a1, a2, a2, a2, a1, a1, a1)
     rk4 = a1(a1, a1, f8, i8, a1)
@@ -68,22 +71,38 @@ def _signatures() -> dict[tuple[str, str], Any]:
         ("riccati.compiled", "warm_solve"): warm,
         ("avoidance.scene", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
         ("avoidance.scene", "_masked_row_minima"): types.none(a2, a2, a2, a1),
+        # positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii,
+        # obstacle_responsibility, neighbor_dist, time_horizon, time_step, head_on, out, status
+        ("control.orca_lp", "_team"): types.none(a2, a2, a2, a1, a1, a2, i2, a3, a1, f8, f8, f8, f8, i8, a2, b1),
+        ("control.orca_lp", "_knn"): types.none(a2, f8, i2),  # positions, neighbor_dist, out
     }
 
 
 def compiler() -> Any:
     """A ``numba.pycc.CC`` with every export of :data:`EXPORTS` (the Python functions behind the JIT kernels)."""
-    import importlib
-
     from numba.pycc import CC
 
     cc = CC(module_name(), source_module=sys.modules[__name__])
     cc.verbose = False
     signatures = _signatures()
     for module, function in EXPORTS:
-        jitted = getattr(importlib.import_module(f"sdreapf.{module}"), function)
-        cc.export(export_name(module, function), signatures[(module, function)])(jitted.py_func)
+        cc.export(export_name(module, function), signatures[(module, function)])(jit_kernel(module, function).py_func)
     return cc
+
+
+def jit_kernel(module: str, function: str) -> Any:
+    """The just-in-time kernel an export is compiled from: ``sdreapf.<module>``'s kernel made from ``function``.
+
+    Found among the kernels :mod:`sdreapf.accel` made (:func:`sdreapf.accel.kernel`), so a
+    compiled copy that is no module attribute (``control.orca_lp``'s ``_team`` and ``_knn``,
+    whose helpers are bound to compiled copies) is exported as the package runs it.
+    """
+    import importlib
+
+    from . import accel
+
+    importlib.import_module(f"{__package__}.{module}")
+    return accel.kernel(f"{__package__}.{module}", function)
 
 
 def extension() -> Any:

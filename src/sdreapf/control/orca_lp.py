@@ -403,6 +403,10 @@ def _compile() -> tuple[Callable[..., None], Callable[..., None]] | None:
 
 
 _COMPILED = _compile()
+_ENTRIES = None if _COMPILED is None else tuple(accel.ahead_of_time("control.orca_lp", n, k) for n, k in zip(("_team", "_knn"), _COMPILED, strict=True))
+"""What Python calls on the compiled path: the ahead-of-time exports of ``_team`` and ``_knn`` when the
+extension has them (they do not check their arguments: every array is passed C-contiguous with the
+declared dtype), else the just-in-time kernels."""
 
 
 def neighbor_table(positions: Array, neighbor_dist: float, max_neighbors: int, *, compiled: bool = True) -> Array:
@@ -423,8 +427,8 @@ def neighbor_table(positions: Array, neighbor_dist: float, max_neighbors: int, *
             row = [int(j) for d, j in zip(dist[i], idx[i], strict=True) if j != i and j < n and d < neighbor_dist]
             out[i, : min(len(row), max_neighbors)] = row[:max_neighbors]
         return out
-    if compiled and _COMPILED is not None and positions.dtype == np.float64:
-        _COMPILED[1](positions, float(neighbor_dist), out)
+    if compiled and _ENTRIES is not None and positions.dtype == np.float64:
+        _ENTRIES[1](accel.float64_c(positions), float(neighbor_dist), out)
     else:
         _knn(positions, positions.dtype.type(neighbor_dist), out)
     return out
@@ -458,15 +462,20 @@ def team_velocities(
     if obstacle_centres is None or obstacle_radii is None:
         obstacle_centres, obstacle_radii = np.zeros((positions.shape[0], 0, 3), dtype=dtype), np.zeros(0, dtype=dtype)
     neighbors = neighbor_table(positions, neighbor_dist, max_neighbors, compiled=compiled)
-    out = np.empty_like(positions)
+    out = np.empty(positions.shape, dtype=dtype)
     status = np.zeros(positions.shape[0], dtype=np.int8)
-    use_compiled = compiled and _COMPILED is not None and dtype == np.float64
-    team = _COMPILED[0] if use_compiled and _COMPILED is not None else _team
-    scalar = float if use_compiled else dtype.type
-    team(
-        positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii,
-        scalar(obstacle_responsibility), scalar(neighbor_dist), scalar(time_horizon), scalar(time_step), int(head_on), out, status,
-    )  # fmt: skip
+    if compiled and _ENTRIES is not None and dtype == np.float64:
+        c = accel.float64_c
+        _ENTRIES[0](
+            c(positions), c(velocities), c(preferred), c(radii), c(max_speed), c(responsibility), neighbors, c(obstacle_centres), c(obstacle_radii),
+            float(obstacle_responsibility), float(neighbor_dist), float(time_horizon), float(time_step), int(head_on), out, status,
+        )  # fmt: skip
+    else:
+        scalar = dtype.type
+        _team(
+            positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii,
+            scalar(obstacle_responsibility), scalar(neighbor_dist), scalar(time_horizon), scalar(time_step), int(head_on), out, status,
+        )  # fmt: skip
     return out, status
 
 
