@@ -457,8 +457,9 @@ SHOWCASES = (
     ("obstacle-field", "obstacle-field", []),
     ("obstacle-field", "obstacle-field-no-avoidance", ["avoidance.gain=0"]),
     ("paper-arms-links", "paper-arms-links", []),
-    ("paper-arms-links", "paper-arms-links-qmax1e3", ["avoidance.q_max=1e3"]),
     ("paper-arms-links", "paper-arms-links-no-avoidance", ["avoidance.gain=0", "agents.right.q=[1, 1, 1, 1]"]),
+    ("paper-arms-links", "paper-arms-links-frozen-q", ["avoidance.gain=0", "agents.right.q=[81.86, 81.86, 1, 1]"]),  # q(0) = 1/d(0)^5
+    ("paper-arms-links", "paper-arms-links-paper-weights", ["agents.right.q=[0, 0, 0, 0]", "agents.right.avoidance_entries=[1, 1, 1, 1]"]),
 )
 """(scenario, folder, overrides) of the runs drawn with the library's own figures."""
 
@@ -964,10 +965,6 @@ SHOWCASE_FIGURES = {
     "obstacle-field": (("fig_paths.png", "study-obstacle-field_paths.png"), ("fig_obstacles.png", "study-obstacle-field_obstacles.png")),
     "obstacle-field-no-avoidance": (("fig_paths.png", "study-obstacle-field-no-avoidance_paths.png"),),
     "paper-arms-links": (("fig_distance.png", "study-paper-arms-links_distance.png"),),
-    "paper-arms-links-qmax1e3": (
-        ("fig_workspace.png", "study-paper-arms-links-qmax1e3_workspace.png"),
-        ("fig_distance.png", "study-paper-arms-links-qmax1e3_distance.png"),
-    ),
     "paper-arms-links-no-avoidance": (("fig_workspace.png", "study-paper-arms-links-no-avoidance_workspace.png"),),
 }
 """Showcase figures copied into docs/figures/teams (source name in the results folder, name there)."""
