@@ -112,6 +112,12 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
         title = f"{run.summary.get('scenario', '')}: arms at t = {stamps} s"
         view = distance_view(run)
         best = view.closest(t) if view is not None else None
+        if best is not None and best[0] not in instants:
+            # the closest approach is what an avoidance run is about; evenly spaced snapshots can miss it
+            for ai, (name, params) in enumerate(arms):
+                pts = link_points(params, _joints(run, name)[best[0]])
+                label = f"arms at the closest approach (t = {t[best[0]]:.3f} s)" if ai == 0 else None
+                ax.plot(pts[:, 0], pts[:, 1], "--o", color=colors[ai], lw=1.6, ms=3, label=label)
         title += "\n(o start, x goal)" + (f"; min {view.kind} distance {best[2]:.3g} m at {t[best[0]]:.3f} s" if view is not None and best is not None else "")
         ax.set_title(with_status(title, run), fontsize=9)
         handles, labels = ax.get_legend_handles_labels()
