@@ -126,8 +126,11 @@ def test_compile_notice_is_printed_without_a_terminal(tmp_path, capsys, monkeypa
             pass
 
     monkeypatch.setattr(runner.threading, "Timer", FiresAtOnce)
-    code, _, err = run_cli(["run", "paper-uav", "--out", str(tmp_path), "--no-plot", *SHORT], capsys)
-    assert code == 0 and runner.COMPILE_NOTICE in err
+    for numba_imported, notice, other in ((True, runner.COMPILE_NOTICE, runner.WARM_UP_NOTICE), (False, runner.WARM_UP_NOTICE, runner.COMPILE_NOTICE)):
+        monkeypatch.setattr(runner, "_numba_imported", lambda answer=numba_imported: answer)
+        code, _, err = run_cli(["run", "paper-uav", "--out", str(tmp_path), "--no-plot", "--overwrite", *SHORT], capsys)
+        said = " ".join(err.split())  # the console wraps at its width
+        assert code == 0 and notice in said and other not in said  # a compile is named as one, a slow warm-up without numba is not
 
 
 def test_plot_command_draws_the_figures(tmp_path, capsys):

@@ -115,7 +115,7 @@ def run(
 
     from .config.scenario import load_scenario
     from .experiments.results import ResultsNotWritten, check_folder, load_results
-    from .experiments.runner import COMPILE_NOTICE, run_scenario
+    from .experiments.runner import run_scenario
 
     try:
         _check_tolerance(arrival_tolerance)
@@ -141,11 +141,11 @@ def run(
             def advance(fraction: float) -> None:
                 bar.update(task, completed=fraction, description=spec.name)
 
-            def compiling() -> None:
+            def compiling(notice: str) -> None:
                 if show:
-                    bar.update(task, description=f"{spec.name}: {COMPILE_NOTICE}")
+                    bar.update(task, description=f"{spec.name}: {notice}")
                 else:  # a log or a pipe: one line, so that a long silence is explained
-                    err_console.print(COMPILE_NOTICE, markup=False)
+                    err_console.print(notice, markup=False)
 
             outcome = run_scenario(spec, out, progress=advance, on_warm_up=compiling, overwrite=overwrite, arrival_tolerance_m=arrival_tolerance)
     except ResultsNotWritten as err:  # e.g. a full disk: the files that could be written are, summary.json says which are not

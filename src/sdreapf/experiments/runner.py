@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -19,10 +20,23 @@ from .results import claim_folder, timeseries_columns, write_results
 from .summary import RunSummary
 
 COMPILE_NOTICE = "compiling kernels (first run on this machine, about 30-90 s)..."
-"""Said (through ``on_warm_up``) when loading the compiled kernels takes longer than :data:`COMPILE_NOTICE_AFTER_S`."""
+"""Said (through ``on_warm_up``) when the warm-up takes longer than :data:`COMPILE_NOTICE_AFTER_S` and numba is in use."""
+
+WARM_UP_NOTICE = "warming up: 20 control periods of the team (nothing to compile)..."
+"""Said instead of :data:`COMPILE_NOTICE` when the warm-up is slow but numba was never imported: every kernel
+came from the ahead-of-time extension, so the time is the team's own work (a large team)."""
 
 COMPILE_NOTICE_AFTER_S = 2.0
-"""A cache load takes well under this; a longer warm-up is a compile."""
+"""A cache load takes well under this; a longer warm-up is a compile, or a large team."""
+
+
+def _numba_imported() -> bool:
+    return "numba" in sys.modules
+
+
+def warm_up_notice() -> str:
+    """What a slow warm-up is doing: compiling (numba was needed for a just-in-time kernel) or only simulating."""
+    return COMPILE_NOTICE if _numba_imported() else WARM_UP_NOTICE
 
 
 @dataclass(frozen=True)
@@ -62,20 +76,20 @@ def _short_copy(scenario: Scenario, periods: int) -> Scenario:
     return scenario.model_copy(update={"simulation": sim.model_copy(update={"t_final_s": periods * sim.dt_s, "stop_on_collision": False})})
 
 
-def warm_up_kernels(scenario: Scenario, *, on_slow: Callable[[], None] | None = None) -> float | None:
+def warm_up_kernels(scenario: Scenario, *, on_slow: Callable[[str], None] | None = None) -> float | None:
     """Load (or, the first time on a machine, compile) the compiled kernels the scenario uses.
 
     Runs a copy of the scenario for 20 control periods (every warm-start order is reached) and
     returns the seconds it took, or None without compiled kernels. Keeps a one-time compile out
     of the run's own wall time and real-time factor. ``on_slow`` is called (from a timer thread)
-    once the warm-up has taken :data:`COMPILE_NOTICE_AFTER_S`: it is compiling.
+    once the warm-up has taken :data:`COMPILE_NOTICE_AFTER_S`, with :func:`warm_up_notice`.
     """
     if not accel.AVAILABLE:
         return None
     built = build(_short_copy(scenario, 20))
     timer = None
     if on_slow is not None:
-        timer = threading.Timer(COMPILE_NOTICE_AFTER_S, on_slow)
+        timer = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: on_slow(warm_up_notice()))
         timer.daemon = True
         timer.start()
     started = time.perf_counter()
@@ -101,7 +115,7 @@ def run_scenario(
     out_dir: Path,
     *,
     progress: ProgressCallback | None = None,
-    on_warm_up: Callable[[], None] | None = None,
+    on_warm_up: Callable[[str], None] | None = None,
     overwrite: bool = False,
     arrival_tolerance_m: float | None = None,
 ) -> RunOutcome:
@@ -110,8 +124,8 @@ def run_scenario(
     Nothing is created before the scenario has been built and its column names checked; the
     folder is then claimed (:func:`~.results.claim_folder`: a folder of an earlier run is
     emptied of its result files, a foreign non-empty folder is refused unless ``overwrite``).
-    ``on_warm_up`` is called when loading the compiled kernels turns out to be a compile (a
-    message hook for the CLI); the seconds spent are reported as ``kernel_warm_up_s``.
+    ``on_warm_up`` is called with a one-line notice when the warm-up is slow (a compile, or a
+    large team; a message hook for the CLI); the seconds spent are reported as ``kernel_warm_up_s``.
     ``arrival_tolerance_m`` replaces the models' default arrival tolerances in the summary.
     """
     if arrival_tolerance_m is not None and not (math.isfinite(arrival_tolerance_m) and arrival_tolerance_m > 0):

@@ -38,7 +38,7 @@ import tomli_w
 from ..config.scenario import Scenario, build, load_scenario, parse_override
 from ..errors import ConfigError, ConfigIssue, InputError
 from .results import FolderInUse, atomic_write_text, check_folder, claim_folder, folder_kind
-from .runner import COMPILE_NOTICE, run_scenario
+from .runner import run_scenario
 from .summary import RunSummary
 
 SWEEP_RECORD = "sweep.json"
@@ -157,8 +157,7 @@ def _run_one(
     folder = Path(out_dir)
     if not _IN_WORKER:
         loaded = load_scenario(base, overrides)
-        on_warm_up = None if notice is None else (lambda: notice(COMPILE_NOTICE))
-        return run_scenario(loaded, folder, overwrite=True, arrival_tolerance_m=arrival_tolerance_m, on_warm_up=on_warm_up).summary
+        return run_scenario(loaded, folder, overwrite=True, arrival_tolerance_m=arrival_tolerance_m, on_warm_up=notice).summary
     signal.signal(signal.SIGINT, _interrupt_once)
     scenario: Scenario | None = None  # None until loaded: an interrupt before then keeps no summary
     try:
