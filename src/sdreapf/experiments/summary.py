@@ -540,7 +540,8 @@ def console_lines(s: RunSummary) -> list[str]:
     lines.append(f"  {s.samples} samples in {s.wall_time_s:.2f} s wall (real-time factor {s.real_time_factor or 0:.2f})")
     warm = s.kernel_warm_up_s
     if warm is not None and warm > 2.0:
-        lines.append(f"  compiled kernels took {warm:.1f} s to prepare (a first run on this machine compiles them; later runs load them from the cache)")
+        # the warm-up is 20 control periods of the whole team: a first just-in-time compile, or a large team's own work
+        lines.append(f"  warm-up before the run: {warm:.1f} s (20 control periods: compiling just-in-time kernels on a first run, else the team's own work)")
     for name, why in s.unwritten.items():
         lines.append(f"  NOT WRITTEN: {name} ({why})")
     return lines
