@@ -5,8 +5,10 @@ Add each new model here so that the generic invariant tests run on it.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -66,3 +68,10 @@ def run_cli(args, capsys):
         main(args)
     out, err = capsys.readouterr()
     return info.value.code, out, err
+
+
+def write_dedented(folder: Path, body: str, name: str) -> Path:
+    """Write ``body`` (dedented) to ``folder / name``: the study and scenario files the tests make."""
+    path = folder / name
+    path.write_text(textwrap.dedent(body), encoding="utf-8")
+    return path

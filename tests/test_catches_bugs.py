@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -28,14 +27,14 @@ from sdreapf.experiments.summary import summarize
 from sdreapf.riccati import FastCareSolver, RiccatiChecks, accept, normalized_residual, single_blas_thread
 from sdreapf.riccati import core as riccati_core
 
+from .helpers import write_dedented
+
 RESIDUAL_TOL = 1e-8
 """The documented default of ``RiccatiChecks.residual_tol`` (docs/reliability.md)."""
 
 
 def write(folder: Path, name: str, body: str) -> Path:
-    path = folder / name
-    path.write_text(textwrap.dedent(body), encoding="utf-8")
-    return path
+    return write_dedented(folder, body, name)
 
 
 # --- seeds: every seed its own team --------------------------------------------------------------

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -18,16 +17,14 @@ from sdreapf.experiments import study as st
 from sdreapf.experiments import study_metrics as sm
 from sdreapf.experiments import study_report as sr
 
-from .helpers import run_cli
+from .helpers import run_cli, write_dedented
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "studies" / "smoke.toml"
 
 
 def write_study(folder: Path, body: str, name: str = "study.toml") -> Path:
-    path = folder / name
-    path.write_text(textwrap.dedent(body), encoding="utf-8")
-    return path
+    return write_dedented(folder, body, name)
 
 
 TINY = """
