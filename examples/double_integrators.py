@@ -31,6 +31,7 @@ class PointMass:
     drag_kg_per_s: float = 0.1
     state_names: tuple[str, ...] = ("px", "py", "vx", "vy")
     input_names: tuple[str, ...] = ("Fx", "Fy")
+    input_units: tuple[str, ...] = ("N", "N")  # optional: efforts are then reported in N^2 s
     state_groups: tuple[StateGroup, ...] = (StateGroup("position", (0, 1), "m"), StateGroup("velocity", (2, 3), "m/s"))
 
     def A(self, x):
