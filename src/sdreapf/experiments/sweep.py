@@ -87,7 +87,7 @@ def check_axes(axes: Sequence[GridAxis], fixed: Sequence[str] = ()) -> None:
         if key in seen:
             issues.append(ConfigIssue("--grid", f"{key} is both swept and set by --set {assignment} (the grid would win): drop one"))
     if issues:
-        raise ConfigError(issues, "--grid")
+        raise ConfigError(issues, "sweep")
 
 
 def _same_points(points: Sequence[Sequence[str]], scenarios: Sequence[Scenario], fixed: int) -> None:
@@ -102,7 +102,7 @@ def _same_points(points: Sequence[Sequence[str]], scenarios: Sequence[Scenario],
         else:
             first[key] = i
     if issues:
-        raise ConfigError(issues, "--grid")
+        raise ConfigError(issues, "sweep")
 
 
 def expand(axes: Sequence[GridAxis]) -> list[list[str]]:
