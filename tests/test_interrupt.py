@@ -101,14 +101,51 @@ class BeatingPlant(CutoffDoubleIntegrator):
         return super().f(x, u)
 
 
-def make_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
-    """Scenario factory: params ``cutoff_m`` (m), ``beat_dir`` and ``beat`` (the file of plant ``beating``).
+@dataclass(frozen=True)
+class GatedPlant(CutoffDoubleIntegrator):
+    """The design model as plant; its ``gate_after``-th evaluation of ``f`` takes a ticket and waits for its turn.
 
-    Plant ``explosive``, ``beating`` or the design model itself.
+    The tickets are the files ``slot-0``, ``slot-1``, ... of ``gate_dir``, each created by exactly
+    one run (O_EXCL), in the order the runs get there; a run whose ticket is not below the number in
+    ``gate_dir/allowed`` waits (polling the file) until it is. A study test can then let exactly so
+    many runs finish, however fast or slow the machine: what it sees never depends on the clock.
+    The warm-up and column-check copies of a run (fewer evaluations) never reach the gate.
+    """
+
+    gate_dir: str = ""
+    gate_after: int = 200  # RK4: 4 evaluations per control period, so 50 periods
+    calls: list[int] = field(default_factory=lambda: [0], compare=False, repr=False)
+
+    def f(self, x, u):
+        self.calls[0] += 1
+        if self.calls[0] == self.gate_after:
+            gate, ticket = Path(self.gate_dir), 0
+            while True:
+                try:
+                    os.close(os.open(gate / f"slot-{ticket}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+                    break
+                except FileExistsError:
+                    ticket += 1
+            while ticket >= int((gate / "allowed").read_text()):
+                time.sleep(0.01)
+        return super().f(x, u)
+
+
+def allow_through_gate(gate_dir: Path, runs: int) -> None:
+    """Let the runs holding tickets below ``runs`` pass :class:`GatedPlant`'s gate (written atomically)."""
+    atomic_write_text(gate_dir / "allowed", f"{runs}\n")
+
+
+def make_bundle(params: Mapping[str, Any], plant: str | None) -> ModelBundle:
+    """Scenario factory: params ``cutoff_m`` (m), ``beat_dir`` and ``beat`` (plant ``beating``), ``gate_dir`` (plant ``gated``).
+
+    Plant ``explosive``, ``beating``, ``gated`` or the design model itself.
     """
     design = CutoffDoubleIntegrator(float(params.get("cutoff_m", math.inf)))
     if plant == "beating":
         return ModelBundle(BeatingPlant(beat_file=str(Path(params["beat_dir"]) / str(params.get("beat", "beat")))), design)
+    if plant == "gated":
+        return ModelBundle(GatedPlant(gate_dir=str(params["gate_dir"])), design)
     return ModelBundle(ExplosivePlant() if plant == "explosive" else design, design)
 
 

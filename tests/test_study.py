@@ -1,4 +1,8 @@
-"""Studies: grid expansion and seeds, resume after SIGKILL, identical rows on every executor, bad inputs, failed runs as rows."""
+"""Studies: grid expansion and seeds, resume after SIGKILL, identical rows on every executor, bad inputs, failed runs as rows.
+
+The kill and interrupt tests run a study whose runs wait at a gate the test opens
+(tests.test_interrupt.GatedPlant): how many rows exist when a signal lands is set by the test.
+"""
 
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ from sdreapf.experiments import study_metrics as sm
 from sdreapf.experiments import study_report as sr
 
 from .helpers import run_cli, write_dedented
+from .test_interrupt import allow_through_gate
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "studies" / "smoke.toml"
@@ -132,8 +137,51 @@ def test_rows_are_identical_in_process_on_a_pool_and_on_a_dask_local_cluster(tmp
 # --- kills and interrupts ------------------------------------------------------------------------
 
 
+GATED_RUNS = 16
+
+
+def gated(folder: Path) -> tuple[Path, Path]:
+    """A study of 16 runs of one gated double integrator (tests.test_interrupt.GatedPlant) and its gate folder, nobody let through yet."""
+    gate = folder / "gate"
+    gate.mkdir()
+    allow_through_gate(gate, 0)
+    scenario = write_dedented(
+        folder,
+        f"""
+        name = "gated"
+        [simulation]
+        t_final_s = 1.0
+        dt_s = 0.01
+        [[agents]]
+        name = "di"
+        model = "tests.test_interrupt:make_bundle"
+        plant = "gated"
+        params = {{ gate_dir = "{gate.as_posix()}" }}
+        initial_state = [0.0, 0.0]
+        goal = [1.0, 0.0]
+        q = [1, 1]
+        r = [1]
+        """,
+        "gated.toml",
+    )
+    study = f"""
+        name = "gated"
+        [seeds]
+        count = {GATED_RUNS}
+        root = 7
+        [[scenarios]]
+        base = "{scenario.as_posix()}"
+        [methods.sdre]
+    """
+    return write_study(folder, study), gate
+
+
+def _at_gate(gate: Path) -> int:
+    return len(list(gate.glob("slot-*")))
+
+
 def _start(path: Path, out: Path, *options: str) -> subprocess.Popen[str]:
-    env = dict(os.environ, MPLBACKEND="Agg")
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH", "")])))
     return subprocess.Popen(
         [sys.executable, "-m", "sdreapf", "study", str(path), "--out", str(out), *options],
         cwd=ROOT,
@@ -209,36 +257,47 @@ def _check_complete(out: Path, planned: int) -> list[dict]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
 def test_sigkill_of_a_worker_then_of_the_client_then_resume_gives_every_row_once(tmp_path, capsys):
-    path, out = tiny(tmp_path, t_final_s=0.2, seeds=4), tmp_path / "out"
+    # The runs pass a gate in the order they reach it (tests.test_interrupt.GatedPlant), so how many
+    # rows exist when a signal lands is set by the test, not by the machine's speed.
+    path, gate = gated(tmp_path)
+    out = tmp_path / "out"
+    allow_through_gate(gate, 2)
     proc = _start(path, out, "--jobs", "2")
     _wait_for_rows(out, proc, 2)
+    _wait_until(proc, lambda: _at_gate(gate) >= 4, "both workers waiting at the gate")  # tickets 2 and 3: no other row can appear
     workers = _workers(proc.pid)
-    assert len(workers) == 2
+    assert len(workers) == 2 and len(row_files(out)) == 2
     os.kill(workers[0], signal.SIGKILL)  # the pool is restarted, the lost runs resubmitted
-    # the client logs the death before it starts the new pool: wait for a new worker, not for rows
-    # alone (short runs may have written 5 rows before the client noticed the death)
+    # the client logs the death before it starts the new pool: wait for a new worker
     _wait_for_new_workers(proc, set(workers))
+    # tickets 2 and 3 may both be lost with the old pool: tickets 4-6 give at least 3 more rows, at most 5 in all
+    allow_through_gate(gate, 7)
     _wait_for_rows(out, proc, 5)
+    _wait_until(proc, lambda: _at_gate(gate) >= 9, "the new pool's workers waiting at the gate")
     workers = _workers(proc.pid)
     proc.send_signal(signal.SIGKILL)
     _, stderr = proc.communicate(timeout=60)
     assert "a worker process died; restarting the pool (1/3)" in stderr
     assert _gone(workers), "pool workers outlived their client"
     before = row_files(out)
-    assert 5 <= len(before) < 16
+    assert 5 <= len(before) <= 7
+    allow_through_gate(gate, 10**6)
     code, stdout, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "2"], capsys)
     assert code == 0, err
-    assert f"kept {len(before)} row(s) of 16" in err
-    _check_complete(out, 16)
+    assert f"kept {len(before)} row(s) of {GATED_RUNS}" in err
+    _check_complete(out, GATED_RUNS)
     after = row_files(out)
     assert {k: after[k] for k in before} == before  # a finished run is never run again
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
 def test_sigint_ends_the_study_keeping_finished_rows_and_the_resume_completes(tmp_path, capsys):
-    path, out = tiny(tmp_path, t_final_s=0.2, seeds=4), tmp_path / "out"
+    path, gate = gated(tmp_path)
+    out = tmp_path / "out"
+    allow_through_gate(gate, 2)
     proc = _start(path, out, "--jobs", "2")
     _wait_for_rows(out, proc, 2)
+    _wait_until(proc, lambda: _at_gate(gate) >= 4, "both workers waiting at the gate")
     workers = _workers(proc.pid)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -246,10 +305,11 @@ def test_sigint_ends_the_study_keeping_finished_rows_and_the_resume_completes(tm
     assert _gone(workers)
     kept = row_files(out)
     assert "run(s) without a row (interrupted)" in stdout
-    assert len(st.read_tables(out)) == len(kept) >= 2  # the tables hold what finished
+    assert len(st.read_tables(out)) == len(kept) == 2  # the tables hold exactly what finished
+    allow_through_gate(gate, 10**6)
     code, _, err = run_cli(["study", str(path), "--out", str(out), "--jobs", "1"], capsys)
     assert code == 0, err
-    _check_complete(out, 16)
+    _check_complete(out, GATED_RUNS)
 
 
 # --- failures are rows ---------------------------------------------------------------------------
