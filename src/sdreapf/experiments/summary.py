@@ -159,6 +159,10 @@ class AgentResult(metrics.AgentSummary):
             control_effort_by_input=dict(d["control_effort_by_input"]),
             control_effort_by_unit=dict(d["control_effort_by_unit"]),
             max_q=d["max_q"],
+            path_length_m=d.get("path_length_m"),  # absent in folders written before these were recorded
+            peak_speed_m_s=d.get("peak_speed_m_s"),
+            peak_abs_input=dict(d.get("peak_abs_input", {})),
+            input_units=tuple(d.get("input_units", (None,) * len(d["input_names"]))),
             goal_point=tuple(d["goal_point"]),
             goal_state=dict(d["goal_state"]),
             state_groups=tuple(dict(g) for g in d["state_groups"]),
@@ -525,6 +529,9 @@ def console_lines(s: RunSummary) -> list[str]:
             errors += f", {a.final_attitude_error_rad:.3g} rad"
         effort = " + ".join(f"{v:.4g} {unit}" for unit, v in a.control_effort_by_unit.items()) or "0"
         lines.append(f"  {name}: {where}; {errors}; effort {effort}")
+        did = _what_it_did(a)
+        if did:
+            lines.append(f"  {name}: {did}")
         saturated = _saturated_samples(a)
         if saturated is not None:
             lines.append(f"  {name}: inputs saturated in {saturated} of {_control_samples(s)} samples (controller.limits)")
@@ -532,6 +539,8 @@ def console_lines(s: RunSummary) -> list[str]:
     if len(s.agents) > 1 and arrived:
         order = ", ".join(f"{n} ({t:.3f} s)" for t, n in sorted(arrived))
         lines.append(f"  arrival order: {order}")
+    if s.agents:
+        lines.append("  idealized actuators: the inputs are the models' generalized forces, applied as commanded (bounded only by controller.limits)")
     r = s.riccati
     lines.append(f"  Riccati: {r.solves} solves, {r.failures} failures, max residual {_f(r.max_residual, '.2g')}")
     if s.sampling.get("undersampled_samples"):
@@ -545,6 +554,24 @@ def console_lines(s: RunSummary) -> list[str]:
     for name, why in s.unwritten.items():
         lines.append(f"  NOT WRITTEN: {name} ({why})")
     return lines
+
+
+def _what_it_did(a: AgentResult) -> str:
+    """Path length, peak speed and the largest input of each unit, e.g. ``path 2.8 m, peak speed 8.99 m/s, peak |u| 226 N, 1.41 N m``."""
+    parts = []
+    if a.path_length_m is not None:
+        parts.append(f"path {a.path_length_m:.3g} m")
+    if a.peak_speed_m_s is not None:
+        parts.append(f"peak speed {a.peak_speed_m_s:.3g} m/s")
+    peaks: dict[str, float] = {}
+    for name, unit in zip(a.input_names, a.input_units, strict=True):
+        value = a.peak_abs_input.get(name)
+        if value is not None and math.isfinite(value):
+            key = unit or "(u)"
+            peaks[key] = max(peaks.get(key, 0.0), value)
+    if peaks:
+        parts.append("peak |u| " + ", ".join(f"{v:.3g} {unit}" for unit, v in peaks.items()))
+    return ", ".join(parts)
 
 
 def _control_samples(s: RunSummary) -> int:

@@ -27,6 +27,13 @@ Definitions (units in the names):
   :func:`sdreapf.models.base.input_units_of` and recorded with the trace); ``(u)^2 s`` stands
   for the square of an input of undeclared unit. An effort beyond the float range is ``inf``.
 
+* what the robot did, so that a result can be judged against its actuators:
+  ``path_length_m``, the length of the collision point's recorded path, ``sum ||p_{k+1} - p_k||``
+  (m); ``peak_speed_m_s``, the largest ``||p_{k+1} - p_k|| / (t_{k+1} - t_k)`` between recorded
+  samples (m/s; where the record keeps every k-th sample, an average over those k periods);
+  ``peak_abs_input``, ``max_k |u_k|`` of each applied input (its own unit; the hexarotor's body
+  force and torque, not rotor thrusts). None (or empty) with fewer than two samples.
+
 Norms and sums never overflow on the way to a representable answer (a norm is computed scaled by
 its largest entry); a figure that is itself beyond the float range is ``inf`` (``None`` in the
 summary's JSON for the final errors), without a floating-point warning.
@@ -231,6 +238,10 @@ class AgentSummary:
     control_effort_by_input: dict[str, float]
     control_effort_by_unit: dict[str, float]
     max_q: float | None
+    path_length_m: float | None
+    peak_speed_m_s: float | None
+    peak_abs_input: dict[str, float]
+    input_units: tuple[str | None, ...]
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -323,6 +334,16 @@ def agent_summary(
     if "apf.q" in names and n:
         column = values[:, names.index("apf.q")]
         max_q = _finite_or_none(float(np.nanmax(column))) if np.any(np.isfinite(column)) else None
+    path_length: float | None = None
+    peak_speed: float | None = None
+    peak_input: dict[str, float] = {}
+    if n > 1:
+        # NaN rows (a failed run's last sample) are left out; a step beyond the float range is inf
+        with np.errstate(over="ignore", invalid="ignore"):
+            steps = row_norms(np.diff(trace.points, axis=0))
+            path_length = _finite_or_none(float(np.nansum(steps)))
+            peak_speed = _finite_or_none(float(np.fmax.reduce(steps / np.diff(t[:n]))))
+        peak_input = {name: float(v) for name, v in zip(trace.input_names, np.fmax.reduce(np.abs(trace.inputs), axis=0), strict=True)}
     return AgentSummary(
         name=trace.name,
         model=model,
@@ -338,4 +359,8 @@ def agent_summary(
         control_effort_by_unit=by_unit,
         control_effort_by_input={name: float(v) for name, v in zip(trace.input_names, by_input, strict=True)},
         max_q=max_q,
+        path_length_m=path_length,
+        peak_speed_m_s=peak_speed,
+        peak_abs_input=peak_input,
+        input_units=units,
     )
