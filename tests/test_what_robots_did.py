@@ -57,3 +57,47 @@ def test_inputs_of_undeclared_unit_are_grouped_as_such():
     summary = summarize(_run(Cart()), "cart")
     did = next(line for line in console_lines(summary) if line.strip().startswith("cart: path"))
     assert "(u)" in did and "N" not in did.split("peak |u|")[1]
+
+
+@pytest.mark.parametrize("every", [None, 7])
+def test_a_team_recorded_per_robot_reports_the_collisions_of_every_pair(every):
+    # Above PAIR_SERIES_MAX_AGENTS robots the loop records each robot's nearest distance instead of
+    # every pair's; the summary must still see every collision (it once said "collision: false").
+    # The truth: every pair at every sample. ``every = 7`` thins the per-robot record as well.
+    from sdreapf.config.scenario import build, load_scenario
+    from sdreapf.sim.simulate import simulate
+    from sdreapf.sim.trajectory import Recording
+
+    built = build(load_scenario("circle-swap", ["generator.agents=6", "simulation.t_final_s=0.6"]))
+
+    def run(pairs, every):
+        return summarize(simulate(built.agents, built.config, world=built.world, recording=Recording(pairs=pairs, every=every)), "swap")
+
+    truth, nearest = run(True, None), run(False, every)
+    assert truth.collision and nearest.collision and nearest.outcome == truth.outcome == "collision"
+    # the loop's own closest approach is exact at every sample, whatever is recorded
+    assert nearest.min_distance_m == pytest.approx(truth.min_distance_m, abs=1e-12)
+    assert nearest.min_centre_distance_m == pytest.approx(truth.min_centre_distance_m, abs=1e-12)
+    reported = {p.pair for p in nearest.pairs if p.contacts}
+    assert reported and reported <= {p.pair for p in truth.pairs if p.contacts}  # each reported pair really touched
+    if every is None:
+        assert nearest.first_collision_s == pytest.approx(truth.first_collision_s, abs=1e-12)
+
+
+def test_a_large_team_is_summarized_in_aggregate_on_the_console():
+    from sdreapf.config.scenario import build, load_scenario
+    from sdreapf.experiments.summary import MAX_LISTED
+    from sdreapf.sim.simulate import simulate
+
+    n = MAX_LISTED + 2
+    built = build(load_scenario("circle-swap", [f"generator.agents={n}", "simulation.t_final_s=0.05"]))
+    summary = summarize(simulate(built.agents, built.config, world=built.world), "swap")
+    lines = console_lines(summary)
+    assert any(line.startswith(f"  {n} robots: ") for line in lines)
+    assert not any(line.startswith("  uav1:") for line in lines)  # no line per robot
+    largest = next(line for line in lines if line.startswith("  largest: "))
+    longest = max(a.path_length_m for a in summary.agents.values())
+    named = largest.split("path ")[1].split(")")[0]  # e.g. "0.433 m (uav23"
+    value, robot = named.split(" m (")
+    assert value == f"{longest:.3g}" and summary.agents[robot].path_length_m == longest  # a robot with the longest path (ties: any)
+    assert len(lines) < 15

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
@@ -408,6 +408,15 @@ def summarize(
                 (names[i], names[j]), ep.min_distance_m, ep.t_min_distance_s, cp.min_distance_m, cp.t_min_distance_s, ep.count, ep.first_s, ep.max_penetration_m
             )
         )
+    if not result.pairs and result.closest is not None:
+        # a large team records each robot's nearest distance, not every pair's: the pairs that came
+        # closer than the margin are found there, and the exact closest approach is the loop's own
+        pairs = _pairs_in_contact_from_nearest(result, names, margin)
+        c = result.closest
+        if c.surface_pair is not None and math.isfinite(c.surface_m):
+            sep = metrics.Separation(c.surface_m, c.t_surface_s, (names[c.surface_pair[0]], names[c.surface_pair[1]]))
+        if c.centre_pair is not None and math.isfinite(c.centre_m):
+            csep = metrics.Separation(c.centre_m, c.t_centre_s, (names[c.centre_pair[0]], names[c.centre_pair[1]]))
     obstacles = []
     obstacle_names, od = metrics.obstacle_distances(result)
     if od is not None:
@@ -476,8 +485,45 @@ def _f(x: float | None, fmt: str, none: str = "n/a") -> str:
     return none if x is None else format(x, fmt)
 
 
+MAX_LISTED = 24
+"""Above this many robots (or colliding pairs, or obstacle contacts) the console gives them in aggregate;
+every one is in summary.json."""
+
+
+def _pairs_in_contact_from_nearest(result: SimulationResult, names: Sequence[str], margin: float) -> list[PairSummary]:
+    """The pairs that came closer than ``margin``, from the per-robot nearest series of a large team.
+
+    Pair (i, j) is measured at sample k when j is i's nearest robot or i is j's (surface distance
+    ``nearest_distances[k, i]``); a pair in contact at a sample is in contact with its nearest
+    robot there, so no colliding robot is missed (a robot touching two others at once counts
+    the nearer one). Where the record keeps every k-th sample, the loop's exact closest approach
+    adds its pair when it went below the margin between recorded samples.
+    """
+    d, near, t = result.nearest_distances, result.nearest_robot, result.t
+    series: dict[tuple[int, int], np.ndarray] = {}
+    if d is not None and near is not None and d.size:
+        below = np.isfinite(d) & (d < margin) & (near >= 0)
+        for k, i in zip(*np.nonzero(below), strict=True):
+            pair = (min(int(i), int(near[k, i])), max(int(i), int(near[k, i])))
+            if pair not in series:
+                series[pair] = np.full(len(t), np.nan)
+        for (i, j), values in series.items():
+            for a, b in ((i, j), (j, i)):
+                mine = near[:, a] == b
+                values[mine] = np.fmin(values[mine], d[mine, a])
+    pairs = []
+    for (i, j), values in sorted(series.items()):
+        ep = metrics.episodes(t, values, margin)
+        pairs.append(PairSummary((names[i], names[j]), ep.min_distance_m, ep.t_min_distance_s, None, None, ep.count, ep.first_s, ep.max_penetration_m))
+    c = result.closest
+    if c is not None and c.surface_pair is not None and c.surface_m < margin and tuple(sorted(c.surface_pair)) not in series:
+        i, j = sorted(c.surface_pair)
+        pairs.append(PairSummary((names[i], names[j]), c.surface_m, c.t_surface_s, None, None, 1, c.t_surface_s, max(0.0, -c.surface_m)))
+    return pairs
+
+
 def console_lines(s: RunSummary) -> list[str]:
-    """The run's summary as printed by ``sdreapf run`` (one fact a line)."""
+    """The run's summary as printed by ``sdreapf run`` (one fact a line; large teams in aggregate, :data:`MAX_LISTED`)."""
     lines = [f"{s.scenario}: {s.status} ({s.message})"]
     if s.failed or s.interrupted:
         lines.append(f"  RUN {'FAILED' if s.failed else 'INTERRUPTED'} at t = {_f(s.t_end_s, '.4g')} s: the figures below cover the recorded samples only")
@@ -492,7 +538,14 @@ def console_lines(s: RunSummary) -> list[str]:
                 closest += f"; smallest surface distance {s.min_distance_m:.4f} m ({'-'.join(s.min_distance_pair)} at t = {s.t_min_distance_s:.3f} s)"
             lines.append(closest)
         colliding = [p for p in s.pairs if p.contacts]
-        for p in colliding:
+        if len(colliding) > MAX_LISTED:
+            earliest = min((p.first_contact_s for p in colliding if p.first_contact_s is not None), default=None)
+            deepest = max(p.max_penetration_m for p in colliding)
+            lines.append(
+                f"  COLLISION: {len(colliding)} pairs in contact, the first at t = {_f(earliest, '.3f')} s, "
+                f"deepest penetration {deepest:.4g} m (every pair: summary.json)"
+            )
+        for p in colliding if len(colliding) <= MAX_LISTED else ():
             lines.append(
                 f"  COLLISION {'-'.join(p.pair)}: {p.contacts} contact episode(s), first at t = {_f(p.first_contact_s, '.3f')} s, "
                 f"deepest penetration {p.max_penetration_m:.4g} m"
@@ -502,10 +555,15 @@ def console_lines(s: RunSummary) -> list[str]:
             if not s.complete:
                 verdict = f"no collision in the recorded {_f(s.t_end_s, '.4g')} s (the run did not complete)"
             elif not s.arrived_all:
-                late = ", ".join(n for n, a in s.agents.items() if not a.arrived)
-                verdict += f", but not a success: {late} did not arrive"
+                late = [n for n, a in s.agents.items() if not a.arrived]
+                who = ", ".join(late) if len(late) <= MAX_LISTED else f"{len(late)} of {len(s.agents)} robots"
+                verdict += f", but not a success: {who} did not arrive"
             lines.append(f"  {verdict}")
-    for o in s.obstacles:
+    hits = [o for o in s.obstacles if o.contacts]
+    if len(hits) > MAX_LISTED:
+        first_hit = min((o.first_contact_s for o in hits if o.first_contact_s is not None), default=None)
+        lines.append(f"  COLLISION with obstacles: {len(hits)} robot-obstacle pairs, the first at t = {_f(first_hit, '.3f')} s (every pair: summary.json)")
+    for o in hits if len(hits) <= MAX_LISTED else ():
         if o.contacts:
             first = _f(o.first_contact_s, ".3f")
             lines.append(
@@ -516,7 +574,9 @@ def console_lines(s: RunSummary) -> list[str]:
         if measured:
             distance, nearest = min(measured, key=lambda m: m[0])
             lines.append(f"  closest obstacle: {nearest.agent} to {nearest.obstacle} {distance:.4f} m at t = {nearest.t_min_distance_s:.3f} s")
-    for name, a in s.agents.items():
+    if len(s.agents) > MAX_LISTED:
+        lines += _team_lines(s)
+    for name, a in s.agents.items() if len(s.agents) <= MAX_LISTED else ():
         if a.final_position_error_m is None:
             lines.append(f"  {name}: no sample recorded")
             continue
@@ -553,6 +613,44 @@ def console_lines(s: RunSummary) -> list[str]:
         lines.append(f"  warm-up before the run: {warm:.1f} s (20 control periods: compiling just-in-time kernels on a first run, else the team's own work)")
     for name, why in s.unwritten.items():
         lines.append(f"  NOT WRITTEN: {name} ({why})")
+    return lines
+
+
+def _team_lines(s: RunSummary) -> list[str]:
+    """A large team in aggregate: arrivals, and the robot with the largest of each figure."""
+    agents = s.agents
+    arrived = [a.arrival_time_s for a in agents.values() if a.arrived and a.arrival_time_s is not None]
+    line = f"  {len(agents)} robots: {len(arrived)} arrived" + (f" (the last at t = {max(arrived):.3f} s)" if arrived else "")
+    lines = [line + "; every robot's figures are in summary.json (agents)"]
+
+    def largest(label: str, unit: str, value: Callable[[AgentResult], float | None]) -> str | None:
+        known = [(v, n) for n, a in agents.items() if (v := value(a)) is not None and math.isfinite(v)]
+        if not known:
+            return None
+        v, n = max(known)
+        return f"{label} {v:.3g} {unit} ({n})"
+
+    worst = [
+        largest("final error", "m", lambda a: a.final_position_error_m),
+        largest("path", "m", lambda a: a.path_length_m),
+        largest("peak speed", "m/s", lambda a: a.peak_speed_m_s),
+    ]
+
+    def peak_of(unit: str) -> Callable[[AgentResult], float | None]:
+        def peak(a: AgentResult) -> float | None:
+            values = [a.peak_abs_input[n] for n, u in zip(a.input_names, a.input_units, strict=True) if (u or "(u)") == unit and n in a.peak_abs_input]
+            return max(values, default=None)
+
+        return peak
+
+    for unit in sorted({u or "(u)" for a in agents.values() for u in a.input_units}):
+        worst.append(largest("peak |u|", unit, peak_of(unit)))
+    given = [w for w in worst if w is not None]
+    if given:
+        lines.append("  largest: " + ", ".join(given))
+    saturated = [n for n, a in agents.items() if _saturated_samples(a)]
+    if saturated:
+        lines.append(f"  inputs saturated (controller.limits) for {len(saturated)} of {len(agents)} robots")
     return lines
 
 
