@@ -79,56 +79,66 @@ class ExplosivePlant(CutoffDoubleIntegrator):
 
 
 @dataclass(frozen=True)
-class BeatingPlant(CutoffDoubleIntegrator):
-    """The design model as plant; its ``beat_after``-th evaluation of ``f`` writes ``beat_file`` and waits for a signal.
+class _TriggeredPlant(CutoffDoubleIntegrator):
+    """The design model as plant; its ``after``-th evaluation of ``f`` calls :meth:`_trigger` first.
 
-    A test that sends its signal once the file exists knows the run is in its loop with samples
-    recorded. A handled signal raises (KeyboardInterrupt) out of the wait, as it would out of any
-    other point of the loop. Every build makes a new plant, so the one-period copy that checks the
-    column names never gets there.
+    Every build makes a new plant (a new counter), so the short copies a run makes before its
+    loop (the warm-up, the one-period column check) never get there.
     """
 
-    beat_file: str = ""
-    beat_after: int = 400  # RK4: 4 evaluations per control period, so 100 periods
+    after: int = 400  # RK4: 4 evaluations per control period, so 100 periods
     calls: list[int] = field(default_factory=lambda: [0], compare=False, repr=False)
 
     def f(self, x, u):
         self.calls[0] += 1
-        if self.calls[0] == self.beat_after:
-            Path(self.beat_file).write_text(f"{os.getpid()}\n")
-            while True:  # only a signal whose handler raises ends this
-                signal.pause()
+        if self.calls[0] == self.after:
+            self._trigger()
         return super().f(x, u)
+
+    def _trigger(self) -> None:
+        raise NotImplementedError
 
 
 @dataclass(frozen=True)
-class GatedPlant(CutoffDoubleIntegrator):
-    """The design model as plant; its ``gate_after``-th evaluation of ``f`` takes a ticket and waits for its turn.
+class BeatingPlant(_TriggeredPlant):
+    """Writes ``beat_file`` after 100 control periods and waits for a signal.
+
+    A test that sends its signal once the file exists knows the run is in its loop with samples
+    recorded. A handled signal raises (KeyboardInterrupt) out of the wait, as it would out of any
+    other point of the loop.
+    """
+
+    beat_file: str = ""
+
+    def _trigger(self) -> None:
+        Path(self.beat_file).write_text(f"{os.getpid()}\n")
+        while True:  # only a signal whose handler raises ends this
+            signal.pause()
+
+
+@dataclass(frozen=True)
+class GatedPlant(_TriggeredPlant):
+    """Takes a ticket after 50 control periods and waits for its turn.
 
     The tickets are the files ``slot-0``, ``slot-1``, ... of ``gate_dir``, each created by exactly
     one run (O_EXCL), in the order the runs get there; a run whose ticket is not below the number in
     ``gate_dir/allowed`` waits (polling the file) until it is. A study test can then let exactly so
     many runs finish, however fast or slow the machine: what it sees never depends on the clock.
-    The warm-up and column-check copies of a run (fewer evaluations) never reach the gate.
     """
 
     gate_dir: str = ""
-    gate_after: int = 200  # RK4: 4 evaluations per control period, so 50 periods
-    calls: list[int] = field(default_factory=lambda: [0], compare=False, repr=False)
+    after: int = 200  # 50 periods
 
-    def f(self, x, u):
-        self.calls[0] += 1
-        if self.calls[0] == self.gate_after:
-            gate, ticket = Path(self.gate_dir), 0
-            while True:
-                try:
-                    os.close(os.open(gate / f"slot-{ticket}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-                    break
-                except FileExistsError:
-                    ticket += 1
-            while ticket >= int((gate / "allowed").read_text()):
-                time.sleep(0.01)
-        return super().f(x, u)
+    def _trigger(self) -> None:
+        gate, ticket = Path(self.gate_dir), 0
+        while True:
+            try:
+                os.close(os.open(gate / f"slot-{ticket}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+                break
+            except FileExistsError:
+                ticket += 1
+        while ticket >= int((gate / "allowed").read_text()):
+            time.sleep(0.01)
 
 
 def allow_through_gate(gate_dir: Path, runs: int) -> None:
