@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 
 from sdreapf.config.scenario import BuiltScenario, build, load_scenario
+from sdreapf.results.metrics import settling_time
 from sdreapf.riccati.core import single_blas_thread, solve_care
-from sdreapf.sim.metrics import settling_time
 from sdreapf.sim.simulate import SimulationResult
 
 CASES = {

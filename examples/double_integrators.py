@@ -20,7 +20,7 @@ import numpy as np
 
 from sdreapf import Agent, AvoidanceLaw, SDREController, SimulationConfig, StateGroup, StateWeight, simulate
 from sdreapf.models.registry import ModelBundle
-from sdreapf.sim.metrics import separation
+from sdreapf.results.metrics import separation
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ the runs already in it; ``--studies`` restricts the grid (e.g. ``--studies three
 
 Every run is a shipped scenario (``src/sdreapf/scenarios``) with ``--set``-style overrides
 (:func:`sdreapf.config.scenario.load_scenario`); the metrics come from
-:func:`sdreapf.experiments.summary.summarize` (see :func:`row_from_result`).
+:func:`sdreapf.results.summary.summarize` (see :func:`row_from_result`).
 """
 
 from __future__ import annotations
@@ -273,7 +273,7 @@ def row_from_result(result: Any, meta: Mapping[str, Any] | None = None, *, scena
       :data:`ARRIVAL_TOLERANCE_M` of its goal point until the end (``AgentResult.arrived``);
       ``mean_arrival_s`` / ``last_arrival_s`` over the arrived robots (nan when none).
     """
-    from sdreapf.experiments.summary import summarize
+    from sdreapf.results.summary import summarize
 
     s = summarize(result, scenario_name, arrival_tolerance_m=ARRIVAL_TOLERANCE_M)
     times = [a.arrival_time_s for a in s.agents.values() if a.arrived and a.arrival_time_s is not None]
@@ -437,8 +437,8 @@ def run_grid(jobs: Sequence[Job], out: Path, workers: int, resume: bool, showcas
 def run_showcase(name: str, tag: str, overrides: Sequence[str], out: str) -> str:
     """One scenario through the runner (a results folder with the library's figures); return a one-line summary."""
     from sdreapf.config.scenario import load_scenario
-    from sdreapf.experiments.results import load_results
     from sdreapf.experiments.runner import run_scenario
+    from sdreapf.results.files import load_results
     from sdreapf.viz.figures import save_figures
 
     folder = Path(out) / "showcase" / tag
@@ -938,7 +938,7 @@ def report(out: Path, figures: Path, doc: Path | None) -> None:
 
 def showcase_block(out: Path) -> str:
     """Markdown table of the showcase runs (from their summary.json)."""
-    from sdreapf.experiments.summary import RunSummary
+    from sdreapf.results.summary import RunSummary
 
     lines = [
         "| run | overrides | status | contacts (robot pairs / obstacles) | min pair surface (m) | min obstacle surface (m) | arrived (0.05 m) |",

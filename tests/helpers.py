@@ -44,8 +44,8 @@ ALL_MODELS: list[ModelCase] = [
 
 def lone_step(controller, x: np.ndarray) -> np.ndarray:
     """The input of a controller for a robot alone in the world (no neighbour, no obstacle)."""
+    from sdreapf.avoidance.measure import SceneBuilder
     from sdreapf.avoidance.responsibility import StaticRule
-    from sdreapf.avoidance.scene import SceneBuilder
     from sdreapf.models.geometry import SphereAtPoint
 
     class _Still:
@@ -62,7 +62,7 @@ def run_cli(args, capsys):
     """Run the command line in-process; return (exit code, stdout, stderr)."""
     import pytest
 
-    from sdreapf.cli import main
+    from sdreapf.cli.commands import main
 
     with pytest.raises(SystemExit) as info:
         main(args)

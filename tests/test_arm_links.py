@@ -24,8 +24,8 @@ from scipy.linalg import solve_continuous_are
 
 from sdreapf.config.scenario import BuiltScenario, build, load_scenario
 from sdreapf.control.sdre import SAMPLING_RATIO_LIMIT, SDREController
-from sdreapf.experiments.summary import summarize
 from sdreapf.models.geometry import surface_distance
+from sdreapf.results.summary import summarize
 from sdreapf.sim.config import Agent
 
 NAME = "paper-arms-links"

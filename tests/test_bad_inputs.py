@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sdreapf.avoidance.weights import AvoidanceLaw, StateWeight
-from sdreapf.cli import main
+from sdreapf.cli.commands import main
 from sdreapf.config.scenario import build, load_scenario, validate_document
 from sdreapf.control.sdre import SDREController
 from sdreapf.errors import ConfigError, InputError, RiccatiError, RiccatiFailure, SdreapfError

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from sdreapf.cli import main
+from sdreapf.cli.commands import main
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.experiments import bench_team
 from sdreapf.experiments.bench import PARTS, circle_team, densified, format_tables, run_benchmark, stacked, trajectory_problems

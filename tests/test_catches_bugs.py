@@ -23,7 +23,7 @@ from sdreapf.config.loading import validate_document
 from sdreapf.errors import RiccatiError, RiccatiFailure
 from sdreapf.experiments import study as st
 from sdreapf.experiments import study_metrics as sm
-from sdreapf.experiments.summary import summarize
+from sdreapf.results.summary import summarize
 from sdreapf.riccati import FastCareSolver, RiccatiChecks, accept, normalized_residual, single_blas_thread
 from sdreapf.riccati import core as riccati_core
 

@@ -19,8 +19,8 @@ import math
 import numpy as np
 import pytest
 
+from sdreapf.avoidance.measure import SceneBuilder
 from sdreapf.avoidance.responsibility import StaticRule
-from sdreapf.avoidance.scene import SceneBuilder
 from sdreapf.avoidance.weights import StateWeight
 from sdreapf.config.build import build
 from sdreapf.config.scenario import load_scenario

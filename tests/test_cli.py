@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sdreapf.experiments.results import load_results
+from sdreapf.results.files import load_results
 
 from .helpers import run_cli
 
@@ -230,7 +230,7 @@ def test_run_whose_figures_cannot_be_drawn_says_so_in_one_line_and_keeps_the_res
 def test_a_full_disk_while_writing_the_timeseries_is_one_line_and_keeps_the_rest(tmp_path, capsys, monkeypatch):
     import errno
 
-    from sdreapf.experiments import results
+    from sdreapf.results import files as results
 
     real = results.atomic_write_text
 
@@ -256,7 +256,8 @@ def test_a_full_disk_while_writing_the_timeseries_is_one_line_and_keeps_the_rest
 def test_bench_refuses_an_unwritable_report_before_benchmarking(tmp_path, capsys, monkeypatch):
     import errno
 
-    from sdreapf.experiments import bench, results
+    from sdreapf.experiments import bench
+    from sdreapf.results import files as results
 
     def no_benchmark(**kwargs):
         raise AssertionError("benchmark reached")
@@ -285,7 +286,7 @@ def test_bench_refuses_an_unwritable_report_before_benchmarking(tmp_path, capsys
 def short_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("short") / "run"
     with pytest.raises(SystemExit) as info:
-        from sdreapf.cli import main
+        from sdreapf.cli.commands import main
 
         main(["run", "paper-uav", "--out", str(folder), "--no-plot", "--no-view", *SHORT])
     assert info.value.code == 0

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from sdreapf.avoidance.measure import SceneBuilder
 from sdreapf.avoidance.responsibility import FartherYieldsRule, PriorityRule, StaticRule
-from sdreapf.avoidance.scene import SceneBuilder
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.models.geometry import SphereAtPoint
 from sdreapf.sim.simulate import cull_range, simulate

@@ -13,7 +13,7 @@ import pytest
 from matplotlib.collections import PathCollection
 from mpl_toolkits.mplot3d import Axes3D
 
-from sdreapf.experiments.results import LoadedRun
+from sdreapf.results.files import LoadedRun
 from sdreapf.viz import figures, scene
 from sdreapf.viz.common import coinciding, distance_view
 from sdreapf.viz.figures import (

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from sdreapf.cli import main
+from sdreapf.cli.commands import main
 
 
 def _log_uniform(lo: float, hi: float):
@@ -133,7 +133,7 @@ def test_the_found_effort_overflow_case_reports_the_effort(tmp_path, capsys):
 
 
 def test_norms_and_efforts_beyond_the_squares_range_are_finite_or_inf():
-    from sdreapf.sim.metrics import row_norms, square_integrals
+    from sdreapf.results.metrics import row_norms, square_integrals
 
     # no floating-point warning in any of these (warnings are errors here)
     assert row_norms(np.array([[3e200, 4e200]]))[0] == pytest.approx(5e200, rel=1e-15)

@@ -19,9 +19,9 @@ def _loaded_after(code: str) -> list[str]:
     "code",
     [
         "import sdreapf",
-        "import sdreapf.cli",
-        "import sdreapf.cli\ntry:\n    sdreapf.cli.main(['list'])\nexcept SystemExit:\n    pass",
-        "import sdreapf.cli\ntry:\n    sdreapf.cli.main(['--help'])\nexcept SystemExit:\n    pass",
+        "import sdreapf.cli.commands",
+        "import sdreapf.cli.commands\ntry:\n    sdreapf.cli.commands.main(['list'])\nexcept SystemExit:\n    pass",
+        "import sdreapf.cli.commands\ntry:\n    sdreapf.cli.commands.main(['--help'])\nexcept SystemExit:\n    pass",
     ],
     ids=["package", "cli", "list", "help"],
 )

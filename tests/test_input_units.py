@@ -13,12 +13,12 @@ import pytest
 
 from sdreapf import Agent, SDREController, SimulationConfig, StateGroup, StateWeight, simulate
 from sdreapf.errors import InputError
-from sdreapf.experiments.results import save_run
-from sdreapf.experiments.summary import console_lines, summarize
 from sdreapf.models.base import input_units_of
 from sdreapf.models.hexarotor import HexarotorHover, HexarotorRigidBody
 from sdreapf.models.planar_arm import PlanarArm
-from sdreapf.sim import metrics
+from sdreapf.results import metrics
+from sdreapf.results.files import save_run
+from sdreapf.results.summary import console_lines, summarize
 
 
 class Cart:

@@ -30,13 +30,13 @@ import numpy as np
 import pytest
 
 from sdreapf.avoidance.weights import StateWeight
-from sdreapf.cli import main
+from sdreapf.cli.commands import main
 from sdreapf.control.sdre import FailurePolicy, SDREController
 from sdreapf.errors import RiccatiFailure
-from sdreapf.experiments.results import atomic_write_text, load_results, write_results
 from sdreapf.experiments.runner import signals_deferred
 from sdreapf.models.base import StateGroup
 from sdreapf.models.registry import ModelBundle
+from sdreapf.results.files import atomic_write_text, load_results, write_results
 from sdreapf.riccati.core import ScipyCareSolver
 from sdreapf.riccati.select import METHODS, make_solver
 from sdreapf.sim.integrators import Integrator
@@ -341,7 +341,7 @@ def test_interrupted_folder_write_never_pairs_old_summary_with_new_data(tmp_path
     write_results(tmp_path, result, {"name": "x"}, "x")
     assert load_results(tmp_path).summary["samples"] == 6
 
-    import sdreapf.experiments.results as results
+    import sdreapf.results.files as results
 
     real = results.atomic_write_text
 

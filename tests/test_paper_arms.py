@@ -14,9 +14,9 @@ import pytest
 
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.errors import InputError
-from sdreapf.experiments.results import load_results
 from sdreapf.experiments.runner import run_scenario
-from sdreapf.sim.metrics import settling_time
+from sdreapf.results.files import load_results
+from sdreapf.results.metrics import settling_time
 from sdreapf.sim.simulate import RunStatus, SimulationResult
 from sdreapf.viz.arm import animate, is_arm_run
 from sdreapf.viz.figures import save_figures

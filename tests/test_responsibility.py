@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from sdreapf.avoidance.measure import SceneBuilder
 from sdreapf.avoidance.responsibility import FartherYieldsRule, PriorityRule, make_rule
-from sdreapf.avoidance.scene import SceneBuilder
 from sdreapf.errors import InputError
 from sdreapf.models.geometry import SphereAtPoint
 

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 from sdreapf import build, load_scenario, simulate
-from sdreapf.cli import main
-from sdreapf.experiments.results import MARKER, ColumnClash, FolderInUse, check_unique, claim_folder, load_results, save_run, timeseries_columns
-from sdreapf.experiments.summary import RunSummary, summarize
+from sdreapf.cli.commands import main
 from sdreapf.models.base import StateGroup
 from sdreapf.models.registry import ModelBundle
-from sdreapf.sim import metrics
+from sdreapf.results import metrics
+from sdreapf.results.files import MARKER, ColumnClash, FolderInUse, check_unique, claim_folder, load_results, save_run, timeseries_columns
+from sdreapf.results.summary import RunSummary, summarize
 
 PLAIN_NAMES = ("x", "y", "vx", "vy")
 CHANNEL_LIKE_NAMES = ("apf.q", "riccati.residual", "u.ax", "p.0")
@@ -356,7 +356,7 @@ def _saved(tmp_path: Path) -> Path:
 
 
 def test_a_cut_short_or_damaged_timeseries_says_where(tmp_path):
-    from sdreapf.experiments.results import ResultsFolderError
+    from sdreapf.results.files import ResultsFolderError
 
     folder = _saved(tmp_path)
     csv = folder / "timeseries.csv"
@@ -379,7 +379,7 @@ def test_a_cut_short_or_damaged_timeseries_says_where(tmp_path):
 
 
 def test_a_folder_of_another_tool_is_named_as_such(tmp_path):
-    from sdreapf.experiments.results import ResultsFolderError, require_results_folder
+    from sdreapf.results.files import ResultsFolderError, require_results_folder
 
     folder = _saved(tmp_path)
     summary = json.loads((folder / "summary.json").read_text())
@@ -413,8 +413,8 @@ def test_a_file_that_cannot_be_written_is_recorded_and_the_others_are_kept(tmp_p
     import errno
     import pickle
 
-    from sdreapf.experiments import results
-    from sdreapf.experiments.results import ResultsNotWritten
+    from sdreapf.results import files as results
+    from sdreapf.results.files import ResultsNotWritten
 
     spec, result = _simulate(scenario_file(tmp_path, THREE, t_final_s=0.2))
     folder = tmp_path / "out"
@@ -446,7 +446,7 @@ def test_check_writable_probes_the_folder_itself(tmp_path, monkeypatch):
     import errno
 
     from sdreapf.errors import InputError
-    from sdreapf.experiments import results
+    from sdreapf.results import files as results
 
     results.check_writable(tmp_path)
     results.check_writable(tmp_path / "new" / "deeper")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from sdreapf.avoidance.measure import SceneBuilder
 from sdreapf.avoidance.responsibility import StaticRule
-from sdreapf.avoidance.scene import SceneBuilder
 from sdreapf.errors import InputError
 from sdreapf.models.geometry import (
     BoxObstacle,
@@ -153,6 +153,7 @@ def test_a_two_d_robot_cannot_meet_a_cylinder():
 
 # ---- the compiled dense pass against the NumPy one ---------------------------------------------
 from sdreapf import accel  # noqa: E402
+from sdreapf.avoidance import measure as measure_module  # noqa: E402
 from sdreapf.avoidance import scene as scene_module  # noqa: E402
 
 
@@ -173,7 +174,7 @@ def test_compiled_pair_matrices_give_the_numpy_bits(dim):
         scene_module.pairwise_centre(points, centre)
         np.subtract(centre, radius_sum, out=surface)
         centre_c, surface_c, closest = np.empty((n, n)), np.empty((n, n)), np.empty(6)
-        scene_module._pair_matrices(points, radius_sum, centre_c, surface_c, closest)
+        measure_module._pair_matrices(points, radius_sum, centre_c, surface_c, closest)
         assert np.array_equal(centre_c, centre) and np.array_equal(surface_c, surface)
         for matrix, got in ((surface, closest[:3]), (centre, closest[3:])):
             if n < 2:
@@ -183,7 +184,7 @@ def test_compiled_pair_matrices_give_the_numpy_bits(dim):
             i, j = divmod(flat, n)
             assert (got[0], int(got[1]), int(got[2])) == (matrix.flat[flat], min(i, j), max(i, j))
         masked, nearest = np.empty((n, n)), np.empty(n)
-        scene_module._masked_row_minima(surface, mask, masked, nearest)
+        measure_module._masked_row_minima(surface, mask, masked, nearest)
         assert np.array_equal(masked, surface + mask) and np.array_equal(nearest, (surface + mask).min(axis=1))
 
 
@@ -192,6 +193,6 @@ def test_compiled_row_minima_propagate_nan_as_numpy():
     avoidance = np.array([[np.inf, 1.0, np.nan, 0.5], [2.0, np.inf, 3.0, np.nan], [np.nan, 1.0, np.inf, 0.1], [1.0, 2.0, 3.0, np.inf]])
     mask = np.zeros((4, 4))
     masked, nearest = np.empty((4, 4)), np.empty(4)
-    scene_module._masked_row_minima(avoidance, mask, masked, nearest)
+    measure_module._masked_row_minima(avoidance, mask, masked, nearest)
     expected = (avoidance + mask).min(axis=1)
     assert np.array_equal(nearest, expected, equal_nan=True) and np.isnan(nearest[:3]).all()

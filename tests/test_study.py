@@ -478,7 +478,7 @@ def test_wilson_intervals_match_the_reference_values():
 
 
 def test_a_rerun_keeps_every_row_the_report_redraws_from_the_rows_and_keep_runs_saves_run_folders(tmp_path, capsys):
-    from sdreapf.experiments.results import load_results
+    from sdreapf.results.files import load_results
 
     path, out = tiny(tmp_path), tmp_path / "out"
     assert run_cli(["study", str(path), "--out", str(out), "--jobs", "1", "--keep-runs"], capsys)[0] == 0

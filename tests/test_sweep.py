@@ -6,8 +6,8 @@ import json
 import pytest
 
 from sdreapf.errors import ConfigError
-from sdreapf.experiments.results import FolderInUse
 from sdreapf.experiments.sweep import GridAxis, expand, parse_grid, run_sweep
+from sdreapf.results.files import FolderInUse
 
 from .helpers import run_cli
 from .test_interrupt import _scenario_file
@@ -128,7 +128,7 @@ def test_a_grid_that_would_lose_or_repeat_runs_is_refused(grids, fixed, said, tm
 def test_a_run_whose_files_could_not_be_written_stops_the_sweep_and_is_run_again(tmp_path, capsys, monkeypatch):
     import errno
 
-    from sdreapf.experiments import results
+    from sdreapf.results import files as results
 
     real = results.atomic_write_text
 

@@ -12,8 +12,8 @@ from matplotlib.colors import to_rgba
 from mpl_toolkits.mplot3d import Axes3D
 
 from sdreapf.config.scenario import load_scenario
-from sdreapf.experiments.results import load_results
 from sdreapf.experiments.runner import run_scenario
+from sdreapf.results.files import load_results
 from sdreapf.viz import scene
 from sdreapf.viz.style import agent_colors
 from sdreapf.viz.video import frame_figure

@@ -13,9 +13,9 @@ import pytest
 
 from sdreapf.config.scenario import load_scenario
 from sdreapf.errors import InputError
-from sdreapf.experiments.results import load_results
 from sdreapf.experiments.runner import run_scenario
 from sdreapf.models.planar_arm import link_points
+from sdreapf.results.files import load_results
 from sdreapf.viz.common import distance_view
 from sdreapf.viz.viewer import decode, page_data, render_page, write_index, write_page
 from sdreapf.viz.viewer.data import MAX_FRAMES, encode, frame_indices

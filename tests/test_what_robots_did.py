@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from sdreapf.experiments.results import save_run
-from sdreapf.experiments.summary import console_lines, summarize
-from sdreapf.sim import metrics
+from sdreapf.results import metrics
+from sdreapf.results.files import save_run
+from sdreapf.results.summary import console_lines, summarize
 
 from .test_input_units import Cart, CartWithUnits, _run
 
@@ -86,7 +86,7 @@ def test_a_team_recorded_per_robot_reports_the_collisions_of_every_pair(every):
 
 def test_a_large_team_is_summarized_in_aggregate_on_the_console():
     from sdreapf.config.scenario import build, load_scenario
-    from sdreapf.experiments.summary import MAX_LISTED
+    from sdreapf.results.summary import MAX_LISTED
     from sdreapf.sim.simulate import simulate
 
     n = MAX_LISTED + 2

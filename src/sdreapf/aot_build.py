@@ -28,8 +28,8 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("models.planar_arm_kernels", "arm_rk4"),
     ("models.planar_arm_kernels", "arm_sdc"),
     ("riccati.compiled", "warm_solve"),
-    ("avoidance.scene", "_pair_matrices"),
-    ("avoidance.scene", "_masked_row_minima"),
+    ("avoidance.measure", "_pair_matrices"),
+    ("avoidance.measure", "_masked_row_minima"),
     ("control.orca_lp", "_team"),
     ("control.orca_lp", "_knn"),
 )
@@ -69,8 +69,8 @@ def _signatures() -> dict[tuple[str, str], Any]:
         ("models.planar_arm_kernels", "arm_rk4"): rk4,
         ("models.planar_arm_kernels", "arm_sdc"): sdc,
         ("riccati.compiled", "warm_solve"): warm,
-        ("avoidance.scene", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
-        ("avoidance.scene", "_masked_row_minima"): types.none(a2, a2, a2, a1),
+        ("avoidance.measure", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
+        ("avoidance.measure", "_masked_row_minima"): types.none(a2, a2, a2, a1),
         # positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii,
         # obstacle_responsibility, neighbor_dist, time_horizon, time_step, head_on, out, status
         ("control.orca_lp", "_team"): types.none(a2, a2, a2, a1, a1, a2, i2, a3, a1, f8, f8, f8, f8, i8, a2, b1),

@@ -133,7 +133,7 @@ def read_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
 
 def _folder_hint(path: Path) -> str:
     """What to do with a folder given where a scenario is expected (a results folder: draw it or rerun its scenario)."""
-    from ..experiments.results import folder_kind, is_results_folder
+    from ..results.files import folder_kind, is_results_folder
 
     rerun = f"`sdreapf run {path / 'scenario.toml'}`"
     kind = folder_kind(path)

@@ -15,9 +15,9 @@ from pathlib import Path
 from .. import accel
 from ..config.scenario import Scenario, build
 from ..errors import InputError
+from ..results.files import claim_folder, timeseries_columns, write_results
+from ..results.summary import RunSummary
 from ..sim.simulate import ProgressCallback, SimulationResult, simulate
-from .results import claim_folder, timeseries_columns, write_results
-from .summary import RunSummary
 
 COMPILE_NOTICE = "compiling kernels (first run on this machine, about 30-90 s)..."
 """Said (through ``on_warm_up``) when the warm-up takes longer than :data:`COMPILE_NOTICE_AFTER_S` and numba is in use."""

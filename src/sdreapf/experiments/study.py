@@ -61,9 +61,9 @@ from ..config.build import build
 from ..config.loading import apply_overrides, expand_document, read_document, validate_document
 from ..config.schema import Scenario
 from ..errors import ConfigError, ConfigIssue, InputError, SdreapfError
+from ..results.files import atomic_write_text, check_folder, claim_folder
 from ..riccati.core import single_blas_thread
 from . import study_metrics
-from .results import atomic_write_text, check_folder, claim_folder
 
 STUDY_RECORD = "study.json"
 RUNS_FOLDER = "runs"
@@ -307,7 +307,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             result = built.simulate()
             row = study_metrics.measured_row(result, arrival_tolerance_m=spec.arrival_tolerance_m)
             if spec.keep_dir is not None and result.status.value != "interrupted":
-                from .results import save_run
+                from ..results.files import save_run
 
                 try:
                     save_run(result, Path(spec.keep_dir) / spec.run_id, scenario, overwrite=True, arrival_tolerance_m=spec.arrival_tolerance_m)

@@ -1,7 +1,7 @@
 r"""One row of a study per run: the figures of merit of a :class:`~sdreapf.sim.simulate.SimulationResult`.
 
 The row is a flat ``{column: value}`` map (JSON-ready: str, int, float, bool or None) whose columns
-and types are :data:`COLUMNS`. Figures already computed by :func:`sdreapf.experiments.summary.summarize`
+and types are :data:`COLUMNS`. Figures already computed by :func:`sdreapf.results.summary.summarize`
 (closest approach, contact episodes, arrival, control effort) are read from it; the ones below are
 this module's. Over the N robots of a run, with surface distances ``d_ij(t_k)`` (m), centre
 distances ``dc_ij``, the combined radii ``r_i + r_j`` (the largest shape radius of each robot) and
@@ -13,7 +13,7 @@ the safety margin ``m_s`` of the run (a collision is ``d < m_s``):
 * ``time_below_safety_s`` = ``dt`` times the samples at which some pair has ``d_ij < m_s``;
 * ``safe_rate`` / ``finish_rate`` / ``success_rate``: the fraction of the robots never in a
   collision (with a robot or an obstacle) / arrived (within the arrival tolerance from some time
-  to the end, :func:`sdreapf.sim.metrics.arrival_time`) / both; ``success`` is a run whose every
+  to the end, :func:`sdreapf.results.metrics.arrival_time`) / both; ``success`` is a run whose every
   robot is safe and arrived and that ran to the end (status ``completed``);
 * ``deadlock``: from some sample on, for at least :data:`DEADLOCK_HOLD_S`, every robot's speed is
   below :data:`DEADLOCK_SPEED_M_S` while some robot is farther than its arrival tolerance from its
@@ -24,7 +24,7 @@ the safety margin ``m_s`` of the run (a collision is ``d < m_s``):
 * ``path_length_ratio``: the mean over robots of ``sum_k ||p_k - p_{k-1}|| / ||p_goal - p_0||``
   (robots whose start is their goal are left out);
 * ``control_effort``: the mean over robots of ``integral ||u - u_ff||^2 dt`` (the feedback
-  part, in the model's mixed units; :mod:`sdreapf.sim.metrics`);
+  part, in the model's mixed units; :mod:`sdreapf.results.metrics`);
 * ``compute_us_per_agent_step``: the wall time of the loop over ``N x samples`` (µs);
 * ``qp_infeasible``, ``qp_relaxed``, ``qp_fallbacks``, ``lp_fallbacks``, ``riccati_failures``:
   the controllers' report counts of that name summed over the robots (0 when a controller has none).
@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
+from ..results.summary import RunSummary, summarize
 from ..sim.simulate import SimulationResult
-from .summary import RunSummary, summarize
 
 DEADLOCK_SPEED_M_S = 1e-3
 """Every robot slower than this (m/s) ..."""

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import atomic_write_text
+from ..results.files import atomic_write_text
 
 Row = Mapping[str, Any]
 

@@ -12,7 +12,7 @@ progress have written their (interrupted) results; the points not reached are ``
 Runs go to a process pool when ``jobs > 1``.
 
 Every row of the table has ``status`` (the run's status, or ``unfinished``), ``outcome``
-(:attr:`sdreapf.experiments.summary.RunSummary.outcome`, or ``unfinished``), ``collision``,
+(:attr:`sdreapf.results.summary.RunSummary.outcome`, or ``unfinished``), ``collision``,
 ``arrived_all`` and the per-agent arrival figures; a failed run is never a plain
 "no collision".
 """
@@ -37,9 +37,9 @@ import tomli_w
 
 from ..config.scenario import Scenario, build, load_scenario, parse_override
 from ..errors import ConfigError, ConfigIssue, InputError
-from .results import FolderInUse, atomic_write_text, check_folder, claim_folder, folder_kind
+from ..results.files import FolderInUse, atomic_write_text, check_folder, claim_folder, folder_kind
+from ..results.summary import RunSummary
 from .runner import run_scenario
-from .summary import RunSummary
 
 SWEEP_RECORD = "sweep.json"
 UNFINISHED = "unfinished"

@@ -39,8 +39,9 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
+from ..avoidance.measure import SceneBuilder
 from ..avoidance.responsibility import ResponsibilityRule, StaticRule
-from ..avoidance.scene import Scene, SceneBuilder, pair_centre
+from ..avoidance.scene import Scene, pair_centre
 from ..control.base import ControlOutput
 from ..control.sdre import SAMPLING_RATIO_LIMIT, SDREController
 from ..errors import ControlFailure, InputError, RiccatiError

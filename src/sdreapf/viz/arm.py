@@ -22,8 +22,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..errors import InputError
-from ..experiments.results import LoadedRun
 from ..models.planar_arm import PlanarArmParams, link_points
+from ..results.files import LoadedRun
 from . import scene
 from .common import distance_view, goal_point, with_status
 from .style import STYLE, agent_colors, legend_below, plt

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..experiments.results import LoadedRun
+from ..results.files import LoadedRun
 from . import scene
 
 #: More pairs than this: the distance figure shows the minimum over pairs and the closest pair.

@@ -1,6 +1,6 @@
 """Figures of a results folder (the paper's Figs. 5-9 equivalents), drawn from the files alone.
 
-Every function takes a :class:`sdreapf.experiments.results.LoadedRun` and returns a matplotlib
+Every function takes a :class:`sdreapf.results.files.LoadedRun` and returns a matplotlib
 Figure, or None when the run has nothing to show (no distance figure for a single agent, no q
 figure without an active avoidance term): there are no empty placeholder figures. Data are read
 through the run's accessors only (``run.states(agent)``, ``run.channels(agent)``,
@@ -26,8 +26,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
-from ..experiments.results import LoadedRun
-from ..experiments.summary import FAILED_STATUSES as SUMMARY_FAILED
+from ..results.files import LoadedRun
+from ..results.summary import FAILED_STATUSES as SUMMARY_FAILED
 from . import scene
 from .arm import arm_figures, is_arm_run
 from .common import MAX_PAIRS_SHOWN, agent_info, coincide_note, coinciding, distance_view, finite_any, goal_point, split_pair, status_line, with_status

@@ -22,8 +22,8 @@ import numpy as np
 from matplotlib import patches
 from matplotlib.axes import Axes
 
-from ..experiments.results import LoadedRun
 from ..models.hexarotor import HexarotorParams
+from ..results.files import LoadedRun
 
 HEXAROTOR = "hexarotor"
 OBSTACLE_COLOR = "0.45"

@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..errors import InputError
-from ..experiments.results import LoadedRun
+from ..results.files import LoadedRun
 from . import scene
 from .arm import animate as animate_arms
 from .arm import frame_figure as arm_frame_figure

@@ -48,8 +48,8 @@ import numpy as np
 from matplotlib.colors import to_hex
 
 from ..._version import __version__
-from ...experiments.results import LoadedRun
 from ...models.planar_arm import PlanarArmParams, link_points
+from ...results.files import LoadedRun
 from .. import scene
 from ..common import agent_info, distance_view, goal_point, split_pair
 from ..style import agent_colors

@@ -30,7 +30,7 @@ from typing import Any
 
 from ..._version import __version__
 from ...errors import InputError
-from ...experiments.results import MARKER, atomic_write_text, folder_kind, is_results_folder
+from ...results.files import MARKER, atomic_write_text, folder_kind, is_results_folder
 from .data import MAX_FRAMES
 from .page import PAGE_NAME, write_page
 

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..._version import __version__
 from ...errors import InputError
-from ...experiments.results import LoadedRun, atomic_write_text, load_results, require_results_folder
+from ...results.files import LoadedRun, atomic_write_text, load_results, require_results_folder
 from .data import MAX_FRAMES, MAX_VALUES, page_data
 
 PAGE_NAME = "view.html"
@@ -71,7 +71,7 @@ def write_page(
 ) -> Path:
     """Write the viewer page of the results folder ``folder`` to ``out`` (default ``folder/view.html``).
 
-    ``run`` is the folder already loaded (:func:`~sdreapf.experiments.results.load_results`), so
+    ``run`` is the folder already loaded (:func:`~sdreapf.results.files.load_results`), so
     that a caller drawing figures too reads ``timeseries.csv`` once.
 
     Raises

@@ -28,7 +28,7 @@ def view(
     ] = True,
 ) -> None:
     """Write an offline interactive 3-D page of a run (one HTML file, no network), or an index of a sweep or study."""
-    from ..experiments.results import is_results_folder
+    from ..results.files import is_results_folder
     from ..viz.viewer import write_index, write_page
 
     if not folder.is_dir():

@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING, Annotated, Protocol, cast
 
 import typer
 
-from .commands import register as _register_commands
-from .commands.common import (
+from ..errors import InputError, SdreapfError
+from .common import (
     EXIT_FAILED_RUN,
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -28,13 +28,12 @@ from .commands.common import (
     err_console,
     out_console,
 )
-from .commands.common import fail as _fail
-from .commands.common import load_run as _load_run
-from .errors import InputError, SdreapfError
+from .common import fail as _fail
+from .common import load_run as _load_run
 
 if TYPE_CHECKING:
-    from .experiments.results import LoadedRun
-    from .experiments.summary import RunSummary
+    from ..results.files import LoadedRun
+    from ..results.summary import RunSummary
 
 # Heavy parts (SciPy, numba, matplotlib, the pydantic schema, rich's progress bars) are imported
 # inside the commands that need them: `sdreapf list` and `--help` load none of them.
@@ -67,7 +66,7 @@ def _usage_error_types() -> tuple[type[Exception], ...]:
 
 def _version(value: bool) -> None:
     if value:
-        from ._version import __version__
+        from .._version import __version__
 
         out_console.print(f"sdreapf {__version__}", markup=False)
         raise typer.Exit(0)
@@ -83,7 +82,7 @@ def _main_options(
 @app.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with sdreapf."""
-    from .config.catalog import builtin_scenarios
+    from ..config.catalog import builtin_scenarios
 
     for name, description in builtin_scenarios().items():
         print(f"{name:32s} {description}")  # plain text: importing rich would double this command's time
@@ -113,9 +112,9 @@ def run(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from .config.scenario import load_scenario
-    from .experiments.results import ResultsNotWritten, check_folder, load_results
-    from .experiments.runner import run_scenario
+    from ..config.scenario import load_scenario
+    from ..experiments.runner import run_scenario
+    from ..results.files import ResultsNotWritten, check_folder, load_results
 
     try:
         _check_tolerance(arrival_tolerance)
@@ -178,7 +177,7 @@ def _check_tolerance(value: float | None) -> None:
 
 
 def _print_summary(summary: RunSummary, out: Path) -> None:
-    from .experiments.summary import console_lines
+    from ..results.summary import console_lines
 
     for line in console_lines(summary):
         out_console.print(line, markup=False)
@@ -189,11 +188,11 @@ def _draw_folder(folder: Path, run: LoadedRun, *, figures: bool, page: bool) -> 
     """Figures and/or the viewer page of the results folder ``folder`` (read once, ``run``); the paths written."""
     written: list[Path] = []
     if figures:
-        from .viz.figures import save_figures
+        from ..viz.figures import save_figures
 
         written += save_figures(run, folder)
     if page:
-        from .viz.viewer import write_page
+        from ..viz.viewer import write_page
 
         written.append(write_page(folder, run=run))
     return written
@@ -234,8 +233,8 @@ def sweep(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .experiments.results import ResultsNotWritten
-    from .experiments.sweep import parse_grid, run_sweep
+    from ..experiments.sweep import parse_grid, run_sweep
+    from ..results.files import ResultsNotWritten
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
@@ -291,9 +290,9 @@ def _sweep_figure(rows: list[dict[str, object]], key: str, out: Path, first_run:
     """``fig_sweep``: in the distance the run's figures use (centre for hexarotor teams, else surface)."""
     import matplotlib.pyplot as plt
 
-    from .experiments.results import load_results
-    from .viz.common import distance_view
-    from .viz.figures import sweep_figure
+    from ..results.files import load_results
+    from ..viz.common import distance_view
+    from ..viz.figures import sweep_figure
 
     run = load_results(first_run)
     view = distance_view(run)
@@ -346,8 +345,8 @@ def bench(
     """Benchmark the fast path: per solve, end to end, scaling to 128 robots, studies, compile, waiting, memory; print tables, write JSON."""
     import json
 
-    from .experiments.bench import PARTS, format_tables, run_benchmark
-    from .experiments.results import check_writable
+    from ..experiments.bench import PARTS, format_tables, run_benchmark
+    from ..results.files import check_writable
 
     chosen = tuple(p.strip() for p in parts.split(",") if p.strip()) if parts else None
     unknown = sorted(set(chosen or ()) - set(PARTS))
@@ -389,7 +388,11 @@ def bench(
     out_console.print(f"report: {out}", markup=False)
 
 
-_register_commands(app)
+from . import study as _study_command  # noqa: E402  (the commands that live in their own modules)
+from . import view as _view_command  # noqa: E402
+
+_view_command.register(app)
+_study_command.register(app)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -10,7 +10,7 @@ import typer
 if TYPE_CHECKING:
     from rich.console import Console
 
-    from ..experiments.results import LoadedRun
+    from ..results.files import LoadedRun
 
 
 class LazyConsole:
@@ -59,7 +59,7 @@ def fail(message: str, code: int = EXIT_USAGE) -> typer.Exit:
 def load_run(folder: Path) -> LoadedRun:
     """Read the results folder ``folder``, or exit with code 2 and one line (not a results folder, a damaged or unreadable file)."""
     from ..errors import SdreapfError
-    from ..experiments.results import load_results, require_results_folder
+    from ..results.files import load_results, require_results_folder
 
     try:
         require_results_folder(folder)

@@ -49,7 +49,7 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import InputError
-from .simulate import AgentTrace, SimulationResult
+from ..sim.simulate import AgentTrace, SimulationResult
 
 ARRIVAL_TOLERANCE_M: Mapping[str, float] = MappingProxyType({"hexarotor": 0.05, "planar-arm": 0.02})
 """Arrival tolerance of the collision point (m) per model name (the scenario's ``model``)."""

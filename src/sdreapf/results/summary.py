@@ -1,9 +1,9 @@
 """The typed summary of a run (``summary.json``): :class:`RunSummary`.
 
 Built from a :class:`~sdreapf.sim.simulate.SimulationResult` by :func:`summarize`, written by
-:func:`sdreapf.experiments.results.write_results` and read back with :meth:`RunSummary.from_json`.
+:func:`sdreapf.results.files.write_results` and read back with :meth:`RunSummary.from_json`.
 The CLI and the sweep read it typed; the JSON keys are the field names (definitions of the
-numbers in :mod:`sdreapf.sim.metrics`). Non-finite numbers are written as ``null``.
+numbers in :mod:`sdreapf.results.metrics`). Non-finite numbers are written as ``null``.
 
 Top-level keys of ``summary.json``::
 
@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..sim import metrics
 from ..sim.simulate import AgentTrace, SimulationResult
+from . import metrics
 
 FAILED_STATUSES = frozenset({"diverged", "riccati_failure", "numerical_failure", "control_failure"})
 """Statuses of a run that ended on an error of the computation (exit code 1)."""
@@ -128,7 +128,7 @@ class ControllerSummary:
 
 @dataclass(frozen=True)
 class AgentResult(metrics.AgentSummary):
-    """Figures of merit of one agent (:class:`~sdreapf.sim.metrics.AgentSummary`), and the names of its recorded series."""
+    """Figures of merit of one agent (:class:`~sdreapf.results.metrics.AgentSummary`), and the names of its recorded series."""
 
     goal_point: tuple[float, ...]
     goal_state: dict[str, float]
@@ -385,7 +385,7 @@ def summarize(
 
     ``models`` maps agent names to model names where the trace does not carry one;
     ``arrival_tolerance_m`` replaces every model's default arrival tolerance
-    (:data:`sdreapf.sim.metrics.ARRIVAL_TOLERANCE_M`).
+    (:data:`sdreapf.results.metrics.ARRIVAL_TOLERANCE_M`).
     """
     if arrival_tolerance_m is not None and not (math.isfinite(arrival_tolerance_m) and arrival_tolerance_m > 0):
         from ..errors import InputError

@@ -2,7 +2,7 @@
 
 A results folder holds
 
-* ``summary.json``: status and figures of merit (:class:`sdreapf.experiments.summary.RunSummary`);
+* ``summary.json``: status and figures of merit (:class:`sdreapf.results.summary.RunSummary`);
 * ``timeseries.csv``: one row per sample, one named column per series (names below);
 * ``scenario.toml``: the resolved scenario (after ``--set`` overrides), which reruns the run
   (absent for a result saved from a library call without a scenario);
@@ -55,8 +55,8 @@ import tomli_w
 
 from .._version import __version__
 from ..errors import InputError, SdreapfError
-from ..sim import metrics
 from ..sim.simulate import SimulationResult
+from . import metrics
 from .summary import RunSummary, summarize
 
 MARKER = ".sdreapf-run"
