@@ -37,10 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from sdreapf.blas import single_blas_thread
 from sdreapf.config.scenario import BuiltScenario, build, load_scenario
 from sdreapf.results.metrics import settling_time
-from sdreapf.riccati.core import single_blas_thread, solve_care
-from sdreapf.sim.simulate import SimulationResult
+from sdreapf.riccati.core import solve_care
+from sdreapf.sim.trajectory import SimulationResult
 
 CASES = {
     "1-on": "paper-arms-1",

@@ -5,42 +5,51 @@ Reproduces the two profile tables of docs/performance.md:
     python scripts/profile_step.py                 # both parts (about a minute on a busy 2-core VM)
     python scripts/profile_step.py --repeats 5     # more interleaved repeats (best of them counts)
 
-Part 1 runs each scenario with timing wrappers monkeypatched around the loop's phases (nothing
-under src/ is changed): the scene (neighbour measurement and culling), the responsibility rule,
-the controller step with its weight coefficients q(d), the compiled control-step kernel, the
-Python fallback solves, the RK4 stepper, recording, closest-approach tracking and the collision
-check; what is left of the wall time is the loop's own Python. A second, "split" pass replays
-inside every kernel call the SDC kernel and the warm solve (``warm_core``) on copies of the warm
-state, to divide the kernel's time. Plain (unwrapped) runs are interleaved with the wrapped ones.
-Part 2 times the solve's parts in compiled loops and reference matrix products.
+Part 1 drives each scenario's :class:`~sdreapf.sim.simulate.TeamLoop` through the same steps as
+:func:`~sdreapf.sim.simulate.simulate`, each step timed, with timing wrappers around the public
+methods of the run's own objects (nothing under src/ is changed, no class is patched): the scene
+(neighbour measurement and culling), the responsibility rule, the controller step with its weight
+coefficients q(d), the compiled control-step kernel, the Python fallback solves, the RK4 stepper,
+recording, closest-approach tracking and the collision check; what is left of the wall time is the
+loop's own Python. The compiled step is wrapped where a controller takes it: the public
+:func:`sdreapf.control.sdre.compiled_step_of` is replaced while the scenario is built, and only
+then. A second, "split" pass replays inside every kernel call the SDC kernel and the warm solve
+(``warm_core``) on copies of the warm state, to divide the kernel's time. Plain runs
+(:func:`~sdreapf.sim.simulate.simulate`, unwrapped) are interleaved with the wrapped ones.
+Part 2 times the solve's parts in compiled loops and reference matrix products (the solver's
+private compiled helpers, which have no public name).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import platform
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
+from functools import partial
 from typing import Any
 
 import numba
 import numpy as np
 
-from sdreapf.avoidance import scene as scene_mod
-from sdreapf.avoidance import weights as weights_mod
+from sdreapf import accel
+from sdreapf.blas import single_blas_thread
 from sdreapf.config.loading import load_scenario
-from sdreapf.config.scenario import build
+from sdreapf.config.scenario import BuiltScenario, build
 from sdreapf.control import sdre as sdre_mod
+from sdreapf.control.sdre import SDREController
 from sdreapf.experiments.runner import warm_up_kernels
 from sdreapf.models import hexarotor_kernels as hk
 from sdreapf.riccati import compiled
-from sdreapf.riccati import fast as fast_mod
-from sdreapf.riccati.core import single_blas_thread
-from sdreapf.sim import simulate as sim_mod
+from sdreapf.riccati.core import Array, RiccatiResult
+from sdreapf.riccati.fast import FastCareSolver
+from sdreapf.sim.simulate import TeamLoop
+from sdreapf.sim.trajectory import Recording, RunStatus, SimulationResult
 
 SCENARIOS: dict[str, tuple[str, list[str]]] = {
     "paper-uav": ("paper-uav", []),
@@ -50,6 +59,9 @@ SCENARIOS: dict[str, tuple[str, list[str]]] = {
 }
 
 clock = time.perf_counter
+
+Kernel = Callable[..., int]
+"""A compiled control step: ``(x, p, goal, Q0, weights, coefs, dt, <warm state: 9 arrays>, u, u_ff, info) -> code``."""
 
 
 class Tally:
@@ -69,7 +81,7 @@ class Tally:
         self.split: dict[str, list[float]] = defaultdict(list)
         self.all_iters: list[tuple[int, int, int]] = []
         self.declines: dict[str, int] = defaultdict(int)
-        self.sdc_inputs: list[tuple[np.ndarray, np.ndarray]] = []
+        self.sdc_inputs: list[tuple[Array, Array]] = []
 
     def add(self, name: str, dt: float) -> None:
         """Count one call of a phase."""
@@ -91,28 +103,68 @@ def timed(tally: Tally, name: str, fn: Callable[..., Any]) -> Callable[..., Any]
 
 
 @contextmanager
-def patched(obj: object, name: str, value: object):  # noqa: ANN201
-    """Set an attribute for the duration of a with block."""
-    old = obj.__dict__[name] if isinstance(obj, type) else getattr(obj, name)
-    setattr(obj, name, value)
+def instance_wrapped(obj: object, name: str, wrap: Callable[[Callable[..., Any]], Callable[..., Any]]) -> Iterator[None]:
+    """Replace the public method ``name`` of one instance by ``wrap(method)`` for the duration of a with block."""
+    setattr(obj, name, wrap(getattr(obj, name)))
     try:
         yield
     finally:
-        setattr(obj, name, old)
+        delattr(obj, name)  # the class's method shows through again
+
+
+@contextmanager
+def compiled_step_wrapped(wrap: Callable[[Kernel, Array], Kernel]) -> Iterator[None]:
+    """SDRE controllers constructed inside the block call ``wrap(kernel, params)`` as their compiled control step.
+
+    A controller takes its model's compiled step and parameter vector when it is constructed, from
+    :func:`sdreapf.control.sdre.compiled_step_of`; the function is restored on leaving, and the
+    controllers keep the wrapper.
+    """
+    original = sdre_mod.compiled_step_of
+
+    def wrapped_step_of(model: object) -> tuple[Kernel, Array] | None:
+        step = original(model)
+        return None if step is None else (wrap(*step), step[1])
+
+    sdre_mod.compiled_step_of = wrapped_step_of
+    try:
+        yield
+    finally:
+        sdre_mod.compiled_step_of = original
 
 
 @numba.njit(cache=False)
-def _noop19(a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16, a17, a18):  # noqa: ANN001, ANN202, PLR0913
+def _noop19(
+    a0: Any,
+    a1: Any,
+    a2: Any,
+    a3: Any,
+    a4: Any,
+    a5: Any,
+    a6: Any,
+    a7: Any,
+    a8: Any,
+    a9: Any,
+    a10: Any,
+    a11: Any,
+    a12: Any,
+    a13: Any,
+    a14: Any,
+    a15: Any,
+    a16: Any,
+    a17: Any,
+    a18: Any,
+) -> int:
     return 0
 
 
 @numba.njit(cache=False)
-def _noop12(a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11):  # noqa: ANN001, ANN202, PLR0913
+def _noop12(a0: Any, a1: Any, a2: Any, a3: Any, a4: Any, a5: Any, a6: Any, a7: Any, a8: Any, a9: Any, a10: Any, a11: Any) -> int:
     return 0
 
 
 @numba.njit(cache=False)
-def _loop_sdc(x, p, reps):  # noqa: ANN001, ANN202
+def _loop_sdc(x: Array, p: Array, reps: int) -> float:
     acc = 0.0
     for _ in range(reps):
         A, B = hk.hover_sdc(x, p)
@@ -124,21 +176,26 @@ def _loop_sdc(x, p, reps):  # noqa: ANN001, ANN202
 def sdc_compiled_us(t: Tally) -> float:
     """Median over captured states of hover_sdc's time inside a compiled loop (no dispatch, no boxing)."""
     reps = 20000
-    times = [best_time(lambda x=x, p=p: _loop_sdc(x.copy(), p, reps), reps, rounds=3) for x, p in t.sdc_inputs[:10]]
+
+    def loop(x: Array, p: Array) -> Callable[[], object]:
+        return lambda: _loop_sdc(x.copy(), p, reps)
+
+    times = [best_time(loop(x, p), reps, rounds=3) for x, p in t.sdc_inputs[:10]]
     return 1e6 * float(np.median(times)) if times else math.nan
 
 
 @numba.njit(cache=False)
-def _noop2(a0, a1):  # noqa: ANN001, ANN202
+def _noop2(a0: Any, a1: Any) -> int:
     return 0
 
 
-def kernel_wrapper(tally: Tally, controller: sdre_mod.SDREController, split: bool) -> Callable[..., int]:
-    """Time the controller's compiled step and record its solve statistics (and, with split, its parts)."""
-    kernel = controller._kernel  # noqa: SLF001
-    solver = controller.solver
+def kernel_wrapper(tally: Tally, kernel: Kernel, split: bool) -> Kernel:
+    """Time a controller's compiled step and record its solve statistics (and, with split, its parts)."""
 
-    def wrapper(x, p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info):  # noqa: ANN001, ANN202, PLR0913
+    def wrapper(
+        x: Array, p: Array, goal: Array, Q0: Array, weights: Array, coefs: Array, dt: float, ix: np.ndarray, Rinv: Array, Kst: Array, Cst: np.ndarray,
+        states: Array, settings: Array, out: Array, K_out: Array, gain_out: Array, u: Array, u_ff: Array, info: Array,
+    ) -> int:  # fmt: skip
         args = (x, p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)
         if split:  # the kernel's parts on copies of the warm state (the real call below is unaffected)
             if len(tally.split["sdc"]) % 97 == 0:
@@ -183,73 +240,97 @@ def kernel_wrapper(tally: Tally, controller: sdre_mod.SDREController, split: boo
                     break
         return code
 
-    del solver
     return wrapper
 
 
-def fallback_wrapper(tally: Tally, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Time a solver method that runs outside the compiled step, and record the result's method."""
+def fallback_wrapper(tally: Tally, name: str) -> Callable[[Callable[..., RiccatiResult]], Callable[..., RiccatiResult]]:
+    """Wrap a solver method that runs outside the compiled step: its time, and the result's method and iterations."""
 
-    def wrapper(self, *args: Any) -> Any:  # noqa: ANN001
-        t0 = clock()
-        result = fn(self, *args)
-        tally.add(name, clock() - t0)
-        tally.fallback_methods[result.method] += 1
-        tally.fallback_iters.append(int(result.iterations))
-        return result
+    def wrap(fn: Callable[..., RiccatiResult]) -> Callable[..., RiccatiResult]:
+        def wrapper(*args: Any) -> RiccatiResult:
+            t0 = clock()
+            result = fn(*args)
+            tally.add(name, clock() - t0)
+            tally.fallback_methods[result.method] += 1
+            tally.fallback_iters.append(int(result.iterations))
+            return result
 
-    return wrapper
+        return wrapper
+
+    return wrap
 
 
-def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bool = False) -> tuple[Tally, float, int, int, Any]:
-    """One simulate() of the scenario; returns (tally, wall s, agents, steps, result)."""
+def drive(built: BuiltScenario, tally: Tally) -> SimulationResult:
+    """Run the scenario's team loop with every step timed: the steps :func:`~sdreapf.sim.simulate.simulate` takes, in its order.
+
+    As there: BLAS limited to one thread, overflow on the way to a divergence left to the
+    predicates, the cyclic garbage collector paused; no progress reports.
+    """
+    config = built.config
+    loop = TeamLoop(built.agents, built.config, built.world, Recording(), None)
+    loop.steppers[:] = [timed(tally, "rk4", stepper) for stepper in loop.steppers]
+    measure, control, record = timed(tally, "scene", loop.measure), timed(tally, "control", loop.control), timed(tally, "record", loop.record)
+    track, terminate, advance = timed(tally, "track", loop.track), timed(tally, "terminate", loop.terminate), timed(tally, "advance", loop.advance)
+    n_steps, dt, every = config.n_steps, config.dt_s, loop.every
+    status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
+    collecting = gc.isenabled()
+    started = clock()
+    with single_blas_thread(), np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        gc.disable()
+        try:
+            for k in range(n_steps + 1):
+                t_k = k * dt
+                verdict = measure(k, t_k) or control(t_k)
+                if verdict is None:
+                    kept = every == 1 or k % every == 0 or k == n_steps
+                    if kept:
+                        record(t_k, loop.states)
+                    before = loop.states if kept else list(loop.states)
+                    if loop.track_closest:
+                        track(t_k)
+                    verdict = terminate(t_k) or (advance(t_k) if k < n_steps else None)
+                    if verdict is not None and not kept:
+                        record(t_k, before)
+                if verdict is not None:
+                    status, message = verdict
+                    break
+        finally:
+            if collecting:
+                gc.enable()
+    return loop.result(status, message, clock() - started, built.world)
+
+
+def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bool = False) -> tuple[Tally, float, int, int, SimulationResult]:
+    """One run of the scenario, plain (:func:`~sdreapf.sim.simulate.simulate`) or timed (:func:`drive`); returns (tally, wall s, agents, steps, result)."""
     scenario = load_scenario(scenario_name, overrides)
-    built = build(scenario)
     tally = Tally()
+    if not instrument:
+        built = build(scenario)
+        result = built.simulate()
+        return tally, result.wall_time_s, len(built.agents), len(result.t), result
+    with compiled_step_wrapped(lambda kernel, _: kernel_wrapper(tally, kernel, split)):
+        built = build(scenario)
     with ExitStack() as stack:
-        if instrument:
-            Loop, Builder, Weight, Ctl, Fast = sim_mod._Loop, scene_mod.SceneBuilder, weights_mod.StateWeight, sdre_mod.SDREController, fast_mod.FastCareSolver  # noqa: SLF001
-            for cls, attr, label in (
-                (Builder, "measure", "scene"),
-                (Loop, "control", "control"),
-                (Loop, "record", "record"),
-                (Loop, "track", "track"),
-                (Loop, "terminate", "terminate"),
-                (Loop, "advance", "advance"),
-                (Ctl, "step", "controller.step"),
-                (Weight, "coefficients", "weights"),
-            ):
-                stack.enter_context(patched(cls, attr, timed(tally, label, cls.__dict__[attr])))
-            stack.enter_context(patched(Fast, "solve", fallback_wrapper(tally, "solve (not compiled-warm)", Fast.__dict__["solve"])))
-            stack.enter_context(
-                patched(
-                    Fast,
-                    "continue_after_compiled_failure",
-                    fallback_wrapper(tally, "solve after kernel declined", Fast.__dict__["continue_after_compiled_failure"]),
-                )
-            )
-            original_stepper = sim_mod.period_stepper
-
-            def stepper(*a: Any, **k: Any) -> Callable[..., Any]:
-                return timed(tally, "rk4", original_stepper(*a, **k))
-
-            stack.enter_context(patched(sim_mod, "period_stepper", stepper))
-            rule = built.world.rule
-            if rule is not None:
-                for attr in ("assign", "assign_pairs"):
-                    stack.enter_context(patched(rule, attr, timed(tally, "responsibility", getattr(rule, attr))))
-            for agent in built.agents:
-                c = agent.controller
-                if isinstance(c, sdre_mod.SDREController) and c._kernel is not None:  # noqa: SLF001
-                    c._kernel = kernel_wrapper(tally, c, split)  # noqa: SLF001
-        result = sim_mod.simulate(built.agents, built.config, world=built.world)
-    if instrument:
-        if result.closest is not None:
-            tally.closest = result.closest.surface_m
-        elif result.distances.size:
-            tally.closest = float(np.min(result.distances))
-    steps = len(result.t)
-    return tally, result.wall_time_s, len(built.agents), steps, result
+        rule = built.world.rule
+        if rule is not None:
+            for attr in ("assign", "assign_pairs"):
+                stack.enter_context(instance_wrapped(rule, attr, lambda fn: timed(tally, "responsibility", fn)))
+        for agent in built.agents:
+            c = agent.controller
+            stack.enter_context(instance_wrapped(c, "step", lambda fn: timed(tally, "controller.step", fn)))
+            if isinstance(c, SDREController):
+                stack.enter_context(instance_wrapped(c.weight, "coefficients", lambda fn: timed(tally, "weights", fn)))
+                if isinstance(c.solver, FastCareSolver):
+                    stack.enter_context(instance_wrapped(c.solver, "solve", fallback_wrapper(tally, "solve (not compiled-warm)")))
+                    stack.enter_context(instance_wrapped(c.solver, "continue_after_compiled_failure", fallback_wrapper(tally, "solve after kernel declined")))
+        result = drive(built, tally)
+    if accel.AVAILABLE and not tally.calls["kernel"]:
+        raise RuntimeError("no controller called the wrapped compiled step (sdreapf.control.sdre.compiled_step_of): the kernel rows would be empty")
+    if result.closest is not None:
+        tally.closest = result.closest.surface_m
+    elif result.distances.size:
+        tally.closest = float(np.min(result.distances))
+    return tally, result.wall_time_s, len(built.agents), len(result.t), result
 
 
 def phase_table(t: Tally, wall: float, agent_steps: int) -> list[tuple[str, float]]:
@@ -367,43 +448,44 @@ def part1(repeats: int) -> None:
         ("largest APF coefficient L q(d) over the run", lambda t, n: f"{t.max_coef:.3g}"),
         ("closest surface distance over the run (m)", lambda t, n: f"{t.closest:.3g}"),
     ]
-    for rname, fn in rows_s:
-        print(f"| {rname} | " + " | ".join(fn(stats[label], wrapped[label][0][2]) for label in SCENARIOS) + " |")
+    for rname, cell in rows_s:
+        print(f"| {rname} | " + " | ".join(cell(stats[label], wrapped[label][0][2]) for label in SCENARIOS) + " |")
     print()
     # cost of a warm solve against its Newton steps and factorizations (split pass, least squares on medians per group)
     print("Warm solve time by (Newton steps, eigendecompositions), split pass, median us (count):\n")
     for label in SCENARIOS:
         t = splits[label]
         core = np.array(t.split["core"]) - np.median(t.split["noop12"])
-        groups = defaultdict(list)
+        groups: dict[tuple[int, int], list[float]] = defaultdict(list)
         for c, (code, i, f) in zip(core, t.all_iters, strict=True):
             if code == 0:
                 groups[(i, f)].append(c)
-        cells = ", ".join(f"({i},{f}): {1e6 * np.median(v):.1f} ({len(v)})" for (i, f), v in sorted(groups.items()) if len(v) >= 10)
-        print(f"  {label}: {cells}")
+        by_steps = ", ".join(f"({i},{f}): {1e6 * np.median(v):.1f} ({len(v)})" for (i, f), v in sorted(groups.items()) if len(v) >= 10)
+        print(f"  {label}: {by_steps}")
     print()
 
 
 # ---- part 2: the floor of a Newton-Kleinman step --------------------------------------------------
+# (the solver's compiled helpers timed below are private to sdreapf.riccati.compiled: they have no public name)
 
 
 @numba.njit(cache=False)
-def _loop_lyap(res, V, Vinv, D, delta, reps):  # noqa: ANN001, ANN202
+def _loop_lyap(res: Array, V: np.ndarray, Vinv: np.ndarray, D: np.ndarray, delta: Array, reps: int) -> float:
     for _ in range(reps):
-        compiled._lyapunov_eigen(res, V, Vinv, D, delta)  # noqa: SLF001
+        compiled._lyapunov_eigen(res, V, Vinv, D, delta)
     return delta[0, 0]
 
 
 @numba.njit(cache=False)
-def _loop_residual(A, S, Q, X, res, SK, KSK, reps):  # noqa: ANN001, ANN202
-    a_ptr, a_row, s_ptr, s_col, support = compiled._pattern(A, S)  # noqa: SLF001
+def _loop_residual(A: Array, S: Array, Q: Array, X: Array, res: Array, SK: Array, KSK: Array, reps: int) -> float:
+    a_ptr, a_row, s_ptr, s_col, support = compiled._pattern(A, S)
     for _ in range(reps):
-        compiled._residual_sparse(A, S, Q, X, res, SK, KSK, a_ptr, a_row, s_ptr, s_col, support)  # noqa: SLF001
+        compiled._residual_sparse(A, S, Q, X, res, SK, KSK, a_ptr, a_row, s_ptr, s_col, support)
     return res[0, 0]
 
 
 @numba.njit(cache=False)
-def _loop_eig(A, reps):  # noqa: ANN001, ANN202
+def _loop_eig(A: Array, reps: int) -> float:
     acc = 0.0
     for _ in range(reps):
         values, vectors = np.linalg.eig(A.astype(np.complex128))
@@ -413,11 +495,16 @@ def _loop_eig(A, reps):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=False)
-def _loop_mm(A, B, C, reps):  # noqa: ANN001, ANN202
+def _loop_mm(A: Array, B: Array, C: Array, reps: int) -> float:
     for _ in range(reps):
-        compiled._mm(A, B, C)  # noqa: SLF001
+        compiled._mm(A, B, C)
         A[0, 0] = C[0, 0] * 1e-30 + A[0, 0]  # keep the loop from being hoisted
     return C[0, 0]
+
+
+def _numpy_products(A: Array, B: Array, reps: int) -> None:
+    for _ in range(reps):
+        A @ B  # noqa: B018 - the product is what is timed
 
 
 def best_time(fn: Callable[[], object], reps: int, rounds: int = 7) -> float:
@@ -431,15 +518,27 @@ def best_time(fn: Callable[[], object], reps: int, rounds: int = 7) -> float:
     return best
 
 
-def captured_blocks() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+def captured_blocks() -> list[tuple[Array, Array, Array, Array]]:
     """(A_b, S_b, Q_b, K_b) of both blocks of the responsible hexarotor of paper-uav after 0.3 s."""
-    scenario = load_scenario("paper-uav", ["simulation.t_final_s=0.3"])
-    built = build(scenario)
-    sim_mod.simulate(built.agents, built.config, world=built.world)
-    ctl = [a.controller for a in built.agents if a.name == "uav2"][0]
-    x = built.agents[[a.name for a in built.agents].index("uav2")].x0 * 0.5 + ctl.goal * 0.5  # a state between start and goal
-    A, B = hk.hover_sdc(np.ascontiguousarray(x), ctl._kernel_params)  # noqa: SLF001
+    params: list[Array] = []  # each controller's kernel parameters, in the order the controllers are made
+
+    def capture(kernel: Kernel, p: Array) -> Kernel:
+        params.append(p)
+        return kernel
+
+    with compiled_step_wrapped(capture):
+        built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.3"]))
+    built.simulate()
+    agent = next(a for a in built.agents if a.name == "uav2")
+    ctl = agent.controller
+    if not (isinstance(ctl, SDREController) and isinstance(ctl.solver, FastCareSolver)):
+        raise TypeError(f"uav2 of paper-uav: an SDRE controller with the fast solver expected, not {type(ctl).__name__}")
     c = ctl.solver.compiled_warm_state()
+    if c is None or len(params) != len(built.agents):
+        raise RuntimeError("the controllers of paper-uav did not all take a compiled step: no warm state to take the blocks from")
+    p = params[built.agents.index(agent)]
+    x = agent.x0 * 0.5 + ctl.goal * 0.5  # a state between start and goal
+    A, B = hk.hover_sdc(np.ascontiguousarray(x), p)
     Q = ctl.weight.Q0.copy()
     ix = c.ix
     nb = int(ix[0])
@@ -451,7 +550,7 @@ def captured_blocks() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         u0, u1 = int(ix[base + nb + 1 + b]), int(ix[base + nb + 2 + b])
         k0, k1 = int(ix[base + 2 * nb + 2 + b]), int(ix[base + 2 * nb + 3 + b])
         r0, r1 = int(ix[base + 3 * nb + 3 + b]), int(ix[base + 3 * nb + 4 + b])
-        A_b, B_b, Q_b = compiled._gather(A, B, Q, ix, s0, s1, u0, u1)  # noqa: SLF001
+        A_b, B_b, Q_b = compiled._gather(A, B, Q, ix, s0, s1, u0, u1)
         Rinv = c.Rinv[r0:r1].reshape((u1 - u0, u1 - u0))
         S_b = B_b @ Rinv @ B_b.T
         K_b = c.Kst[0, k0:k1].reshape((s1 - s0, s1 - s0)).copy()
@@ -468,15 +567,11 @@ def part2() -> None:
         for n in (6, 12):
             A, B, C = rng.standard_normal((n, n)), rng.standard_normal((n, n)), np.empty((n, n))
             reps = 200000
-            t = best_time(lambda A=A, B=B, C=C, reps=reps: _loop_mm(A, B, C, reps), reps)
+            t = best_time(partial(_loop_mm, A, B, C, reps), reps)
             print(f"  compiled triple loop (compiled._mm) n={n}: {t * 1e9:.0f} ns, {2 * n**3 / t / 1e9:.2f} GFLOP/s")
             reps_np = 20000
 
-            def np_loop(A=A, B=B, reps_np=reps_np) -> None:
-                for _ in range(reps_np):
-                    A @ B  # noqa: B018
-
-            t = best_time(np_loop, reps_np, rounds=5)
+            t = best_time(partial(_numpy_products, A, B, reps_np), reps_np, rounds=5)
             print(f"  numpy A @ B in a Python loop n={n}: {t * 1e9:.0f} ns, {2 * n**3 / t / 1e9:.2f} GFLOP/s")
         n = 1500
         A, B = rng.standard_normal((n, n)), rng.standard_normal((n, n))
@@ -498,11 +593,11 @@ def part2() -> None:
             res = res + res.T
             delta = np.empty((n, n))
             reps = 100000
-            t_l = best_time(lambda res=res, V=V, Vinv=Vinv, D=D, delta=delta, reps=reps: _loop_lyap(res, V, Vinv, D, delta, reps), reps)
+            t_l = best_time(partial(_loop_lyap, res, V, Vinv, D, delta, reps), reps)
             out = [np.empty((n, n)) for _ in range(3)]
-            t_r = best_time(lambda A_b=A_b, S_b=S_b, Q_b=Q_b, K_b=K_b, out=out, reps=reps: _loop_residual(A_b, S_b, Q_b, K_b, *out, reps), reps)
+            t_r = best_time(partial(_loop_residual, A_b, S_b, Q_b, K_b, out[0], out[1], out[2], reps), reps)
             reps_e = 20000
-            t_e = best_time(lambda A_cl=A_cl, reps_e=reps_e: _loop_eig(A_cl, reps_e), reps_e)
+            t_e = best_time(partial(_loop_eig, A_cl, reps_e), reps_e)
             f_l = 20 * n**3 + 11 * n**2
             f_r = 2 * nnzS * n + support * n * (n + 1) + 2 * n * nnzA + 3 * n * n
             f_e = 100 * n**3 + 8 * n**3

@@ -47,8 +47,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from sdreapf.blas import single_blas_thread
 from sdreapf.errors import RiccatiError
-from sdreapf.riccati.core import ScipyCareSolver, single_blas_thread
+from sdreapf.riccati.core import ScipyCareSolver
 from sdreapf.riccati.fast import FastCareSolver
 from sdreapf.riccati.select import METHODS, make_solver
 

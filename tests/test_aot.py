@@ -32,6 +32,11 @@ def test_every_export_names_a_jit_kernel_once():
         assert kernel.py_func.__module__ == f"sdreapf.{module}" and kernel.py_func.__name__ == function
     assert set(aot_build._signatures()) == set(aot_build.EXPORTS)
     assert aot_build.module_name() == "_aot_" + accel.kernel_sources_stamp().hex()[:16]
+    # every declared model kind's generated RK4 period and SDRE step are exported as functions of its module
+    for module, name in aot_build.MODEL_KERNELS:
+        kernels = getattr(importlib.import_module(f"sdreapf.{module}"), name)
+        assert kernels.module == f"sdreapf.{module}"
+        assert {(module, f"{kernels.prefix}_rk4"), (module, f"{kernels.prefix}_sdre_step")} <= set(aot_build.EXPORTS)
 
 
 def _controller_state(name: str):
@@ -40,7 +45,7 @@ def _controller_state(name: str):
     from sdreapf.sim import simulate as sim
 
     built = build(load_scenario(name, ["simulation.t_final_s=0.01"]))
-    loop = sim._Loop(built.agents, built.config, built.world, sim.Recording(), None)
+    loop = sim.TeamLoop(built.agents, built.config, built.world, sim.Recording(), None)
     for k in range(3):
         assert loop.measure(k, k * built.config.dt_s) is None and loop.control(k * built.config.dt_s) is None
         loop.advance(k * built.config.dt_s)
@@ -55,20 +60,23 @@ def _step_args(c, x):
 
 
 @needs_aot
-@pytest.mark.parametrize(("scenario", "module"), [("paper-uav", "hexarotor_kernels"), ("paper-arms-2", "planar_arm_kernels")])
-def test_ahead_of_time_step_and_rk4_give_the_jit_bits(scenario, module):
-    kernels = importlib.import_module(f"sdreapf.models.{module}")
+@pytest.mark.parametrize(("scenario", "module", "name"), [("paper-uav", "hexarotor_kernels", "HOVER"), ("paper-arms-2", "planar_arm_kernels", "ARM")])
+def test_ahead_of_time_step_and_rk4_give_the_jit_bits(scenario, module, name):
+    from sdreapf.control.compiled_step import sdre_step_of
+
+    kernels = getattr(importlib.import_module(f"sdreapf.models.{module}"), name)
+    step = sdre_step_of(kernels)
     controller, x, plant = _controller_state(scenario)
-    assert kernels.sdre_step_entry is not kernels.sdre_step and controller._kernel is kernels.sdre_step_entry
+    assert step.entry is not step.kernel and controller._kernel is step.entry
     jit_args, aot_args = _step_args(controller, x), _step_args(controller, x)
-    assert kernels.sdre_step(*jit_args) == kernels.sdre_step_entry(*aot_args) == 0
+    assert step.kernel(*jit_args) == step.entry(*aot_args) == 0
     for a, b in zip(jit_args, aot_args, strict=True):
         assert np.array_equal(a, b)  # every output buffer and the warm state alike
-    rk4, rk4_entry = (kernels.hover_rk4, kernels.hover_rk4_entry) if module == "hexarotor_kernels" else (kernels.arm_rk4, kernels.arm_rk4_entry)
+    p = controller._kernel_params
+    assert kernels.rk4_entry is not kernels.rk4 and kernels.sdc_entry is not kernels.sdc
     u = jit_args[-3]
-    assert np.array_equal(rk4(x, u, 1e-3, 2, controller._kernel_params), rk4_entry(x, u, 1e-3, 2, controller._kernel_params))
-    sdc, sdc_entry = (kernels.hover_sdc, kernels.hover_sdc_entry) if module == "hexarotor_kernels" else (kernels.arm_sdc, kernels.arm_sdc_entry)
-    for a, b in zip(sdc(x, controller._kernel_params), sdc_entry(x, controller._kernel_params), strict=True):
+    assert np.array_equal(kernels.rk4(x, u, 1e-3, 2, p), kernels.rk4_entry(x, u, 1e-3, 2, p))
+    for a, b in zip(kernels.sdc(x, p), kernels.sdc_entry(x, p), strict=True):
         assert np.array_equal(a, b)
 
 

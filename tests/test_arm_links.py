@@ -103,3 +103,36 @@ def test_the_shipped_run_avoids_the_link_collision_that_happens_without_the_term
     s_off = summarize(off.simulate(), NAME)
     assert s_off.status == "completed" and s_off.collision
     assert s_off.min_centre_distance_m is not None and s_off.min_centre_distance_m > 0.05 + 0.1  # tool spheres (2 x 0.025 m) more than 0.1 m apart
+
+
+def test_the_arms_are_drawn_from_their_recorded_drawings_with_the_models_kinematics(tmp_path) -> None:
+    """Figures, video and viewer draw each arm from the "planar-chain" drawing recorded in geometry.json, never from the scenario text.
+
+    The chain's points are the model's forward kinematics operation for operation (bit for bit), so the drawn
+    tool is the recorded collision point (to the rounding of timeseries.csv) and the drawn links are the link shapes.
+    """
+    from sdreapf.models.planar_arm import PlanarArmParams, link_points
+    from sdreapf.results.files import load_results
+    from sdreapf.viz.arm import is_arm_run
+    from sdreapf.viz.drawings import PlanarChain, drawing
+    from sdreapf.viz.viewer import decode, page_data
+
+    from .test_viewer import make_run
+
+    chain = PlanarChain((0.5, 0.0), (0.5, 0.5), ("theta1", "theta2"), 0.02, 0.025)
+    params = PlanarArmParams(base_m=(0.5, 0.0))
+    for q in np.random.default_rng(7).uniform(-math.pi, math.pi, (200, 2)):
+        assert np.array_equal(chain.points(q), link_points(params, q))
+    run = load_results(make_run(tmp_path / "links", NAME, "simulation.t_final_s=0.2"))
+    assert is_arm_run(run)
+    doc = page_data(run)
+    frames = np.array(doc["sample_index"])
+    for name, entry in zip(run.agent_names(), doc["agents"], strict=True):
+        arm = drawing(run, name)
+        assert isinstance(arm, PlanarChain)
+        q = arm.joint_angles(run.states(name))
+        assert q is not None
+        tips = np.array([arm.points(x)[-1] for x in q])
+        assert np.max(np.abs(tips - run.points(name))) < 1e-8
+        assert entry["kind"] == "planar-chain" and entry["link_collision"] and entry["link_radius_m"] == arm.link_radius_m
+        np.testing.assert_allclose(decode(entry["links"])[:, :, :2], np.array([arm.points(x) for x in q[frames]]), atol=0.5e-3 + 1e-6)

@@ -31,7 +31,8 @@ from sdreapf.models.geometry import SphereAtPoint
 from sdreapf.models.hexarotor import HexarotorHover, HexarotorParams
 from sdreapf.models.planar_arm import PlanarArmParams
 from sdreapf.riccati.core import check_weights, solve_care
-from sdreapf.sim.simulate import Agent, SimulationConfig, simulate
+from sdreapf.sim.config import Agent, SimulationConfig
+from sdreapf.sim.simulate import simulate
 
 HEX = HexarotorHover()
 R6 = np.diag([0.01, 0.01, 0.01, 1, 1, 1])

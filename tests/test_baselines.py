@@ -24,6 +24,7 @@ from sdreapf.models.hexarotor import HexarotorHover
 from sdreapf.riccati.core import normalized_residual
 from sdreapf.sim.config import Agent, SimulationConfig
 from sdreapf.sim.simulate import simulate
+from sdreapf.sim.trajectory import RunStatus
 
 from .helpers import run_cli
 
@@ -270,10 +271,13 @@ def test_input_limits_are_validated():
 def test_limited_controller_checks_the_input_count():
     model = HexarotorHover()
     lqr = LQRController(model, _goal([0, 0, 1]), Q_HEX, R_HEX)
-    with pytest.raises(InputError, match="6 inputs"):
-        LimitedController(lqr, InputLimits(np.zeros(2), np.ones(2)))
     wrapped = LimitedController(lqr, InputLimits.symmetric(np.full(6, 1.0)))
-    assert wrapped.kind == "lqr" and wrapped.model is model and wrapped.channel_names == ("limits.saturated",)
+    assert wrapped.kind == "lqr" and wrapped.goal is lqr.goal and wrapped.channel_names == ("limits.saturated",)
+    # limits of another size end the run at its first sample, saying so (build refuses them before: test_bad_controller_sections_name_their_dotted_path)
+    wrong = LimitedController(LQRController(model, _goal([0, 0, 1]), Q_HEX, R_HEX), InputLimits(np.zeros(2), np.ones(2)))
+    result = simulate([Agent("uav", model, wrong, _goal([0, 0, 0]))], SimulationConfig(t_final_s=0.01))
+    assert result.status is RunStatus.CONTROL_FAILURE and "limits have 2 entries, the controller's input 6" in result.message
+    assert result.n_samples == 0
 
 
 # --- configuration ---------------------------------------------------------------------------
@@ -338,10 +342,11 @@ def test_unknown_controller_kind_on_the_command_line_is_one_line_and_exit_2(caps
     assert len(err.strip().splitlines()) == 1 and "controller.kind" in err
 
 
-def test_agent_checks_the_design_model_of_any_controller():
-    # the plant/design check of Agent reads any controller's ``model``, not only the SDRE's
+def test_agent_refuses_a_controller_whose_goal_is_not_a_plant_state():
+    # a library user who pairs a plant with a controller designed for another model is told before the run
+    # (by the goal's size; a scenario is checked in full before: check_model_shapes)
     from sdreapf.models.planar_arm import PlanarArm
 
     lqr = LQRController(PlanarArm(), np.array([0.3, 0.2, 0.0, 0.0]), [1, 1, 0.1, 0.1], [1, 1])
-    with pytest.raises(InputError, match="dimensions differ"):
+    with pytest.raises(InputError, match=r"arm.controller.goal .* must be 12 numbers"):
         Agent("arm", HexarotorHover(), LimitedController(lqr, InputLimits.symmetric(np.ones(2))), np.zeros(12), geometry=SphereAtPoint())

@@ -7,8 +7,12 @@ import pytest
 
 from sdreapf.cli.commands import main
 from sdreapf.config.scenario import build, load_scenario
-from sdreapf.experiments import bench_team
-from sdreapf.experiments.bench import PARTS, circle_team, densified, format_tables, run_benchmark, stacked, trajectory_problems
+from sdreapf.experiments.bench import PARTS, format_tables, run_benchmark
+from sdreapf.experiments.bench_agents import kernels_switched, with_solvers
+from sdreapf.experiments.bench_memory import memory
+from sdreapf.experiments.bench_scaling import circle_team, team_vs_paper
+from sdreapf.experiments.bench_solve import densified, stacked, trajectory_problems
+from sdreapf.experiments.bench_study import study_throughput
 
 
 def test_problem_transforms_keep_the_solution():
@@ -23,6 +27,23 @@ def test_problem_transforms_keep_the_solution():
     P, _ = np.linalg.qr(np.random.default_rng(1).normal(size=(12, 12)))
     K, K2 = sla.solve_continuous_are(A, B, Q, R), sla.solve_continuous_are(A2, B2, Q2, R2)
     np.testing.assert_allclose(K2, P @ K @ P.T, rtol=1e-8, atol=1e-10)
+
+
+def test_the_compared_teams_get_new_solvers_and_kernels_and_keep_their_reach():
+    from sdreapf import accel
+    from sdreapf.riccati.core import ScipyCareSolver
+    from sdreapf.sim.simulate import simulate
+
+    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.01"]))
+    agents = with_solvers(built, lambda design, checks: ScipyCareSolver(checks), compiled=False)
+    for old, new in zip(built.agents, agents, strict=True):
+        assert type(new.controller.solver) is ScipyCareSolver and new.controller is not old.controller
+        assert not new.plant.uses_compiled_kernels and not new.controller.model.uses_compiled_kernels
+        assert old.plant.uses_compiled_kernels == accel.AVAILABLE  # the built team is left as it was
+        assert new.policy.controller is new.controller and new.policy.range_m == old.policy.range_m
+    assert simulate(agents, built.config, world=built.world).status.value == "completed"
+    plain = object()
+    assert kernels_switched(plain, False) is plain
 
 
 def test_circle_team_builds_n_agents():
@@ -68,7 +89,7 @@ def test_unknown_parts_are_refused(capsys):
 
 
 def test_team_parts_report_their_ratios():
-    team = bench_team.team_vs_paper(0.003, agents=34, paper_t_final_s=0.01)
+    team = team_vs_paper(0.003, agents=34, paper_t_final_s=0.01)
     assert team["culled"] and not team["pair_series"] and team["x_vs_paper_uav"] > 0
     runs = team["paper_uav_us_per_agent_step_runs"]
     before, during, after = team["paper_uav_runs_before_during_after"]
@@ -77,16 +98,16 @@ def test_team_parts_report_their_ratios():
     assert team["paper_uav_us_per_agent_step"] == pytest.approx(np.mean(runs[before : before + during]))
     assert team["paused_s"] > 0.0 and team["wall_s"] > 0.0
     assert team["x_vs_best_paper_uav"] >= team["x_vs_paper_uav"]
-    study = bench_team.study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
+    study = study_throughput(runs=2, t_final_s=0.005, scipy_slice_s=0.005)
     assert set(study) >= {"processes_1", "processes_2", "x_most_vs_1_process", "scipy_loop_run_s_estimate", "x_throughput_vs_scipy_loop"}
-    memory = bench_team.memory(t_final_s=0.05, agents=34, reports=0)
-    assert memory["status"] == "interrupted" and memory["samples_run"] == 1
-    assert memory["record_bytes_every_pair"] > memory["record_bytes_estimate"] > 0 and memory["peak_rss_bytes"] > 0
+    peak = memory(t_final_s=0.05, agents=34, reports=0)
+    assert peak["status"] == "interrupted" and peak["samples_run"] == 1
+    assert peak["record_bytes_every_pair"] > peak["record_bytes_estimate"] > 0 and peak["peak_rss_bytes"] > 0
     report = {
         "machine": {"cpu": "x", "cores": 2, "load_average": (1.0, 1.0, 1.0)},
         "team": team,
         "study": study,
-        "memory": memory,
+        "memory": peak,
         "compile": {
             "aot_installed": True,
             "aot_build_s": 50.0,

@@ -40,8 +40,9 @@ import pytest
 import scipy
 import scipy.linalg as sla
 
+from sdreapf.blas import single_blas_thread
 from sdreapf.errors import RiccatiError, RiccatiFailure
-from sdreapf.riccati.core import RiccatiChecks, checked_problem, single_blas_thread
+from sdreapf.riccati.core import RiccatiChecks, checked_problem
 from sdreapf.riccati.select import METHODS, make_solver
 
 WRONG = 1e-6

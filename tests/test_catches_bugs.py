@@ -18,13 +18,14 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from sdreapf.blas import single_blas_thread
 from sdreapf.config.build import build
 from sdreapf.config.loading import validate_document
 from sdreapf.errors import RiccatiError, RiccatiFailure
 from sdreapf.experiments import study as st
 from sdreapf.experiments import study_metrics as sm
 from sdreapf.results.summary import summarize
-from sdreapf.riccati import FastCareSolver, RiccatiChecks, accept, normalized_residual, single_blas_thread
+from sdreapf.riccati import FastCareSolver, RiccatiChecks, accept, normalized_residual
 from sdreapf.riccati import core as riccati_core
 
 from .helpers import write_dedented
@@ -60,7 +61,7 @@ def team(spec: st.RunSpec) -> tuple[list[list[float]], list[list[float]], list[l
     """Starts, goals and obstacle centres of a planned run (what the generator drew)."""
     doc = spec.document
     obstacles = [list(o["centre_m"]) for o in doc.get("obstacles", [])]
-    return [a["initial_state"] for a in doc["agents"]], [a["goal"] for a in doc["agents"]], obstacles
+    return [a["initial_point"] for a in doc["agents"]], [a["goal_point"] for a in doc["agents"]], obstacles
 
 
 def test_every_seed_of_a_study_draws_its_own_team_and_the_same_seed_the_same_team(tmp_path):

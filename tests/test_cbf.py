@@ -9,7 +9,8 @@ active for many samples also loses the drift of a_0 within each sample (the hove
 test_infeasible_start_is_relaxed_and_counted.
 
 The runs through the scenario path (load_scenario("circle-swap", ...), build, simulate) assert on the
-recorded channels cbf.status, cbf.h_min, cbf.active and the recorded pair distances.
+recorded channels cbf.status, cbf.h_min, cbf.active and the recorded pair distances. The filter is one
+group policy (cbf_team / the scenario's factory) that steps every robot in one call.
 """
 
 from __future__ import annotations
@@ -24,19 +25,21 @@ from sdreapf.avoidance.responsibility import StaticRule
 from sdreapf.avoidance.weights import StateWeight
 from sdreapf.config.build import build
 from sdreapf.config.scenario import load_scenario
-from sdreapf.control import qp
-from sdreapf.control.cbf import CBFParams, cbf_team
+from sdreapf.control import cbf, qp
+from sdreapf.control.base import ControlOutput
+from sdreapf.control.cbf import CBFParams, CBFPolicy, cbf_team
+from sdreapf.control.group import RunContext
 from sdreapf.control.limits import InputLimits
 from sdreapf.control.sdre import SDREController
 from sdreapf.errors import ConfigError, InputError
 from sdreapf.models.geometry import SphereAtPoint, SphereObstacle
-from sdreapf.models.hexarotor import HexarotorHover
-from sdreapf.models.kinematics import point_dynamics
+from sdreapf.models.hexarotor import HexarotorHover, HexarotorKind, hover_point_dynamics
 from sdreapf.riccati.select import make_solver
 from sdreapf.sim.config import Agent, SimulationConfig, World
 from sdreapf.sim.simulate import simulate
 
 MODEL = HexarotorHover()
+KIND = HexarotorKind(MODEL.params)  # its analytic point dynamics give the rows
 RADIUS = MODEL.params.collision_radius_m  # 0.325 m
 Q = np.diag([1, 1, 1, 1, 1, 1, 0.5, 0.5, 0.5, 0, 0, 0])
 R = np.array([0.01, 0.01, 0.01, 1, 1, 1])
@@ -51,6 +54,10 @@ def nominal(goal_point: np.ndarray) -> SDREController:
     goal = np.zeros(12)
     goal[:3] = goal_point
     return SDREController(MODEL, goal, StateWeight(Q), R, solver=make_solver("auto"), dt_s=DT)
+
+
+def point_dynamics(x: np.ndarray):
+    return hover_point_dynamics(MODEL.params, x)
 
 
 def state(p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -70,8 +77,10 @@ def swap(n: int, jitter_m: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray
 
 def team(x0s, goal_points, params: CBFParams, limits: InputLimits | None = None, obstacles=()) -> list[Agent]:
     n = len(x0s)
-    filters = cbf_team([nominal(g) for g in goal_points], [MODEL] * n, [RADIUS] * n, [limits] * n, params, obstacles=obstacles)
-    return [Agent(f"uav{i + 1}", MODEL, c, x0, geometry=SphereAtPoint(RADIUS)) for i, (c, x0) in enumerate(zip(filters, x0s, strict=True))]
+    nominals = [nominal(g) for g in goal_points]
+    kw = {"obstacles": obstacles, "input_weights": [nom.R for nom in nominals], "kinds": [KIND] * n}
+    policy = cbf_team(nominals, [MODEL] * n, [RADIUS] * n, [limits] * n, params, **kw)
+    return [Agent(f"uav{i + 1}", MODEL, policy.members[i], x0, geometry=SphereAtPoint(RADIUS), kind=KIND, policy=policy) for i, x0 in enumerate(x0s)]
 
 
 def run(agents: list[Agent], t_final_s: float, obstacles=()):
@@ -136,6 +145,12 @@ def test_team_arguments_are_checked():
         cbf_team([nominal(np.zeros(3))], [MODEL], [0.3, 0.3], [None], CBFParams())
     with pytest.raises(InputError, match="limits"):
         cbf_team([nominal(np.zeros(3))], [MODEL], [0.3], [InputLimits(-np.ones(3), np.ones(3))], CBFParams())
+    with pytest.raises(InputError) as info:
+        cbf_team([nominal(np.zeros(3))], [MODEL], [0.3], [None], CBFParams(), input_weights=[np.eye(3)])
+    assert info.value.field == "input_weights[0]"
+    with pytest.raises(InputError) as info:
+        cbf_team([nominal(np.zeros(3))], [MODEL], [0.3], [None], CBFParams(), kinds=[KIND, KIND])
+    assert info.value.field == "kinds"
 
 
 def test_missing_daqp_is_one_clear_error(monkeypatch):
@@ -151,14 +166,34 @@ def test_missing_daqp_is_one_clear_error(monkeypatch):
 
 
 def one_sample(agents: list[Agent], xs):
+    """Sample 0 of the team: one step of its policy for every robot; (scene, outputs, channel rows)."""
     n = len(agents)
     goals = np.array([a.controller.goal[:3] for a in agents])
     builder = SceneBuilder([a.name for a in agents], [MODEL] * n, [a.geometry for a in agents], goals, [], StaticRule([], n), "surface", DT)
     builder.reset()
     scene = builder.measure(0, 0.0, xs)
     rows = [np.full(len(a.controller.channel_names), np.nan) for a in agents]
-    outs = [a.controller.step(i, xs[i], scene, rows[i]) for i, a in enumerate(agents)]
+    (policy,) = {id(a.policy): a.policy for a in agents}.values()
+    assert isinstance(policy, CBFPolicy)
+    context = RunContext(DT, 1.0, tuple(a.name for a in agents), (KIND,) * n, tuple(a.controller.goal for a in agents))
+    policy.reset(context, tuple(range(n)))
+    outs = [ControlOutput(np.zeros(0), np.zeros(0))] * n
+    policy.step(scene, xs, rows, outs)
     return scene, outs, rows
+
+
+@pytest.mark.parametrize(("mode", "solves"), [("decentralized", 3), ("centralized", 1)])
+def test_one_step_of_the_policy_solves_one_qp_per_robot_or_one_for_the_team(mode, solves, monkeypatch):
+    # three robots within range of each other, every QP feasible: the policy's one step is the whole sample
+    calls = []
+    solve = cbf.solve_qp
+    monkeypatch.setattr(cbf, "solve_qp", lambda *args: calls.append(args[0].shape) or solve(*args))
+    xs = [state([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), state([1.5, 0.0, 1.0], [-0.5, 0.0, 0.0]), state([0.0, 1.5, 1.0])]
+    agents = team(xs, [np.zeros(3)] * 3, CBFParams(mode=mode))
+    _, outs, rows = one_sample(agents, xs)
+    assert len(calls) == solves and all(row[-3] == 0 for row in rows)
+    assert all(out.u.shape == (6,) for out in outs)
+    assert [a.controller.report().counts["qp_solves"] for a in agents] == [1, 1, 1]  # one QP answer per robot and sample either way
 
 
 @pytest.mark.parametrize("mode", ["decentralized", "centralized"])
@@ -221,7 +256,7 @@ def test_decentralized_exact_symmetric_swap_deadlocks_without_penetrating():
     assert s.min() >= -tolerance(params)  # relaxed samples too, here
     # what happens: the four stop, facing each other, around the centre (a deadlock, not an arrival)
     errors = [np.linalg.norm(a.points[-1] - a.goal_point) for a in result.agents]
-    speeds = [np.linalg.norm(point_dynamics(MODEL, a.states[-1]).v) for a in result.agents]
+    speeds = [np.linalg.norm(point_dynamics(a.states[-1]).v) for a in result.agents]
     assert min(errors) > 1.0 and max(speeds) < 0.05
 
 
@@ -232,7 +267,9 @@ def swap_scenario(mode: str, agents: int, t_final_s: float, jitter_m: float = 0.
     built = build(load_scenario("circle-swap", settings))
     controllers = [a.controller for a in built.agents]
     assert {c.kind for c in controllers} == {"cbf-qp"}
-    params = controllers[0].team.params  # type: ignore[attr-defined]
+    (policy,) = {id(a.policy): a.policy for a in built.agents}.values()  # one policy steps the whole team
+    assert isinstance(policy, CBFPolicy) and list(policy.members) == controllers
+    params = policy.params
     assert params.mode == mode and built.world.distance == "surface"
     result = built.simulate()
     assert result.status.value == "completed", result.message
@@ -294,9 +331,9 @@ def test_limits_inside_the_qp_hold():
     assert np.abs(u[:, :2]).max() >= 5.0 - 1e-6  # the horizontal force limit was reached
     for a, st in zip(result.agents, statuses(result), strict=True):
         for k in np.flatnonzero(st == 0)[::25]:
-            acc = point_dynamics(MODEL, a.states[k]).acceleration(a.inputs[k])
+            acc = point_dynamics(a.states[k]).acceleration(a.inputs[k])
             assert np.abs(acc).max() <= params.accel_limit_m_s2 + 1e-6
-        speed = np.linalg.norm([point_dynamics(MODEL, x).v for x in a.states[::25]], axis=1)
+        speed = np.linalg.norm([point_dynamics(x).v for x in a.states[::25]], axis=1)
         assert speed.max() <= params.speed_limit_m_s * 1.01
 
 

@@ -16,17 +16,16 @@ pytestmark = pytest.mark.skipif(not accel.AVAILABLE, reason="compiled kernels (n
 
 _COUNT_SIGNATURES = """
 import json
-from numba.core.registry import CPUDispatcher
+from sdreapf import accel
 from sdreapf.config.scenario import load_scenario
 from sdreapf.experiments.runner import warm_up_kernels
-from sdreapf.models import hexarotor_kernels
-from sdreapf.riccati import compiled, kernels
 warm_up_kernels(load_scenario("paper-uav"))
+modules = ("sdreapf.riccati.compiled", "sdreapf.riccati.kernels", "sdreapf.models.hexarotor_kernels")
 counts = {}
-for module in (compiled, kernels, hexarotor_kernels):
-    for name, value in vars(module).items():
-        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
-            counts[module.__name__.rsplit(".", 1)[-1] + "." + name] = len(value.signatures)
+for made in accel.kernels():  # module attributes and the copies made per kind of model (its SDRE step, its RK4 period)
+    module = made.py_func.__module__
+    if module in modules:
+        counts[module.rsplit(".", 1)[-1] + "." + made.py_func.__name__] = len(made.signatures)
 print(json.dumps(counts))
 """
 
@@ -43,7 +42,7 @@ def test_paper_uav_compiles_each_kernel_once() -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     counts = json.loads(done.stdout.strip().splitlines()[-1])
     assert counts["compiled.warm_solve"] == 1
-    assert counts["hexarotor_kernels.sdre_step"] == 1
+    assert counts["hexarotor_kernels.hover_sdre_step"] == 1 and counts["hexarotor_kernels.hover_rk4"] == 1
     # Inlined into their compiled callers: no library of their own over the solver's call tree.
     assert counts["compiled.warm_core"] == 0
     assert counts["compiled.control_step"] == 0

@@ -109,17 +109,18 @@ def test_cull_range_comes_from_the_rule_and_the_controllers():
     assert math.isinf(cull_range(built.agents, StaticRule([0], 3)))  # a responsible robot measures every other one
     assert cull_range(built.agents, StaticRule([], 3)) == 0.0
 
-    class Wide:
-        interaction_range_m = 4.0
+    import dataclasses
 
-    class Unknown:
-        pass
+    from sdreapf.control.group import PerRobot
 
-    def team(controller):
-        return [type("A", (), {"controller": controller})()] + list(built.agents)
+    first = built.agents[0]
 
-    assert cull_range(team(Wide()), built.world.rule) == 4.0
-    assert math.isinf(cull_range(team(Unknown()), built.world.rule))  # a controller that does not say how far it looks sees every pair
+    def team(policy):
+        return [dataclasses.replace(first, policy=policy), *built.agents[1:]]
+
+    assert cull_range(team(PerRobot(first.controller, range_m=4.0)), built.world.rule) == 4.0
+    assert math.isinf(cull_range(team(PerRobot(first.controller)), built.world.rule))  # a policy that does not say how far it looks sees every pair
+    assert math.isinf(cull_range(team(None), built.world.rule))  # nor does a robot without a policy
 
 
 def test_non_sphere_geometries_are_never_culled():

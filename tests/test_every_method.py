@@ -119,8 +119,8 @@ def test_a_planar_orca_team_keeps_its_discs_apart_and_arrives(examples_path):
     model, r = PointMass(), 0.1
     starts = [np.array([-1.0, 0.01, 0, 0]), np.array([1.0, -0.01, 0, 0])]
     goals = [np.array([1.0, 0.01, 0, 0]), np.array([-1.0, -0.01, 0, 0])]
-    controllers = orca_team([model] * 2, goals, [r] * 2, [None] * 2, ORCAParams(), 0.01)
-    agents = [Agent(f"m{i}", model, c, s, geometry=SphereAtPoint(r)) for i, (c, s) in enumerate(zip(controllers, starts, strict=True))]
+    policy = orca_team([model] * 2, goals, [r] * 2, [None] * 2, ORCAParams(), 0.01)
+    agents = [Agent(f"m{i}", model, c, s, geometry=SphereAtPoint(r), policy=policy) for i, (c, s) in enumerate(zip(policy.members, starts, strict=True))]
     result = simulate(agents, SimulationConfig(t_final_s=6.0, dt_s=0.01))
     assert result.status.value == "completed"
     assert result.centre_distances.min() > 2 * r * 0.95  # head-on, 2 cm apart: ORCA steers them around each other
@@ -135,8 +135,8 @@ def test_a_planar_orca_robot_flies_around_a_disc(examples_path):
 
     model, r, disc = PointMass(), 0.1, SphereObstacle("disc", centre_m=(0.0, 0.0), radius_m=0.3)
     goal = np.array([1.5, 0.02, 0.0, 0.0])
-    controller = orca_team([model], [goal], [r], [None], ORCAParams(), 0.01, obstacles=[disc])[0]
-    agent = Agent("m", model, controller, np.array([-1.5, 0.02, 0.0, 0.0]), geometry=SphereAtPoint(r))
+    policy = orca_team([model], [goal], [r], [None], ORCAParams(), 0.01, obstacles=[disc])
+    agent = Agent("m", model, policy.members[0], np.array([-1.5, 0.02, 0.0, 0.0]), geometry=SphereAtPoint(r), policy=policy)
     result = simulate([agent], SimulationConfig(t_final_s=6.0, dt_s=0.01), world=World(obstacles=(disc,)))
     assert result.status.value == "completed" and result.first_collision_s is None
     assert result.obstacle_distances.min() > -0.01 * r  # slides along the disc within a sample's motion

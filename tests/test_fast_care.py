@@ -5,12 +5,13 @@ import pytest
 import scipy.linalg as sla
 
 from sdreapf import accel
+from sdreapf.blas import single_blas_thread
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.errors import InputError, RiccatiError, RiccatiFailure
 from sdreapf.models.hexarotor import HexarotorHover
 from sdreapf.riccati import FastCareSolver, make_solver
 from sdreapf.riccati import blocks as blk
-from sdreapf.riccati.core import RiccatiChecks, ScipyCareSolver, accept, normalized_residual, single_blas_thread
+from sdreapf.riccati.core import RiccatiChecks, ScipyCareSolver, accept, normalized_residual
 from sdreapf.riccati.kernels import closed_loop_abscissa, hamiltonian_schur, lyapunov_bound, newton_kleinman, residual
 from sdreapf.sim.simulate import simulate
 

@@ -14,7 +14,7 @@ from matplotlib.collections import PathCollection
 from mpl_toolkits.mplot3d import Axes3D
 
 from sdreapf.results.files import LoadedRun
-from sdreapf.viz import figures, scene
+from sdreapf.viz import drawings, figures, scene
 from sdreapf.viz.common import coinciding, distance_view
 from sdreapf.viz.figures import (
     MAX_PAIRS_SHOWN,
@@ -33,6 +33,8 @@ from .layout import box_corners_px, drawn_texts, inside, texts_outside
 HEXA_STATES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 HEXA_INPUTS = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
 HEXA_GROUPS = [{"name": "position", "states": ["x", "y", "z"], "unit": "m"}, {"name": "attitude", "states": ["phi", "theta", "psi"], "unit": "rad"}]
+#: The paper's hexarotor as the results writer records its drawing (geometry.json "drawing").
+ROTORCRAFT = {"body": "rotorcraft", "rotors": 6, "arm_length_m": 0.2, "rotor_radius_m": 0.125, "position": ["x", "y", "z"], "attitude": ["phi", "theta", "psi"]}
 
 
 def hexarotor_run(
@@ -44,8 +46,12 @@ def hexarotor_run(
     same_q: bool = False,
     obstacles: list[dict] | None = None,
     shapes: bool = True,
+    drawing: dict | None = ROTORCRAFT,
 ) -> LoadedRun:
-    """Hexarotors on a circle swapping to the opposite point, with namespaced columns as written by results."""
+    """Hexarotors on a circle swapping to the opposite point, with namespaced columns as written by results.
+
+    ``drawing``: the "drawing" recorded per agent in geometry.json (None: a folder without drawings).
+    """
     t = np.linspace(0.0, 2.0, n)
     s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])  # 0 -> 1
     names = [f"uav{i + 1}" for i in range(n_agents)]
@@ -99,12 +105,45 @@ def hexarotor_run(
     summary = {"scenario": "hand-made", "status": "completed", "safety_margin_m": 0.0, "agents": agents, "pairs": pairs, "obstacles": []}
     scenario = {"name": "hand-made", "agents": [{"name": a, "model": "hexarotor"} for a in names]}
     geometry: dict = {}
-    if shapes:
-        geometry["agents"] = {a: {"model": "hexarotor", "shapes": [{"kind": "sphere", "radius_m": 0.325}]} for a in names}
+    if shapes or drawing is not None or obstacles:
+        sphere = [{"kind": "sphere", "radius_m": 0.325}] if shapes else []
+        geometry["agents"] = {a: {"model": "hexarotor", "shapes": sphere} | ({"drawing": dict(drawing)} if drawing is not None else {}) for a in names}
     if obstacles:
         geometry["obstacles"] = obstacles
-        geometry.setdefault("agents", {a: {"model": "hexarotor", "shapes": []} for a in names})
     return LoadedRun(summary, cols, scenario, geometry)
+
+
+def chain_run(lengths: tuple[float, ...] = (0.4, 0.3, 0.2), *, n: int = 121, model: str = "snake") -> LoadedRun:
+    """Two planar chains of ``len(lengths)`` links (joint states ``q1, q2, ...``) recorded with their "planar-chain" drawings.
+
+    The tool point is computed here with the chain's own formula (absolute angle = sum of the joint angles), so that a drawing that
+    used other link lengths or another joint convention would not put the tool on the recorded point.
+    """
+    t = np.linspace(0.0, 1.0, n)
+    names, joints = ["left", "right"], [f"q{k + 1}" for k in range(len(lengths))]
+    cols: dict[str, np.ndarray] = {"t": t}
+    agents, geometry, points = {}, {}, {}
+    for i, a in enumerate(names):
+        base = np.array([-0.6 + 1.2 * i, 0.0])
+        q = np.column_stack([(0.5 + 0.4 * i + 0.8 * t) * (-1) ** k for k in range(len(lengths))])
+        absolute = np.cumsum(q, axis=1)
+        tip = base + np.column_stack([np.cos(absolute) @ np.array(lengths), np.sin(absolute) @ np.array(lengths)])
+        points[a] = tip
+        for k, name in enumerate(joints):
+            cols[f"{a}.x.{name}"] = q[:, k]
+            cols[f"{a}.u.tau{k + 1}"] = np.sin(t + k)
+            cols[f"{a}.uff.tau{k + 1}"] = np.zeros(n)
+        cols[f"{a}.p.0"], cols[f"{a}.p.1"] = tip[:, 0], tip[:, 1]
+        agents[a] = {"name": a, "model": model, "goal_point": tip[-1].tolist(), "goal_state": {j: float(q[-1, k]) for k, j in enumerate(joints)},
+                     "state_names": joints, "input_names": [f"tau{k + 1}" for k in range(len(lengths))], "input_units": ["N m"] * len(lengths),
+                     "output_names": [], "channel_names": [], "point_dim": 2}  # fmt: skip
+        geometry[a] = {"model": model, "shapes": [{"kind": "sphere", "radius_m": 0.03}],
+                       "drawing": {"body": "planar-chain", "base_m": base.tolist(), "link_lengths_m": list(lengths), "joints": joints,
+                                   "link_radius_m": 0.02, "tool_radius_m": 0.03}}  # fmt: skip
+    d = np.linalg.norm(points["left"] - points["right"], axis=1)
+    cols["dc.left-right"], cols["d.left-right"] = d, d - 0.06
+    summary = {"scenario": "chains", "status": "completed", "safety_margin_m": 0.0, "agents": agents, "pairs": [{"pair": names}], "obstacles": []}
+    return LoadedRun(summary, cols, {"name": "chains", "agents": [{"name": a, "model": model} for a in names]}, {"agents": geometry, "obstacles": []})
 
 
 @pytest.fixture(autouse=True)
@@ -275,18 +314,20 @@ def test_closest_approach_is_the_minimum_of_the_centre_distance():
     assert k == int(np.argmin(run.centre_distances()["uav1-uav2"]))
 
 
-def test_hexarotor_body_has_six_arms_and_rotor_discs_of_the_propeller_radius():
-    dims = scene.HexarotorDims(0.2, 0.125)
+@pytest.mark.parametrize("rotors", [6, 4])
+def test_a_rotorcraft_drawing_has_its_recorded_arms_and_rotor_discs(rotors):
+    body = drawings.Rotorcraft(rotors, 0.2, 0.125, ("x", "y", "z"), ("phi", "theta", "psi"))
     centre = np.array([1.0, -2.0, 0.5])
     att = (0.1, -0.2, 0.3)
-    lines = scene.hexarotor_body(centre, att, dims)
-    assert len(lines) == 12
-    R = scene.rotation(*att)
-    for k, arm in enumerate(lines[:6]):
+    lines = body.lines(centre, att)
+    assert len(lines) == 2 * rotors
+    R = drawings.rotation(*att)
+    for k, arm in enumerate(lines[:rotors]):
         np.testing.assert_allclose(arm[0], centre)
-        body = R.T @ (arm[1] - centre)  # back in the body frame
-        np.testing.assert_allclose(body, 0.2 * np.array([math.cos(k * math.pi / 3), math.sin(k * math.pi / 3), 0.0]), atol=1e-12)
-    for k, ring in enumerate(lines[6:]):
+        local = R.T @ (arm[1] - centre)  # back in the body frame
+        angle = 2 * math.pi * k / rotors
+        np.testing.assert_allclose(local, 0.2 * np.array([math.cos(angle), math.sin(angle), 0.0]), atol=1e-12)
+    for k, ring in enumerate(lines[rotors:]):
         tip = lines[k][1]
         np.testing.assert_allclose(np.linalg.norm(ring - tip, axis=1), 0.125, rtol=1e-12)
         # the disc lies in the body x-y plane: normal = R e3
@@ -295,17 +336,80 @@ def test_hexarotor_body_has_six_arms_and_rotor_discs_of_the_propeller_radius():
 
 def test_rotation_is_rz_ry_rx():
     # yaw 90 deg turns body x onto world y; pitch 90 deg turns body x onto world -z
-    np.testing.assert_allclose(scene.rotation(0, 0, math.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
-    np.testing.assert_allclose(scene.rotation(0, math.pi / 2, 0) @ [1, 0, 0], [0, 0, -1], atol=1e-12)
-    np.testing.assert_allclose(scene.rotation(math.pi / 2, 0, 0) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(drawings.rotation(0, 0, math.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(drawings.rotation(0, math.pi / 2, 0) @ [1, 0, 0], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(drawings.rotation(math.pi / 2, 0, 0) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
 
 
-def test_hexarotor_dimensions_come_from_the_scenario_params_else_the_defaults():
+def _body_lines(run: LoadedRun, agent: str = "uav1", k: int = 0) -> list[np.ndarray]:
+    """The polylines the paths figure draws for ``agent`` at its first labelled time."""
+    ax = _axes3d(paths_figure(run))
+    found = next(c for c in ax.collections if c.get_gid() == f"body:{agent}:{k}")
+    return [np.asarray(seg) for seg in found._segments3d]
+
+
+def test_bodies_come_from_the_recorded_drawing_never_the_model_name_or_the_scenario():
     run = hexarotor_run(2, shapes=False)
-    assert scene.hexarotor_dims(run, "uav1") == scene.HexarotorDims(0.2, 0.125)
-    assert scene.protective_radius(run, "uav1") == pytest.approx(0.325)
+    assert drawings.drawing(run, "uav1") == drawings.Rotorcraft(6, 0.2, 0.125, ("x", "y", "z"), ("phi", "theta", "psi"))
+    assert drawings.protective_radius(run, "uav1") == pytest.approx(0.325)
+    assert len(_body_lines(run)) == 12
+    # the scenario text is not read: other params there change nothing
     run.scenario["agents"][0]["params"] = {"arm_length_m": 0.3, "propeller_radius_m": 0.1}
-    assert scene.hexarotor_dims(run, "uav1") == scene.HexarotorDims(0.3, 0.1)
+    assert drawings.drawing(run, "uav1").arm_length_m == 0.2  # type: ignore[union-attr]
+    # the drawing decides, whatever the model is called: four rotors of 0.3 m on a robot of another name
+    for a in run.agent_names():
+        run.geometry["agents"][a] = {"model": "quad-x", "shapes": [], "drawing": ROTORCRAFT | {"rotors": 4, "arm_length_m": 0.3}}
+        run.summary["agents"][a]["model"] = "quad-x"
+    lines = _body_lines(run)
+    assert len(lines) == 8
+    centre = run.points("uav1")[0]
+    assert max(np.linalg.norm(arm[1] - centre) for arm in lines[:4]) == pytest.approx(0.3)
+    assert distance_view(run).kind == "centre"  # type: ignore[union-attr]
+
+
+def test_a_folder_without_drawings_still_plots_its_robots_as_their_shapes(tmp_path: Path):
+    """Folders written before drawings were recorded: a single sphere shape is a ball, anything else the reference point."""
+    run = hexarotor_run(2, drawing=None)
+    assert "drawing" not in run.geometry["agents"]["uav1"] and run.geometry["agents"]["uav1"]["model"] == "hexarotor"
+    assert drawings.drawing(run, "uav1") == drawings.Ball(0.325)
+    lines = _body_lines(run)
+    assert len(lines) == 3  # three great circles of the protective sphere, not arms and rotors
+    np.testing.assert_allclose(np.linalg.norm(lines[0] - run.points("uav1")[0], axis=1), 0.325, rtol=1e-12)
+    assert distance_view(run).kind == "surface"  # type: ignore[union-attr]
+    run.geometry["agents"]["uav1"]["shapes"] = [{"kind": "capsule", "radius_m": 0.1}, {"kind": "sphere", "radius_m": 0.05}]
+    assert drawings.drawing(run, "uav1") == drawings.Marker()
+    ax = _axes3d(paths_figure(run))
+    assert not [g for g in _bodies(ax) if g.startswith("body:uav1:")] and [g for g in _bodies(ax) if g.startswith("body:uav2:")]
+    # an unknown or malformed drawing falls back the same way
+    run.geometry["agents"]["uav2"]["drawing"] = {"body": "airship", "length_m": 3.0}
+    assert drawings.drawing(run, "uav2") == drawings.Ball(0.325)
+    run.geometry["agents"]["uav2"]["drawing"] = ROTORCRAFT | {"attitude": ["phi", "theta"]}
+    assert drawings.drawing(run, "uav2") == drawings.Ball(0.325)
+    assert tmp_path / "fig_paths.png" in save_figures(run, tmp_path, formats=("png",), parallel=False)
+
+
+def test_a_run_of_planar_chains_gets_the_arm_figures_from_the_recorded_drawings(tmp_path: Path):
+    from sdreapf.viz import arm
+
+    run = chain_run()
+    assert arm.is_arm_run(run)
+    written = {p.name for p in save_figures(run, tmp_path, formats=("png",), parallel=False)}
+    assert {"fig_workspace.png", "fig_joints.png"} <= written and "fig_paths.png" not in written
+    fig = arm.workspace_figure(run, n_snapshots=3)
+    ax = fig.axes[0]
+    poses = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 4]  # base, two joints, tool: three links
+    assert len(poses) >= 2 * 3
+    for ln in poses:
+        xy = np.column_stack([ln.get_xdata(), ln.get_ydata()])
+        # the drawn tool is the recorded reference point (to rounding), the links have the recorded lengths
+        assert min(np.abs(np.linalg.norm(run.points(a) - xy[-1], axis=1)).min() for a in run.agent_names()) < 1e-12
+        np.testing.assert_allclose(np.linalg.norm(np.diff(xy, axis=0), axis=1), [0.4, 0.3, 0.2], rtol=1e-12)
+    joints = arm.joints_figure(run)
+    assert [a.get_ylabel() for a in joints.axes] == ["q1 [rad]", "q2 [rad]", "q3 [rad]", "tau1 [N m]", "tau2 [N m]", "tau3 [N m]"]
+    # one chain drawn otherwise: not an arm run any more, the paths figure draws it
+    run.geometry["agents"]["right"]["drawing"] = {"body": "sphere", "radius_m": 0.03}
+    assert not arm.is_arm_run(run)
+    assert "fig_paths.png" in {p.name for p in save_figures(run, tmp_path, formats=("png",), parallel=False)}
 
 
 def test_obstacles_are_drawn_and_inside_the_paths_limits():

@@ -41,8 +41,8 @@ def expand(kind, **keys):
 
 
 def starts_goals(doc):
-    starts = np.array([a["initial_state"][:3] for a in doc["agents"]])
-    goals = np.array([a["goal"][:3] for a in doc["agents"]])
+    starts = np.array([a["initial_point"] for a in doc["agents"]])
+    goals = np.array([a["goal_point"] for a in doc["agents"]])
     return starts, goals
 
 
@@ -82,8 +82,7 @@ def test_expansion_fills_agents_removes_tables_and_records_parameters(kind):
     for agent in out["agents"]:
         assert agent["model"] == "hexarotor" and agent["plant"] == "hover"
         assert agent["q"] == TEMPLATE["q"] and agent["r"] == TEMPLATE["r"] and agent["avoidance_entries"] == TEMPLATE["avoidance_entries"]
-        assert len(agent["initial_state"]) == 12 and len(agent["goal"]) == 12
-        assert agent["initial_state"][3:] == [0.0] * 9 and agent["goal"][3:] == [0.0] * 9  # at rest, level
+        assert len(agent["initial_point"]) == 3 and len(agent["goal_point"]) == 3  # the kind makes the state at rest, level
     out["agents"][0]["q"][0] = 99  # every robot has its own copy of the template
     assert out["agents"][1]["q"][0] == 1
     # the resolved document is plain TOML (no numpy scalars), as the results folder writes it
@@ -117,10 +116,20 @@ def test_same_seed_same_team_other_seed_other_team(kind, keys):
             assert np.all(np.any(x[1] != y[1], axis=1)), f"seeds {sx} and {sy}: a goal at the same place"
 
 
+def test_generated_points_become_states_at_rest():
+    """The hexarotor's kind maps a generated point to its state at rest: that position, level, still."""
+    from sdreapf.config.scenario import build, load_scenario
+
+    built = build(load_scenario("circle-swap", ["generator.agents=3", "simulation.t_final_s=0.01"]))
+    for agent, spec in zip(built.agents, built.scenario.agents, strict=True):
+        assert agent.x0[:3].tolist() == spec.initial_point and agent.x0[3:].tolist() == [0.0] * 9
+        assert agent.controller.goal[:3].tolist() == spec.goal_point and agent.controller.goal[3:].tolist() == [0.0] * 9
+
+
 def test_template_defaults_and_other_models():
     out = expand_generator(document("circle-swap", template={"q": [1] * 12, "r": [1] * 6}, agents=2))
     assert out["agents"][0]["model"] == "hexarotor" and "plant" not in out["agents"][0] and "params" not in out["agents"][0]
-    # a model other than the hexarotor gets points, mapped by the model itself
+    # any model gets points, mapped by the model itself
     out = expand_generator(document("circle-swap", template={"model": "mypkg.robots:make", "params": {"k": 1}, "q": [1], "r": [1]}, agents=2))
     agent = out["agents"][0]
     assert agent["initial_point"] == [2.0, 0.0, 1.0] and agent["goal_point"] == [-2.0, 0.0, 1.0]

@@ -13,8 +13,8 @@ import pytest
 
 from sdreapf import Agent, SDREController, SimulationConfig, StateGroup, StateWeight, simulate
 from sdreapf.errors import InputError
-from sdreapf.models.base import input_units_of
 from sdreapf.models.hexarotor import HexarotorHover, HexarotorRigidBody
+from sdreapf.models.kind import input_units_of
 from sdreapf.models.planar_arm import PlanarArm
 from sdreapf.results import metrics
 from sdreapf.results.files import save_run

@@ -39,8 +39,10 @@ from sdreapf.models.registry import ModelBundle
 from sdreapf.results.files import atomic_write_text, load_results, write_results
 from sdreapf.riccati.core import ScipyCareSolver
 from sdreapf.riccati.select import METHODS, make_solver
+from sdreapf.sim.config import Agent, SimulationConfig
 from sdreapf.sim.integrators import Integrator
-from sdreapf.sim.simulate import Agent, RunStatus, SimulationConfig, simulate
+from sdreapf.sim.simulate import simulate
+from sdreapf.sim.trajectory import RunStatus
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -82,8 +84,9 @@ class ExplosivePlant(CutoffDoubleIntegrator):
 class _TriggeredPlant(CutoffDoubleIntegrator):
     """The design model as plant; its ``after``-th evaluation of ``f`` calls :meth:`_trigger` first.
 
-    Every build makes a new plant (a new counter), so the short copies a run makes before its
-    loop (the warm-up, the one-period column check) never get there.
+    The count includes the short runs ``sdreapf run`` makes on the same robots before its loop (the
+    one-period column check: 4 evaluations; the 20-period warm-up when compiled kernels are on: 80),
+    so the trigger fires 1 to 21 periods earlier in the run itself than ``after`` alone says.
     """
 
     after: int = 400  # RK4: 4 evaluations per control period, so 100 periods

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 import sdreapf
@@ -38,8 +39,9 @@ def test_every_file_with_compiled_kernels_is_in_the_stamp():
     files = {str(pathlib.Path(getattr(k, "py_func", k).__code__.co_filename).resolve().relative_to(PACKAGE.resolve())) for k in accel.kernels()}
     files = {f.replace(os.sep, "/") for f in files}
     assert files <= set(accel.kernel_sources()), files - set(accel.kernel_sources())
-    # the styles in use: decorated module functions, and orca_lp's compiled copies made by calling accel.njit
-    assert {"riccati/compiled.py", "avoidance/scene.py", "control/orca_lp.py"} <= files
+    # the styles in use: decorated module functions, orca_lp's compiled copies made by calling accel.njit,
+    # and the copies of one template bound to each model's kernels (accel.njit_specialized: the RK4 periods)
+    assert {"riccati/compiled.py", "avoidance/measure.py", "control/orca_lp.py", "rk4.py"} <= files
     assert {"accel.py", "aot_build.py"} <= set(accel.kernel_sources())
 
 
@@ -139,10 +141,46 @@ def test_an_edit_of_orca_lp_is_compiled_not_loaded_stale(tmp_path):
 
 
 def test_a_model_kernel_is_stamped_with_every_kernel_source():
+    from sdreapf.control.compiled_step import sdre_step_of
     from sdreapf.models import hexarotor_kernels
 
-    locator = hexarotor_kernels.sdre_step._cache._impl.locator
-    assert locator.get_source_stamp() == accel.kernel_sources_stamp()
+    for kernel in (sdre_step_of(hexarotor_kernels.HOVER).kernel, hexarotor_kernels.HOVER.rk4, hexarotor_kernels.hover_sdc):
+        locator = accel.dispatcher(kernel)._cache._impl.locator
+        assert locator.get_source_stamp() == accel.kernel_sources_stamp()
+
+
+def test_each_generated_kernel_has_cache_files_of_its_own():
+    """The models' RK4 periods share one template (same file, same bytecode): only their names keep their cache files apart."""
+    from sdreapf.control.compiled_step import sdre_step_of
+    from sdreapf.models import hexarotor_kernels, planar_arm_kernels
+
+    kinds = (hexarotor_kernels.HOVER, planar_arm_kernels.ARM)
+    for made in ([k.rk4 for k in kinds], [sdre_step_of(k).kernel for k in kinds]):
+        functions = [accel.python_function(k) for k in made]
+        assert functions[0].__code__ is functions[1].__code__
+        names = {accel.dispatcher(k)._cache._impl._filename_base for k in made}
+        assert len(names) == 2, names
+        assert all(k.options["cache"] for k in made if isinstance(k, accel._LazyKernel))
+
+
+def test_a_kernel_generated_over_a_function_outside_the_package_is_not_cached(tmp_path, monkeypatch):
+    """The package's stamp does not cover a user's file: a compiled copy linking a user's kernel is compiled afresh, never loaded stale."""
+    from sdreapf import rk4
+
+    (tmp_path / "user_dynamics.py").write_text("from sdreapf.accel import njit\n\n\n@njit\ndef f(x, u, p):\n    return -p[0] * x + u\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    user = importlib.import_module("user_dynamics")
+    period = rk4.compiled_rk4(user.f, 2, "user_dynamics", "user_rk4")
+    dispatcher = accel.dispatcher(period)
+    assert type(dispatcher._cache).__name__ == "NullCache"  # not cached
+    from sdreapf.models import hexarotor_kernels
+
+    assert type(accel.dispatcher(hexarotor_kernels.HOVER.rk4)._cache).__name__ != "NullCache"  # over the package's own f: cached
+    x, u, p = np.array([1.0, -2.0]), np.array([0.5, 0.0]), np.array([2.0])
+    reference = rk4.rk4_period(lambda x_, u_: user.f(x_, u_, p), x, u, 0.01, 3)
+    assert np.array_equal(period(x, u, 0.01, 3, p), reference)
+    with pytest.raises(ValueError, match="no global named"):
+        accel.njit_specialized(rk4._period, "user_dynamics", "nothing", _no_such_name=user.f)
 
 
 _LOCATORS = """

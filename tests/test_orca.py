@@ -6,7 +6,9 @@
   (checked against SLSQP), the compiled kernel equals the Python reference;
 * an exactly head-on pair: ``rvo23d`` ignores it (as ``head_on="reference"``), ``"right"`` turns both right;
 * closed loop, 16 hexarotors on the circle swap (ring 4 m): exact symmetry deadlocks (every speed
-  < 1e-3 m/s while every robot is metres from its goal), a 1 cm jitter arrives.
+  < 1e-3 m/s while every robot is metres from its goal), a 1 cm jitter arrives;
+* the team is one group policy (orca_team / the scenario's factory): the run's control period is
+  checked again when it starts, and a robot whose kind declares an unknown tracker is named.
 """
 
 from __future__ import annotations
@@ -18,15 +20,24 @@ import pytest
 
 from sdreapf.control import orca_lp
 from sdreapf.control.limits import InputLimits
-from sdreapf.control.orca import HOVER, ORCAParams, hexarotor_point_velocities, obstacle_anchors, orca_team, preferred_velocities
-from sdreapf.errors import InputError
+from sdreapf.control.orca import HOVER, ORCAParams, ORCAPolicy, obstacle_anchors, orca_team, preferred_velocities
+from sdreapf.errors import ConfigError, InputError
 from sdreapf.models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, SphereAtPoint, SphereObstacle
-from sdreapf.models.hexarotor import HexarotorHover
+from sdreapf.models.hexarotor import HexarotorHover, HexarotorKind, hover_point_dynamics, team_centres
 from sdreapf.models.planar_arm import PlanarArm
 from sdreapf.sim.config import Agent, SimulationConfig, World
 from sdreapf.sim.simulate import simulate
 
 RADIUS = 0.325
+KIND = HexarotorKind(HexarotorHover().params)  # declares the hover tracker and the analytic, vectorized centre reader
+
+
+def _agents(policy: ORCAPolicy, model, starts, kind=KIND) -> list[Agent]:
+    """Robot i of the policy as scene robot i."""
+    members = zip(policy.members, starts, strict=True)
+    return [Agent(f"r{i}", model, c, x0, geometry=SphereAtPoint(RADIUS), kind=kind, policy=policy) for i, (c, x0) in enumerate(members)]
+
+
 OPTIONS = {"neighbor_dist": 5.0, "max_neighbors": 10, "time_horizon": 2.0, "time_step": 0.05}
 
 
@@ -195,9 +206,8 @@ def test_a_robot_flies_around_a_pillar():
     model = HexarotorHover()
     pillar = CylinderObstacle("pillar", centre_m=(0.0, 0.05), radius_m=0.3, z_min_m=0.0, z_max_m=3.0)
     goal = _state([3.0, 0.0, 1.0])
-    ctrl = orca_team([model], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[pillar], trackers=[HOVER])[0]
-    agent = Agent("r", model, ctrl, _state([-3.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS))
-    result = simulate([agent], SimulationConfig(t_final_s=6.0, dt_s=0.005), world=World(obstacles=(pillar,)))
+    policy = orca_team([model], [goal], [RADIUS], [None], ORCAParams(), 0.005, obstacles=[pillar], kinds=[KIND])
+    result = simulate(_agents(policy, model, [_state([-3.0, 0.0, 1.0])]), SimulationConfig(t_final_s=6.0, dt_s=0.005), world=World(obstacles=(pillar,)))
     clearance = result.obstacle_distances.min()
     to_goal = np.linalg.norm(result.agents[0].states[-1, :3] - goal[:3])
     print(f"\npillar: clearance {clearance:.4f} m, {to_goal:.3g} m from the goal at 6 s")
@@ -262,17 +272,16 @@ def _ring(n: int, radius: float, jitter_m: float, seed: int = 0) -> tuple[np.nda
 
 
 def _swap(n: int, jitter_m: float, t_final_s: float, dt_s: float = 0.005, **params):
-    """The hexarotor circle swap of the notes (ring 4 m at N = 16) under ORCA; returns (result, controllers, goals)."""
+    """The hexarotor circle swap of the notes (ring 4 m at N = 16) under ORCA; returns (result, policy, goals)."""
     starts, goals = _ring(n, 4.0, jitter_m)
     model = HexarotorHover()
-    controllers = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [None] * n, ORCAParams(**params), dt_s, trackers=[HOVER] * n)
-    agents = [Agent(f"r{i}", model, controllers[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
-    return simulate(agents, SimulationConfig(t_final_s=t_final_s, dt_s=dt_s)), controllers, goals
+    policy = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [None] * n, ORCAParams(**params), dt_s, kinds=[KIND] * n)
+    return simulate(_agents(policy, model, [_state(s) for s in starts]), SimulationConfig(t_final_s=t_final_s, dt_s=dt_s)), policy, goals
 
 
 def _speeds_and_distances(result, goals):
     X = np.stack([a.states for a in result.agents])  # (N, T, 12)
-    speeds = np.stack([np.linalg.norm(hexarotor_point_velocities(x), axis=1) for x in X])
+    speeds = np.stack([np.linalg.norm(team_centres(x)[1], axis=1) for x in X])
     to_goal = np.linalg.norm(X[:, :, :3] - goals[:, None, :], axis=2)
     return speeds, to_goal
 
@@ -285,7 +294,7 @@ def _deadlock_time(result, speeds, to_goal) -> float | None:
 
 @pytest.mark.parametrize("dt_s", [0.005, pytest.param(0.001, marks=pytest.mark.slow, id="1kHz")])
 def test_exact_symmetry_deadlocks_on_the_circle_swap(dt_s):
-    result, controllers, goals = _swap(16, 0.0, 18.0, dt_s=dt_s)
+    result, _, goals = _swap(16, 0.0, 18.0, dt_s=dt_s)
     assert result.status.value == "completed"
     speeds, to_goal = _speeds_and_distances(result, goals)
     t_dead = _deadlock_time(result, speeds, to_goal)
@@ -297,12 +306,11 @@ def test_exact_symmetry_deadlocks_on_the_circle_swap(dt_s):
 
 
 def test_a_one_centimetre_jitter_removes_the_deadlock():
-    result, controllers, goals = _swap(16, 0.01, 10.0)
+    result, team, goals = _swap(16, 0.01, 10.0)
     assert result.status.value == "completed"
     speeds, to_goal = _speeds_and_distances(result, goals)
     arrived = to_goal < 0.05
     t_all = result.t[np.argmax(arrived.all(axis=0))] if arrived.all(axis=0).any() else None
-    team = controllers[0].team
     fallbacks = sum(a.report.counts["lp_fallbacks"] for a in result.agents)
     us = team.wall_s / team.agent_steps * 1e6
     d_min = result.centre_distances.min()
@@ -318,9 +326,8 @@ def test_controller_channels_report_limits_and_float32_mode():
     model = HexarotorHover()
     limits = InputLimits.symmetric(np.array([3.0, 3.0, 14.0, 0.2, 0.2, 0.2]))
     for precision in ("float64", "float32"):
-        ctrls = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [limits] * n, ORCAParams(precision=precision), 0.005, trackers=[HOVER] * n)
-        agents = [Agent(f"r{i}", model, ctrls[i], _state(starts[i]), geometry=SphereAtPoint(RADIUS)) for i in range(n)]
-        result = simulate(agents, SimulationConfig(t_final_s=0.5, dt_s=0.005))
+        policy = orca_team([model] * n, [_state(g) for g in goals], [RADIUS] * n, [limits] * n, ORCAParams(precision=precision), 0.005, trackers=[HOVER] * n)
+        result = simulate(_agents(policy, model, [_state(s) for s in starts]), SimulationConfig(t_final_s=0.5, dt_s=0.005))
         assert result.status.value == "completed"
         a = result.agents[0]
         assert a.channel_names == ("orca.lp", "orca.speed")
@@ -367,26 +374,71 @@ def test_orca_team_rejects_bad_inputs():
 
 def test_every_robot_of_the_scene_must_be_in_the_team():
     hexa = HexarotorHover()
-    ctrl = orca_team([hexa], [_state([1.0, 0.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, trackers=[HOVER])[0]
-    other = orca_team([hexa], [_state([0.0, 3.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, trackers=[HOVER])[0]
+    one = orca_team([hexa], [_state([1.0, 0.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, kinds=[KIND])
+    other = orca_team([hexa], [_state([0.0, 3.0, 1.0])], [RADIUS], [None], ORCAParams(), 0.005, kinds=[KIND])
     agents = [
-        Agent("a", hexa, ctrl, _state([0.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS)),
-        Agent("b", hexa, other, _state([0.0, 2.0, 1.0]), geometry=SphereAtPoint(RADIUS)),
+        Agent("a", hexa, one.members[0], _state([0.0, 0.0, 1.0]), geometry=SphereAtPoint(RADIUS), policy=one),
+        Agent("b", hexa, other.members[0], _state([0.0, 2.0, 1.0]), geometry=SphereAtPoint(RADIUS), policy=other),
     ]
     result = simulate(agents, SimulationConfig(t_final_s=0.01, dt_s=0.005), world=World())
     assert result.status.value == "control_failure" and "every robot must be an ORCA robot" in result.message
+
+
+def test_the_run_s_control_period_is_checked_when_it_starts():
+    hexa = HexarotorHover()
+    goal, start = _state([1.0, 0.0, 1.0]), _state([0.0, 0.0, 1.0])
+    policy = orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(), 0.005, kinds=[KIND])  # replan every 0.05 s = 10 periods
+    with pytest.raises(InputError) as info:  # run at 3 ms: 0.05 s is not a multiple of it
+        simulate(_agents(policy, hexa, [start]), SimulationConfig(t_final_s=0.03, dt_s=0.003))
+    assert info.value.field == "replan_period_s" and "0.003" in info.value.reason
+    # the point tracker's time constant (0.1 s) must cover the run's period as well
+    policy = orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(replan_period_s=0.0), 0.005, trackers=[None], kinds=[KIND])
+    with pytest.raises(InputError) as info:
+        simulate(_agents(policy, hexa, [start]), SimulationConfig(t_final_s=0.4, dt_s=0.2))
+    assert info.value.field == "tracker_time_constant_s"
+    # at 10 ms the ORCA period is 5 control periods: 11 ORCA samples over 0.1 s ... 0.5 s
+    policy = orca_team([hexa], [goal], [RADIUS], [None], ORCAParams(), 0.005, kinds=[KIND])
+    result = simulate(_agents(policy, hexa, [start]), SimulationConfig(t_final_s=0.5, dt_s=0.01))
+    assert result.status.value == "completed" and result.agents[0].report.counts["orca_updates"] == 11
+
+
+def unknown_tracker(params, plant):
+    """A scenario model (``tests.test_orca:unknown_tracker``): the hover hexarotor declaring a tracker ORCA does not know."""
+    from sdreapf.models.registry import ModelBundle
+
+    model = HexarotorHover()
+    return ModelBundle(plant=model, design=model, state_from_point=KIND.state_at_point, geometry=SphereAtPoint(RADIUS), velocity_tracker="quadrotor")
+
+
+def test_a_robot_whose_kind_declares_an_unknown_tracker_is_named_at_its_model():
+    from sdreapf.config.build import build
+    from sdreapf.config.loading import validate_document
+
+    robot = {"model": f"{__name__}:unknown_tracker", "q": [1.0] * 12, "r": [1.0] * 6}
+    doc = {
+        "name": "unknown-tracker",
+        "simulation": {"t_final_s": 0.1, "dt_s": 0.005},
+        "controller": {"kind": "orca"},
+        "agents": [{**robot, "name": "a", "initial_point": [0.0, 0.0, 1.0], "goal_point": [1.0, 0.0, 1.0]}],
+    }
+    with pytest.raises(ConfigError) as info:
+        build(validate_document(doc))
+    issues = {issue.path: issue.message for issue in info.value.issues}
+    assert list(issues) == ["agents.0.model"] and "'quadrotor'" in issues["agents.0.model"] and HOVER in issues["agents.0.model"]
 
 
 def test_preferred_velocity_and_point_velocity_helpers():
     p = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
     g = np.array([[10.0, 0.0, 0.0], [0.1, 0.0, 0.0], [1.0, 1.0, 1.0]])
     np.testing.assert_allclose(preferred_velocities(p, g, 2.0, 0.5), [[2.0, 0, 0], [0.2, 0, 0], [0, 0, 0]])
-    from sdreapf.models.kinematics import point_dynamics
-
+    # the hexarotor kind's vectorized reader, which ORCA uses for a team of them, against its per-robot one
     rng = np.random.default_rng(2)
     X = rng.normal(size=(5, 12))
-    expected = np.array([point_dynamics(HexarotorHover(), x).v for x in X])
-    np.testing.assert_allclose(hexarotor_point_velocities(X), expected, atol=1e-12)
+    params = HexarotorHover().params
+    positions, velocities = team_centres(X)
+    np.testing.assert_array_equal(positions, X[:, 0:3])
+    np.testing.assert_allclose(velocities, np.array([hover_point_dynamics(params, x).v for x in X]), atol=1e-12)
+    assert KIND.team_points(KIND.design) is team_centres
 
 
 def _kinematic_swap(starts, goals, steps, *, reference=False, dtype=np.float64, dt=0.05):

@@ -17,7 +17,7 @@ from sdreapf.errors import InputError
 from sdreapf.experiments.runner import run_scenario
 from sdreapf.results.files import load_results
 from sdreapf.results.metrics import settling_time
-from sdreapf.sim.simulate import RunStatus, SimulationResult
+from sdreapf.sim.trajectory import RunStatus, SimulationResult
 from sdreapf.viz.arm import animate, is_arm_run
 from sdreapf.viz.figures import save_figures
 

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from sdreapf.avoidance.weights import StateWeight
+from sdreapf.blas import single_blas_thread
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.control.sdre import SDREController
 from sdreapf.errors import ConfigError, InputError
 from sdreapf.models.mechanical import inverse_dynamics_blocks, second_order_sdc
 from sdreapf.models.planar_arm import GravityTreatment, PlanarArm, PlanarArmParams, forward_kinematics, inverse_kinematics
-from sdreapf.models.registry import build_bundle
-from sdreapf.riccati.core import single_blas_thread
+from sdreapf.models.registry import build_kind
 from sdreapf.sim.integrators import rk4_step
 
 from .helpers import lone_step
@@ -246,10 +246,10 @@ def test_inverse_dynamics_blocks_match_explicit_inverse():
     np.testing.assert_allclose(B[3:], M_inv, rtol=1e-13)
 
 
-def test_bundle_options_and_errors():
-    bundle = build_bundle("planar-arm", {"base_m": [0.5, 0.0], "elbow_sign": 1, "gravity_treatment": "sdc", "masses_kg": [4, 4]}, None)
+def test_kind_options_and_errors():
+    bundle = build_kind("planar-arm", {"base_m": [0.5, 0.0], "elbow_sign": 1, "gravity_treatment": "sdc", "masses_kg": [4, 4]}, None)
     assert bundle.design.gravity is GravityTreatment.SDC and bundle.plant.params.masses_kg == (4, 4)
-    x = bundle.state_from_point(np.array([-0.05, 0.0]))
+    x = bundle.state_at_point(np.array([-0.05, 0.0]))
     np.testing.assert_allclose(forward_kinematics(bundle.plant.params, x), [-0.05, 0.0], atol=1e-14)
     assert x[1] > 0 and np.all(x[2:] == 0)
     goal_design = bundle.design_regulating_to(x)
@@ -257,10 +257,10 @@ def test_bundle_options_and_errors():
     bad = (({"gravity_treatment": "paper"}, "params.gravity_treatment"), ({"mass": 1}, "params.mass"), ({"masses_kg": [1, 0]}, "params.masses_kg[1]"))
     for params, field in bad:
         with pytest.raises(InputError) as err:
-            build_bundle("planar-arm", params, None)
+            build_kind("planar-arm", params, None)
         assert err.value.field == field
     with pytest.raises(InputError, match="elbow_sign"):
-        build_bundle("planar-arm", {}, None).state_from_point(np.array([0.3, 0.3]))
+        build_kind("planar-arm", {}, None).state_at_point(np.array([0.3, 0.3]))
 
 
 def test_scenario_reports_unreachable_goal_and_missing_branch_with_paths():

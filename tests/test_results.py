@@ -174,10 +174,14 @@ def test_arrival_time_is_when_the_point_enters_the_band_for_good():
 
 
 def test_arrival_tolerance_defaults_per_model_and_option(tmp_path):
-    assert metrics.arrival_tolerance_m("hexarotor") == 0.05 and metrics.arrival_tolerance_m("planar-arm") == 0.02
-    assert metrics.arrival_tolerance_m("my.module:factory") == metrics.DEFAULT_ARRIVAL_TOLERANCE_M == 0.05
-    assert metrics.arrival_tolerance_m("planar-arm", 0.3) == 0.3
+    from sdreapf.models.kind import DEFAULT_ARRIVAL_TOLERANCE_M
+    from sdreapf.models.registry import build_kind
+
+    assert build_kind("hexarotor", {}, None).arrival_tolerance_m == 0.05 and build_kind("planar-arm", {}, None).arrival_tolerance_m == 0.02
     spec, result = _simulate(scenario_file(tmp_path, THREE, t_final_s=8.0))
+    trace = result.agents[0]
+    assert trace.arrival_tolerance_m == DEFAULT_ARRIVAL_TOLERANCE_M == 0.05  # a user's bundle declares none: the default
+    assert metrics.arrival_tolerance_m(trace) == 0.05 and metrics.arrival_tolerance_m(trace, 0.3) == 0.3
     strict = summarize(result, "p")
     assert strict.agents["a"].arrival_tolerance_m == 0.05 == strict.agents["b"].arrival_tolerance_m  # a model with no default of its own
     loose = summarize(result, "p", arrival_tolerance_m=0.5)

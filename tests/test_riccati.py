@@ -105,7 +105,7 @@ def test_solve_care_doctest():
 def test_blas_limit_is_one_inside_and_restored_outside():
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from sdreapf.riccati.core import single_blas_thread
+    from sdreapf.blas import single_blas_thread
 
     def blas_threads():
         return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
@@ -139,7 +139,7 @@ def test_simulate_runs_with_one_blas_thread_and_restores():
 
         compiled_rk4 = None
 
-    from sdreapf.sim.simulate import Agent
+    from sdreapf.sim.config import Agent
 
     spy_agent = Agent("uav1", Spy(), built.agents[0].controller, built.agents[0].x0)
     simulate([spy_agent, built.agents[1]], built.config)
@@ -161,3 +161,34 @@ def test_simulate_restores_the_callers_gc_setting(enabled):
         assert gc.isenabled() is enabled
     finally:
         gc.enable()
+
+
+def test_a_solver_without_a_compiled_path_declares_the_handshake_defaults():
+    """The controller asks every solver the same way: one without a compiled warm solve lends nothing and solves as usual."""
+    solver = ScipyCareSolver()
+    assert solver.supports_compiled_step is False
+    assert solver.compiled_warm_state() is None
+    solver.compiled_step_done()  # nothing to record
+    A, B, Q, R = random_stabilizable(np.random.default_rng(3), 4, 2)
+    after = solver.continue_after_compiled_failure(A, B, Q, R)
+    np.testing.assert_array_equal(after.K, solver.solve(A, B, Q, R).K)
+    assert after.method == "scipy"
+
+
+def test_the_fast_solver_lends_its_compiled_warm_state_only_with_the_compiled_path():
+    from sdreapf import accel
+    from sdreapf.riccati import FastCareSolver
+
+    A, B, Q, R = random_stabilizable(np.random.default_rng(4), 4, 2)
+    pure = FastCareSolver(compiled=False)
+    assert pure.supports_compiled_step is False
+    pure.solve(A, B, Q, R)
+    assert pure.compiled_warm_state() is None
+    fast = FastCareSolver()
+    assert fast.supports_compiled_step is accel.AVAILABLE
+    assert fast.compiled_warm_state() is None  # nothing to warm-start from before a first solve
+    fast.solve(A, B, Q, R)
+    state = fast.compiled_warm_state()
+    assert (state is not None) is accel.AVAILABLE
+    if state is not None:
+        assert len(state.arrays) == 9 and state.gain_out.shape == (2, 4)

@@ -122,3 +122,20 @@ def test_missing_file_and_bad_toml(tmp_path):
     broken.write_text("[simulation\nt_final_s = 1\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_scenario(broken)
+
+
+def test_a_scenario_loader_gives_what_load_scenario_gives():
+    """The study's loader (file read once, expansions kept) equals load_scenario for every override list, in any order."""
+    from sdreapf.config.loading import load_scenario, scenario_loader
+
+    load = scenario_loader("circle-swap")
+    cases = [
+        [],
+        ["generator.agents=4"],
+        ["generator.agents=4", 'agents.uav2.controller.kind="lqr"'],
+        ["generator.agents=4", "agents.uav3.r=[2, 2, 2, 2, 2, 2]"],
+        ["generator.agents=4"],  # again: from the kept expansion, unchanged by the late overrides above
+        ["generator.agents=5", "generator.perturbation_m=0.1", "generator.seed=3"],
+    ]
+    for overrides in cases + cases[::-1]:
+        assert load(overrides) == load_scenario("circle-swap", overrides), overrides

@@ -113,6 +113,62 @@ def test_the_partial_benchmark_files_plan_runs_of_the_200_seed_study():
         assert {labels["seed"] for labels in part.values()} == set(range(seeds)) and {labels["N"] for labels in part.values()} == {n}
 
 
+def test_a_method_override_of_a_generated_robot_applies_as_set_does(tmp_path):
+    # agents.* in a generated scenario address the robots the generator wrote: after the expansion, as `sdreapf run --set`
+    from sdreapf.config.scenario import build, load_scenario, validate_document
+
+    r = [0.02, 0.02, 0.02, 1, 1, 1]
+    study = write_study(
+        tmp_path,
+        f"""
+        name = "robots"
+        [seeds]
+        count = 2
+        [overrides]
+        "simulation.t_final_s" = 0.05
+        [[scenarios]]
+        base = "circle-swap"
+        agents = [4]
+        [methods.sdre]
+        [methods.uav2-lqr]
+        "agents.uav2.controller.kind" = "lqr"
+        "agents.uav3.r" = {r}
+        """,
+    )
+    specs = [s for s in st.plan_study(st.load_study(study), tmp_path) if s.labels["method"] == "uav2-lqr"]
+    assert len(specs) == 2
+    for spec in specs:
+        overrides = ["simulation.t_final_s=0.05", "generator.agents=4", 'agents.uav2.controller.kind="lqr"', f"agents.uav3.r={r}"]
+        overrides.append(f"generator.seed={spec.labels['generator_seed']}")
+        expected = load_scenario("circle-swap", overrides)
+        assert spec.document == expected.model_dump(mode="json", exclude_none=True)
+        built, fresh = build(validate_document(spec.document)), build(expected)
+        assert [a.controller.kind for a in built.agents] == [a.controller.kind for a in fresh.agents] == ["sdre", "lqr", "sdre", "sdre"]
+        assert [a.controller.goal.tolist() for a in built.agents] == [a.controller.goal.tolist() for a in fresh.agents]
+        assert st.run_one(spec)["status"] == "completed"
+
+
+def test_a_run_is_built_once_in_the_process_that_planned_it(tmp_path, monkeypatch):
+    # the plan builds every first seed to validate it; the client's run of that spec uses that build, the warm-up builds no copy
+    from sdreapf.config import build as config_build
+    from sdreapf.experiments import runner
+
+    builds = []
+    real = config_build.build
+
+    def counting(scenario):
+        builds.append(json.dumps(scenario.model_dump(mode="json", exclude_none=True), sort_keys=True))
+        return real(scenario)
+
+    monkeypatch.setattr(st, "build", counting)
+    monkeypatch.setattr(runner, "build", counting)
+    specs = st.plan_study(st.load_study(tiny(tmp_path, t_final_s=0.03)), tmp_path)
+    assert len(builds) == 4  # 2 team sizes x 2 methods, their first seeds
+    rows = [st.run_one(spec) for spec in specs]
+    assert all(r["status"] == "completed" for r in rows)
+    assert len(builds) == len(specs) == len(set(builds))  # each run's document built once
+
+
 # --- executors -----------------------------------------------------------------------------------
 
 

@@ -19,7 +19,7 @@ from sdreapf.viz.style import agent_colors
 from sdreapf.viz.video import frame_figure
 
 from .layout import box_corners_px, drawn_texts, inside, texts_outside
-from .test_figures import _plane_run, hexarotor_run
+from .test_figures import ROTORCRAFT, _plane_run, chain_run, hexarotor_run
 
 
 @pytest.fixture(autouse=True)
@@ -109,3 +109,32 @@ def test_frames_keep_even_pixel_sizes_for_video_encoders():
         w, h = fig.canvas.get_width_height()
         assert w % 2 == 0 and h % 2 == 0
         assert np.isclose(fig.dpi, 100)
+
+
+def _body_segment_counts(fig) -> list[int]:
+    """Segments of each robot's body in the 3-D panel (the collections drawn with the robots' outlines)."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    ax = next(a for a in fig.axes if isinstance(a, Axes3D))
+    return [len(c._segments3d) for c in ax.collections if isinstance(c, Line3DCollection)]
+
+
+def test_a_frame_draws_each_robot_as_its_recorded_drawing():
+    assert _body_segment_counts(frame_figure(hexarotor_run(2), 50)) == [12, 12]  # six arms, six rotor discs
+    assert _body_segment_counts(frame_figure(hexarotor_run(2, drawing=ROTORCRAFT | {"rotors": 4}), 50)) == [8, 8]
+    # a folder without drawings: the protective spheres (three great circles), still a frame with its layout
+    fig = frame_figure(hexarotor_run(2, drawing=None), 50)
+    assert _body_segment_counts(fig) == [3, 3]
+    _check_layout(fig)
+
+
+def test_a_run_of_planar_chains_is_animated_as_arms():
+    from sdreapf.viz.video import default_name
+
+    run = chain_run()
+    fig = frame_figure(run, 60)
+    assert {"left", "right", "start", "goal"} <= set(_legend_colours(fig))
+    arms = [ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata()) == 4]  # base, two joints, tool
+    assert len(arms) == 2
+    _check_layout(fig)
+    assert default_name(run) == "arms.gif"

@@ -14,7 +14,7 @@ import pytest
 from sdreapf.config.scenario import load_scenario
 from sdreapf.errors import InputError
 from sdreapf.experiments.runner import run_scenario
-from sdreapf.models.planar_arm import link_points
+from sdreapf.models.planar_arm import PlanarArmParams, link_points
 from sdreapf.results.files import load_results
 from sdreapf.viz.common import distance_view
 from sdreapf.viz.viewer import decode, page_data, render_page, write_index, write_page
@@ -26,6 +26,7 @@ MB = 1_000_000
 
 
 def make_run(folder: Path, scenario: str, *overrides: str) -> Path:
+    """Run a shipped scenario into ``folder`` (its geometry.json records each robot's drawing)."""
     run_scenario(load_scenario(scenario, list(overrides)), folder)
     return folder
 
@@ -101,14 +102,14 @@ def test_data_decodes_to_the_positions_within_the_rounding(runs, pages):
     np.testing.assert_allclose(decode(doc["t"]), run.t[frames], rtol=1e-6)
     for entry in doc["agents"]:
         states = run.states(entry["name"])
-        assert entry["kind"] == "hexarotor"
+        assert entry["kind"] == "rotorcraft" and entry["rotors"] == 6 and (entry["arm_length_m"], entry["rotor_radius_m"]) == (0.2, 0.125)
         xyz = np.column_stack([states[s][frames] for s in ("x", "y", "z")])
         att = np.column_stack([states[s][frames] for s in ("phi", "theta", "psi")])
         # position rounded to 1 mm (half a step off at most), plus float32's own rounding
         path = decode(entry["path"]).astype(float)
         assert path.shape == (frames.size, 3)
         assert np.max(np.abs(path - xyz)) <= 0.5e-3 + 1e-6
-        assert entry["position"] is None  # the hexarotor's reference point is its position
+        assert entry["position"] is None  # the rotorcraft's reference point is its position
         assert np.max(np.abs(decode(entry["attitude"]) - att)) <= 0.5e-4 + 1e-6
         near = decode(entry["nearest"]).astype(float)
         centre = next(iter(run.centre_distances().values()))[frames]
@@ -120,10 +121,10 @@ def test_arm_links_are_the_kinematics(runs, pages):
     doc = data_of(pages["arms"])
     frames = np.array(doc["sample_index"])
     specs = {a["name"]: a for a in run.scenario["agents"]}
-    from sdreapf.models.planar_arm import PlanarArmParams
-
     for entry in doc["agents"]:
-        assert entry["kind"] == "arm"
+        assert entry["kind"] == "planar-chain" and entry["tool_radius_m"] == 0.025
+        # paper-arms-2's links are no collision shapes (their recorded radius is 0): drawn thin, 1.5 % of the reach
+        assert not entry["link_collision"] and entry["link_radius_m"] == pytest.approx(0.015)
         links = decode(entry["links"]).astype(float)
         base = specs[entry["name"]]["params"]["base_m"]
         params = PlanarArmParams(base_m=tuple(base))
@@ -135,6 +136,38 @@ def test_arm_links_are_the_kinematics(runs, pages):
         # the tip is the collision point drawn as the path
         assert np.max(np.abs(decode(entry["path"])[:, :2] - run.points(entry["name"])[frames])) <= 0.5e-3 + 1e-6
     assert doc["dim"] == 2
+
+
+def test_bodies_are_the_recorded_drawings_whatever_the_model_is_called():
+    from .test_figures import ROTORCRAFT, chain_run, hexarotor_run
+
+    quad = page_data(hexarotor_run(2, drawing=ROTORCRAFT | {"rotors": 4, "arm_length_m": 0.3, "rotor_radius_m": 0.05}))
+    for entry in quad["agents"]:
+        assert (entry["kind"], entry["rotors"], entry["arm_length_m"], entry["rotor_radius_m"]) == ("rotorcraft", 4, 0.3, 0.05)
+        assert entry["radius_m"] == 0.325  # the protective sphere is the recorded shape
+    run = chain_run((0.4, 0.3, 0.2))
+    doc = page_data(run)
+    frames = np.array(doc["sample_index"])
+    for entry in doc["agents"]:
+        assert entry["model"] == "snake" and entry["kind"] == "planar-chain" and (entry["link_radius_m"], entry["tool_radius_m"]) == (0.02, 0.03)
+        links = decode(entry["links"]).astype(float)
+        assert links.shape == (frames.size, 4, 3)  # base, two joints and the tool of three links
+        np.testing.assert_allclose(np.linalg.norm(np.diff(links[:, :, :2], axis=1), axis=2), np.tile([0.4, 0.3, 0.2], (frames.size, 1)), atol=2e-3)
+        assert np.max(np.abs(links[:, -1, :2] - run.points(entry["name"])[frames])) <= 0.5e-3 + 1e-6  # the tool is the recorded point
+    # the value budget counts what each drawing sends per frame: 3 (L + 1) link coordinates per chain, beside the path (3), the
+    # nearest distance (1), the time (1), the minimum and its pair (2) and one pair curve: 2 x (12 + 4) + 4 = 36 for three links, 30 for two
+    for lengths, per_frame in (((0.4, 0.3, 0.2), 36), ((0.5, 0.4), 30)):
+        frames = page_data(chain_run(lengths, n=3001), max_values=300 * 36)["frames"]
+        assert 300 * 36 // per_frame <= frames <= 300 * 36 // per_frame + 1, lengths  # + the closest approach
+
+
+def test_a_folder_without_drawings_gets_a_page_of_spheres():
+    from .test_figures import hexarotor_run
+
+    doc = page_data(hexarotor_run(2, drawing=None))
+    assert [(e["model"], e["kind"], e["radius_m"]) for e in doc["agents"]] == [("hexarotor", "point", 0.325)] * 2
+    assert doc["distance"]["kind"] == "surface"
+    assert "sdreapf-data" in render_page(doc)
 
 
 def test_thinning_keeps_the_ends_and_the_closest_approach(runs):

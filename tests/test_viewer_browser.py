@@ -16,6 +16,7 @@ screenshots of docs/viewer.md.
 from __future__ import annotations
 
 import io
+import json
 import shutil
 from pathlib import Path
 from typing import Any
@@ -142,7 +143,14 @@ def viewer_pages(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser-runs")
     uav = make_run(tmp / "uav", "paper-uav", "simulation.t_final_s=2.0")
     arms = make_run(tmp / "arms", "paper-arms-2", "simulation.t_final_s=1.0")
-    return {"uav": write_page(uav), "arms": write_page(arms)}
+    # the same run as a folder written before drawings were recorded: its robots are drawn as their protective spheres
+    older = tmp / "uav-without-drawings"
+    shutil.copytree(uav, older)
+    geometry = json.loads((older / "geometry.json").read_text(encoding="utf-8"))
+    for entry in geometry["agents"].values():
+        entry.pop("drawing", None)
+    (older / "geometry.json").write_text(json.dumps(geometry), encoding="utf-8")
+    return {"uav": write_page(uav), "arms": write_page(arms), "older": write_page(older)}
 
 
 @pytest.fixture(scope="module")
@@ -158,6 +166,18 @@ def test_loads_without_errors_or_network(uav):
     assert uav.requests and all(u.startswith(("file:", "data:")) for u in uav.requests), uav.requests
     assert uav.page.evaluate("sdreapfViewer.nFrames") > 100
     assert uav.page.evaluate("sdreapfViewer.renders") >= 1
+    # each robot drawn as its recorded drawing: six arms with rotors
+    assert uav.page.evaluate("sdreapfViewer.bodies") == [{"name": n, "kind": "rotorcraft", "rotors": 6, "links": 0} for n in ("uav1", "uav2")]
+
+
+def test_a_folder_without_drawings_draws_its_spheres(browser, viewer_pages):
+    opened = open_page(browser, viewer_pages["older"])
+    try:
+        assert opened.errors == []
+        assert [b["kind"] for b in opened.page.evaluate("sdreapfViewer.bodies")] == ["point", "point"]
+        assert canvas_image(opened.page).std() > 0
+    finally:
+        opened.page.close()
 
 
 def test_canvas_is_not_blank(uav):
@@ -240,6 +260,7 @@ def test_arm_page_draws_links(browser, viewer_pages):
     try:
         assert opened.errors == []
         assert all(u.startswith(("file:", "data:")) for u in opened.requests)
+        assert opened.page.evaluate("sdreapfViewer.bodies") == [{"name": n, "kind": "planar-chain", "rotors": 0, "links": 2} for n in ("left", "right")]
         first = canvas_image(opened.page)
         assert first.std() > 0
         seek(opened.page, 1.0)

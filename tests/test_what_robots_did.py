@@ -50,7 +50,7 @@ def test_a_run_reports_what_its_robot_did_on_the_console_and_in_the_summary(tmp_
     lines = console_lines(summary)
     did = next(line for line in lines if line.strip().startswith("cart: path"))
     assert f"peak |u| {cart.peak_abs_input['F']:.3g} N, {cart.peak_abs_input['tau']:.3g} N m" in did
-    assert any(line.strip().startswith("idealized actuators:") for line in lines)
+    assert any(line.strip().startswith("idealized actuators (every robot):") for line in lines)
 
 
 def test_inputs_of_undeclared_unit_are_grouped_as_such():

@@ -19,10 +19,11 @@ import os
 import re
 import threading
 from collections.abc import Callable
-from types import ModuleType
+from types import FunctionType, ModuleType
 from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
 
 AVAILABLE = os.environ.get("SDREAPF_NUMBA", "1") != "0" and importlib.util.find_spec("numba") is not None
 """True when compiled kernels can be used (numba is installed; it is imported on first use)."""
@@ -227,6 +228,32 @@ def _bind_all() -> None:
         for name, value in list(namespace.items()):
             if isinstance(value, _LazyKernel):
                 namespace[name] = value.dispatcher
+    for holder in _holders:
+        _swap_in(holder)
+
+
+def _swap_in(holder: Any) -> None:
+    """Replace each bound stand-in among ``holder``'s attributes by its dispatcher (frozen dataclasses too)."""
+    for name, value in list(vars(holder).items()):
+        if isinstance(value, _LazyKernel) and value.dispatcher is not None:
+            object.__setattr__(holder, name, value.dispatcher)
+
+
+_holders: list[Any] = []
+"""Objects whose attributes hold kernels (:func:`hold_kernels`), bound as the modules' globals are."""
+
+
+def hold_kernels(holder: T) -> T:
+    """Register ``holder``, an object whose attributes hold kernels (e.g. a model's declared kernels); return it.
+
+    Once numba is bound, every stand-in among its attributes is replaced by its dispatcher, as in
+    the modules' globals: a call through the holder then costs no extra Python call.
+    """
+    with _binding:
+        _holders.append(holder)
+        if _numba is not None:
+            _swap_in(holder)
+    return holder
 
 
 def dispatcher(kernel: Any) -> Any:
@@ -292,6 +319,49 @@ def njit_inline(function: F) -> F:
     return _compiled(function, inline="always")
 
 
+def njit_specialized(template: F, module: str, name: str, **callees: Any) -> F:
+    """Compile a copy of the Python function ``template`` whose global names ``callees`` are bound to these kernels.
+
+    One template serves many kernels: e.g. one RK4 control period over whichever model's ``f``
+    is bound to the name it calls. A number bound to a name (e.g. a state dimension) is a constant
+    of the compiled code, as every global number is for numba. The copy is the function ``name`` of ``module`` (its
+    ``__module__`` and ``__name__``, as for a named tuple: :func:`kernel` and the ahead-of-time
+    build find it there), and numba caches it under that name beside the template's file, stamped
+    with the package's kernel sources (:func:`kernel_sources_stamp`). That stamp does not cover a
+    callee from outside the package: a copy bound to one is compiled in every process, never cached.
+
+    Raises
+    ------
+    ValueError
+        A name of ``callees`` is not a global name that ``template`` reads.
+    """
+    source = cast(FunctionType, template)
+    unknown = sorted(set(callees) - set(source.__code__.co_names))
+    if unknown:
+        raise ValueError(f"{source.__name__} reads no global named {unknown}")
+    namespace = dict(source.__globals__)
+    # before numba is bound every kernel is a stand-in (the binding swaps them in this namespace too); after, a dispatcher
+    namespace.update({key: callee if _numba is None else dispatcher(callee) for key, callee in callees.items()})
+    copy = FunctionType(source.__code__, namespace, name, source.__defaults__, source.__closure__)
+    copy.__kwdefaults__ = source.__kwdefaults__
+    copy.__qualname__ = f"{module.rpartition('.')[2]}.{name}"  # the name of its cache files: one per copy
+    copy.__module__ = module
+    copy.__doc__ = source.__doc__
+    copy.__annotations__ = dict(source.__annotations__)
+    kernels = [callee for callee in callees.values() if not isinstance(callee, int | float)]
+    return cast(F, _compiled(copy, cache=all(_in_package(kernel) for kernel in kernels)))
+
+
+def python_function(kernel: Any) -> FunctionType:
+    """The Python function a kernel compiles: a stand-in's or dispatcher's ``py_func``; without numba, the kernel itself."""
+    return cast(FunctionType, kernel if isinstance(kernel, FunctionType) else kernel.py_func)
+
+
+def _in_package(kernel: Any) -> bool:
+    """Whether a kernel is defined in this package's files (and so covered by :func:`kernel_sources_stamp`)."""
+    return os.path.abspath(python_function(kernel).__code__.co_filename).startswith(_PACKAGE_DIR + os.sep)
+
+
 _AOT_MISSING = object()
 _aot: Any = _AOT_MISSING
 
@@ -308,13 +378,21 @@ def aot_module() -> ModuleType | None:
         if AVAILABLE and os.environ.get("SDREAPF_AOT", "1") != "0":
             import importlib
 
-            from .aot_build import module_name
-
             try:
                 _aot = importlib.import_module(f"{__package__}.{module_name()}")
             except ImportError:
                 pass
     return cast(ModuleType | None, _aot)
+
+
+def export_name(module: str, function: str) -> str:
+    """The exported symbol of ``module.function`` in the ahead-of-time extension (e.g. ``hexarotor_kernels__hover_rk4``)."""
+    return f"{module.rsplit('.', 1)[-1]}__{function.lstrip('_')}"
+
+
+def module_name() -> str:
+    """The ahead-of-time extension's module name: ``_aot_<first 16 hex digits of the kernel sources' stamp>``."""
+    return "_aot_" + kernel_sources_stamp().hex()[:16]
 
 
 def ahead_of_time(module: str, function: str, jitted: F) -> F:
@@ -328,8 +406,6 @@ def ahead_of_time(module: str, function: str, jitted: F) -> F:
     aot = aot_module()
     if aot is None:
         return jitted
-    from .aot_build import export_name
-
     return cast(F, getattr(aot, export_name(module, function), jitted))
 
 

@@ -15,16 +15,27 @@ only arrays the package made (see :func:`sdreapf.accel.ahead_of_time`).
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from typing import Any
 
+from . import accel
+from .accel import export_name, module_name
+
+__all__ = ["EXPORTS", "MODEL_KERNELS", "compiler", "export_name", "extension", "jit_kernel", "main", "module_name"]
+
+MODEL_KERNELS: tuple[tuple[str, str], ...] = (("models.hexarotor_kernels", "HOVER"), ("models.planar_arm_kernels", "ARM"))
+"""(module under sdreapf, name) of each model kind's declared :class:`~sdreapf.models.compiled.ModelKernels`:
+its RK4 period ``<prefix>_rk4`` is made with the declaration, its SDRE control step ``<prefix>_sdre_step``
+by :func:`sdreapf.control.compiled_step.sdre_step_of` (both functions of that module by name)."""
+
 # (module under sdreapf, function): what the fast path calls from Python at every step
 EXPORTS: tuple[tuple[str, str], ...] = (
-    ("models.hexarotor_kernels", "sdre_step"),
+    ("models.hexarotor_kernels", "hover_sdre_step"),
     ("models.hexarotor_kernels", "hover_rk4"),
     ("models.hexarotor_kernels", "hover_sdc"),
-    ("models.planar_arm_kernels", "sdre_step"),
+    ("models.planar_arm_kernels", "arm_sdre_step"),
     ("models.planar_arm_kernels", "arm_rk4"),
     ("models.planar_arm_kernels", "arm_sdc"),
     ("riccati.compiled", "warm_solve"),
@@ -33,18 +44,6 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("control.orca_lp", "_team"),
     ("control.orca_lp", "_knn"),
 )
-
-
-def export_name(module: str, function: str) -> str:
-    """The exported symbol of ``module.function`` (e.g. ``hexarotor_kernels__sdre_step``)."""
-    return f"{module.rsplit('.', 1)[-1]}__{function.lstrip('_')}"
-
-
-def module_name() -> str:
-    """``_aot_<first 16 hex digits of the kernel sources' stamp>``."""
-    from .accel import kernel_sources_stamp
-
-    return "_aot_" + kernel_sources_stamp().hex()[:16]
 
 
 def _signatures() -> dict[tuple[str, str], Any]:
@@ -62,10 +61,10 @@ def _signatures() -> dict[tuple[str, str], Any]:
     # A, B, Q, R, R_validated, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out
     warm = types.Tuple((i8, f8, f8, i8, f8))(a2, a2, a2, a2, a2, i1, a1, a2, c2, a2, a1, a2, a2, a2)
     return {
-        ("models.hexarotor_kernels", "sdre_step"): step,
+        ("models.hexarotor_kernels", "hover_sdre_step"): step,
         ("models.hexarotor_kernels", "hover_rk4"): rk4,
         ("models.hexarotor_kernels", "hover_sdc"): sdc,
-        ("models.planar_arm_kernels", "sdre_step"): step,
+        ("models.planar_arm_kernels", "arm_sdre_step"): step,
         ("models.planar_arm_kernels", "arm_rk4"): rk4,
         ("models.planar_arm_kernels", "arm_sdc"): sdc,
         ("riccati.compiled", "warm_solve"): warm,
@@ -95,14 +94,19 @@ def jit_kernel(module: str, function: str) -> Any:
 
     Found among the kernels :mod:`sdreapf.accel` made (:func:`sdreapf.accel.kernel`), so a
     compiled copy that is no module attribute (``control.orca_lp``'s ``_team`` and ``_knn``,
-    whose helpers are bound to compiled copies) is exported as the package runs it.
+    whose helpers are bound to compiled copies; the models' generated RK4 periods and SDRE
+    steps, see :data:`MODEL_KERNELS`) is exported as the package runs it.
     """
-    import importlib
-
-    from . import accel
-
     importlib.import_module(f"{__package__}.{module}")
+    _generate_model_steps()
     return accel.kernel(f"{__package__}.{module}", function)
+
+
+def _generate_model_steps() -> None:
+    """Make the SDRE control step of every kind in :data:`MODEL_KERNELS` (once: they are kept)."""
+    sdre_step_of = importlib.import_module(f"{__package__}.control.compiled_step").sdre_step_of
+    for module, name in MODEL_KERNELS:
+        sdre_step_of(vars(importlib.import_module(f"{__package__}.{module}"))[name])
 
 
 def extension() -> Any:

@@ -15,7 +15,6 @@ is reported the same way, as ``TypeName: message`` at the agent's ``model``.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -27,24 +26,25 @@ import numpy as np
 from ..avoidance.potentials import AvoidanceLaw
 from ..avoidance.responsibility import ResponsibilityRule, make_rule
 from ..avoidance.weights import StateWeight, weight_matrix
-from ..control.apf_force import APFForceController, APFForceParams
+from ..control import registry
 from ..control.base import Controller
-from ..control.limits import InputLimits, LimitedController
-from ..control.lqr import LQRController, goal_linearization, undetected_states
-from ..control.sdre import FailurePolicy, SDREController
+from ..control.group import Policy
+from ..control.limits import InputLimits
+from ..control.lqr import goal_linearization, undetected_states
+from ..control.sdre import FailurePolicy
 from ..errors import ConfigError, ConfigIssue, InputError, RiccatiError, SdreapfError
-from ..models.base import Array, Plant, SDCModel, compiled_rk4_of, dimensions, sdc_blocks_of, sdc_function
+from ..models.base import Array, ModelCapabilities, Plant, SDCModel, compiled_rk4_of, dimensions, sdc_blocks_of, sdc_function
 from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
-from ..models.kinematics import point_dynamics
-from ..models.registry import ModelBundle, build_bundle
-from ..riccati.core import RiccatiChecks, ScipyCareSolver, check_weights
+from ..models.kind import RobotKind
+from ..models.registry import build_kind
+from ..riccati.core import CareSolver, RiccatiChecks, check_weights
 from ..riccati.select import make_solver
 from ..sim.config import Agent, SimulationConfig, World
 from ..sim.integrators import Integrator
 from ..sim.simulate import check_world
 from ..sim.simulate import simulate as _simulate
 from ..sim.trajectory import SimulationResult
-from .schema import AgentSection, ControllerSection, LawSection, ObstacleSection, Scenario
+from .schema import AgentSection, ControllerSection, LawSection, ObstacleSection, Scenario, section_table
 
 
 @dataclass(frozen=True)
@@ -212,10 +212,6 @@ def check_model_shapes(plant: Plant, design: SDCModel, x0: Array, dt_s: float, s
     return problems, A
 
 
-_POINT_KINDS = ("apf-force", "cbf-qp", "orca")
-"""Methods that act on the reference point's acceleration p'' = a0(x) + Bp(x) u (models/kinematics.py)."""
-
-
 def _weight_words(q: list[float] | list[list[float]], unseen: tuple[int, ...], state_names: Sequence[str]) -> tuple[str, str]:
     """(what is zero, an example q with weights there) for the message of :func:`check_regulated_weights`."""
     names = [state_names[j] for j in unseen]
@@ -245,7 +241,8 @@ def check_regulated_weights(
     value, the zero weights, why the regulator runs without them, and what to write instead.
     """
     kind = section.kind
-    if kind == "orca":
+    regulator = registry.method(kind).regulator
+    if regulator == "none":
         return None
     n = Q0.shape[0]
     av, rule = scenario.avoidance, scenario.responsibility.rule
@@ -253,32 +250,32 @@ def check_regulated_weights(
     obstacle_entries = np.asarray(spec.obstacle_entries if spec.obstacle_entries is not None else entries, dtype=np.float64)
     yields_always = rule == "static" and spec.name in av.responsible and len(scenario.agents) > 1 and av.gain > 0
     obstacles_always = bool(scenario.obstacles) and (av.obstacles.gain if av.obstacles is not None else av.gain) > 0
-    carries = kind == "sdre" or section.nominal_avoidance
+    carries = regulator == "sdre" or section.nominal_avoidance
     always = Q0.copy()
     if carries:
         always[np.diag_indices(n)] += (entries if yields_always else 0.0) + (obstacle_entries if obstacles_always else 0.0)
     unseen = undetected_states(A, always)
     if not unseen:
         return None
-    regulator = "its SDRE" if kind == "sdre" else f"the nominal SDRE of {kind}"
-    if kind == "lqr":
-        why = "lqr regulates on q alone (it has no APF term)"
+    who = "its SDRE" if regulator == "sdre" else f"the nominal SDRE of {kind}"
+    if regulator == "goal-lqr":
+        why = f"{kind} regulates on q alone (it has no APF term)"
     elif not carries:
-        why = f"{regulator} regulates on q alone (nominal_avoidance = false)"
+        why = f"{who} regulates on q alone (nominal_avoidance = false)"
     elif av.gain <= 0:
-        why = f"{regulator} has no APF term (avoidance.gain = 0)"
+        why = f"{who} has no APF term (avoidance.gain = 0)"
     elif rule != "static":
-        why = f"under the {rule!r} rule {spec.name} carries the APF term only while it yields to another robot, and {regulator} runs on q alone otherwise"
+        why = f"under the {rule!r} rule {spec.name} carries the APF term only while it yields to another robot, and {who} runs on q alone otherwise"
     elif spec.name not in av.responsible:
-        why = f"{spec.name} is not in avoidance.responsible, so {regulator} regulates on q alone"
+        why = f"{spec.name} is not in avoidance.responsible, so {who} regulates on q alone"
     else:
-        why = f"{spec.name} has no other robot to yield to, so {regulator} regulates on q alone"
+        why = f"{spec.name} has no other robot to yield to, so {who} regulates on q alone"
     # would the APF term fix it, where the user can turn it on for good?
     with_term = Q0.copy()
     with_term[np.diag_indices(n)] += entries + (obstacle_entries if obstacles_always else 0.0)
     alternative = ""
     if spec.avoidance_entries is not None and av.gain > 0 and len(scenario.agents) > 1 and not undetected_states(A, with_term):
-        if rule == "static" and kind in ("apf-force", "cbf-qp") and not carries and spec.name in av.responsible:
+        if rule == "static" and regulator == "nominal-sdre" and not carries and spec.name in av.responsible:
             alternative = f" (the additive form), or set {section_where}.nominal_avoidance = true to keep the APF term in the nominal SDRE"
         elif rule == "static" and carries and spec.name not in av.responsible:
             alternative = f" (the additive form), or list {spec.name!r} in avoidance.responsible"
@@ -290,8 +287,17 @@ def check_regulated_weights(
     )
 
 
-def build(scenario: Scenario) -> BuiltScenario:
-    """Turn a validated scenario into robots, a world and a simulation config; raise ConfigError with every issue."""
+SolverFactory = Callable[[SDCModel, RiccatiChecks], CareSolver]
+"""``(design model, the scenario's checks) -> CareSolver``: the CARE solver of one SDRE controller."""
+
+
+def build(scenario: Scenario, *, solvers: SolverFactory | None = None, compiled: bool | None = None) -> BuiltScenario:
+    """Turn a validated scenario into robots, a world and a simulation config; raise ConfigError with every issue.
+
+    ``solvers`` replaces the scenario's ``[solver]`` choice for every SDRE controller (the benchmark
+    compares solvers this way); ``compiled`` switches the models' compiled kernels on or off
+    (:meth:`~sdreapf.models.base.ModelCapabilities.with_compiled`; None: as the models come).
+    """
     issues: list[ConfigIssue] = []
     sim = scenario.simulation
     if sim.t_final_s < sim.dt_s:
@@ -317,10 +323,10 @@ def build(scenario: Scenario) -> BuiltScenario:
     robots: list[_Robot] = []
     for i, spec in enumerate(scenario.agents):
         carries = not static or spec.name in av.responsible
-        robot = _robot(spec, f"agents.{i}", scenario, law if carries else None, obstacle_law, bool(obstacles), checks, policy, issues)
+        robot = _robot(spec, f"agents.{i}", scenario, law if carries else None, obstacle_law, bool(obstacles), checks, policy, issues, compiled)
         if robot is not None:
             robots.append(robot)
-    agents = _agents(robots, scenario, obstacles, checks, issues) if not issues else []
+    agents = _agents(robots, scenario, obstacles, checks, issues, solvers) if not issues else []
     config = None
     try:
         config = SimulationConfig(
@@ -356,19 +362,21 @@ def _robot(
     checks: RiccatiChecks,
     policy: FailurePolicy,
     issues: list[ConfigIssue],
+    compiled: bool | None = None,
 ) -> _Robot | None:
     """One robot's model, states, weights and controller section, or None with its issues appended."""
     try:
-        bundle = build_bundle(spec.model, spec.params, spec.plant)  # any exception of a user's factory arrives as an InputError at model
+        kind = build_kind(spec.model, spec.params, spec.plant)  # any exception of a user's factory arrives as an InputError at model
     except InputError as err:
         issues.append(ConfigIssue(f"{where}.{err.field}", f"{err.value!r}: {err.reason}"))
         return None
     except SdreapfError as err:  # a user factory's own typed error
         issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r} could not build this agent: {err}"))
         return None
-    n, m = dimensions(bundle.design)
-    x0 = _state(spec, "initial", bundle.state_from_point, n, where, issues)
-    goal = _state(spec, "goal", bundle.state_from_point, n, where, issues)
+    n, m = dimensions(kind.design)
+    to_state = kind.state_at_point if kind.has_state_at_point else None
+    x0 = _state(spec, "initial", to_state, n, where, issues)
+    goal = _state(spec, "goal", to_state, n, where, issues)
     Q0, R = _matrix(spec.q), _matrix(spec.r)
     ok = True
     for key, M, size in (("q", Q0, n), ("r", R, m)):
@@ -412,7 +420,7 @@ def _robot(
             obstacle_law=obstacle_law,
             obstacle_entries=np.asarray(obstacle_entries) if obstacle_law is not None else None,
         )
-        design = bundle.design_regulating_to(goal)
+        design = _switched(kind.design_regulating_to(goal), compiled)
     except SdreapfError as err:
         field = f"{where}.{err.field}" if isinstance(err, InputError) else where
         issues.append(ConfigIssue(field, str(err)))
@@ -421,13 +429,17 @@ def _robot(
         issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the design model for the goal could not be made: {_raised(err)}"))
         return None
     sim = scenario.simulation
-    problems, A0 = check_model_shapes(bundle.plant, design, x0, sim.dt_s, sim.substeps, design_f=section.kind != "sdre")
+    chosen = registry.METHODS.get(section.kind)
+    if chosen is None:  # refused by check_controller_section, with the known kinds
+        return None
+    plant = _switched(kind.plant, compiled)
+    problems, A0 = check_model_shapes(plant, design, x0, sim.dt_s, sim.substeps, design_f=chosen.evaluates_design_f)
     if problems or A0 is None:
         issues.extend(ConfigIssue(f"{where}.model", f"{spec.model!r}: {problem}") for problem in problems)
         return None
-    if section.kind in _POINT_KINDS:
+    if chosen.point_dynamics:
         try:
-            point_dynamics(design, x0)
+            kind.point_reader(design)(x0)
         except InputError as err:
             why = f"{section.kind} acts on the point's acceleration p'' = a0(x) + Bp(x) u; at the initial state, {err.field} {err.reason}"
             issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: {why}"))
@@ -436,7 +448,7 @@ def _robot(
             issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the point dynamics at the initial state raised {_raised(err)}"))
             return None
     A_first = A0  # the matrix of the regulator's first solve: A(x0), or the goal linearization for lqr
-    if section.kind == "lqr":
+    if chosen.regulator == "goal-lqr":
         try:
             A_first = goal_linearization(design, goal)[0]
         except Exception as err:  # the model's f near the goal, possibly a user's
@@ -446,7 +458,7 @@ def _robot(
     if weights is not None:
         issues.append(ConfigIssue(f"{where}.q", weights))
         return None
-    return _Robot(spec, where, section, section_where, bundle, design, x0, goal, Q0, R, weight, limits, policy)  # type: ignore[arg-type]
+    return _Robot(spec, where, section, section_where, kind, plant, design, x0, goal, Q0, R, weight, limits, policy)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -457,7 +469,8 @@ class _Robot:
     where: str
     section: ControllerSection
     section_where: str
-    bundle: ModelBundle
+    kind: RobotKind
+    plant: Plant
     design: SDCModel
     x0: Array
     goal: Array
@@ -466,12 +479,6 @@ class _Robot:
     weight: StateWeight
     limits: InputLimits | None
     policy: FailurePolicy
-
-
-_KIND_SECTIONS = {"apf-force": "apf_force", "cbf-qp": "cbf", "orca": "orca"}
-"""The parameter section each kind reads; a section of another kind is an error."""
-_TEAM_KINDS = ("cbf-qp", "orca")
-"""Methods that decide for all their robots at once: one team object over every robot (robot i = scene robot i)."""
 
 
 def _limits(section: ControllerSection, where: str, m: int, issues: list[ConfigIssue]) -> InputLimits | None | bool:
@@ -499,13 +506,18 @@ def _limits(section: ControllerSection, where: str, m: int, issues: list[ConfigI
 
 
 def check_controller_section(section: ControllerSection, where: str, issues: list[ConfigIssue]) -> None:
-    """Sections for another kind and options the kind does not read are issues at their dotted path."""
-    mine = _KIND_SECTIONS.get(section.kind)
-    for kind, key in _KIND_SECTIONS.items():
-        if key != mine and getattr(section, key) is not None:
-            issues.append(ConfigIssue(f"{where}.{key}", f"is for kind {kind!r}; this controller is {section.kind!r}"))
-    if section.nominal_avoidance and section.kind not in ("apf-force", "cbf-qp"):
-        issues.append(ConfigIssue(f"{where}.nominal_avoidance", f"only apf-force and cbf-qp have a nominal SDRE; this controller is {section.kind!r}"))
+    """An unknown kind, sections for another kind and options the kind does not read are issues at their dotted path."""
+    try:
+        chosen = registry.method(section.kind)
+    except InputError as err:
+        issues.append(ConfigIssue(f"{where}.kind", f"{section.kind!r}: {err.reason}"))
+        return
+    for other, key in registry.parameter_sections().items():
+        if key != chosen.section and section_table(section, key) is not None:
+            issues.append(ConfigIssue(f"{where}.{key}", f"is for kind {other!r}; this controller is {section.kind!r}"))
+    if section.nominal_avoidance and not chosen.nominal:
+        nominal = ", ".join(m.name for m in registry.METHODS.values() if m.nominal)
+        issues.append(ConfigIssue(f"{where}.nominal_avoidance", f"only {nominal} have a nominal SDRE; this controller is {section.kind!r}"))
 
 
 def method_params(cls: type, table: Mapping[str, Any] | None, where: str, issues: list[ConfigIssue]) -> Any:
@@ -530,136 +542,143 @@ def method_params(cls: type, table: Mapping[str, Any] | None, where: str, issues
     return None
 
 
-def _team_module(kind: str, where: str, issues: list[ConfigIssue]) -> Any:
-    """The module of a team method (imported when used: its solver is an optional extra), or None."""
-    name = {"cbf-qp": "cbf", "orca": "orca"}[kind]
+def _method_params(chosen: registry.Method, robot: _Robot, issues: list[ConfigIssue]) -> tuple[bool, Any]:
+    """(ok, the robot's parameters of its method: an instance of the method's class, or None when it has none)."""
+    if chosen.params is None or chosen.section is None:
+        return True, None
     try:
-        return importlib.import_module(f"sdreapf.control.{name}")
+        cls = chosen.params()
     except ImportError as err:
-        missing = getattr(err, "name", None)
-        if missing in (f"sdreapf.control.{name}", None):
-            issues.append(ConfigIssue(f"{where}.kind", f"{kind} is not available yet in this version of sdreapf"))
-        else:
-            issues.append(ConfigIssue(f"{where}.kind", f"{kind} needs the package {missing!r}: pip install 'sdreapf[qp]'"))
-        return None
+        missing = err.name
+        extra = f": pip install 'sdreapf[{chosen.extra}]'" if chosen.extra else ""
+        issues.append(ConfigIssue(f"{robot.section_where}.kind", f"{chosen.name} needs the package {missing!r}{extra}"))
+        return False, None
+    table = section_table(robot.section, chosen.section)
+    params = method_params(cls, table, f"{robot.section_where}.{chosen.section}", issues)
+    return params is not None, params
 
 
-def _sdre(robot: _Robot, scenario: Scenario, checks: RiccatiChecks, *, avoidance: bool) -> SDREController:
-    """The robot's SDRE regulator: with the scenario's APF term in Q, or on Q = q alone."""
-    weight = robot.weight if avoidance else StateWeight(robot.Q0)
-    solver = make_solver(scenario.solver.method, checks, sdc_blocks_of(robot.design))
-    return SDREController(robot.design, robot.goal, weight, robot.R, solver=solver, failure_policy=robot.policy, dt_s=scenario.simulation.dt_s)
+def _switched(model: Any, compiled: bool | None) -> Any:
+    """The model with its compiled kernels switched on or off (None: as it is; a model without kernels: itself)."""
+    return model.with_compiled(compiled) if compiled is not None and isinstance(model, ModelCapabilities) else model
 
 
-def _single(robot: _Robot, scenario: Scenario, obstacles: Sequence[Obstacle], checks: RiccatiChecks, issues: list[ConfigIssue]) -> Controller | None:
-    """The controller of an sdre / lqr / apf-force robot (limits applied by clipping), or None with issues."""
-    section, kind = robot.section, robot.section.kind
+def _plan(robot: _Robot, scenario: Scenario, checks: RiccatiChecks, chosen: SolverFactory | None) -> registry.RobotPlan:
+    """What the method's factory needs of one checked robot."""
+    method = scenario.solver.method
+
+    def solver(design: SDCModel) -> CareSolver:
+        return chosen(design, checks) if chosen is not None else make_solver(method, checks, sdc_blocks_of(design))
+
+    return registry.RobotPlan(
+        robot.spec.name,
+        robot.kind,
+        robot.design,
+        robot.goal,
+        robot.Q0,
+        robot.R,
+        robot.weight,
+        robot.limits,
+        solver,
+        robot.policy,
+        robot.section.nominal_avoidance,
+        robot.kind.geometry.sphere_radius(),
+    )
+
+
+def _made(
+    chosen: registry.Method,
+    robots: list[_Robot],
+    params: Any,
+    scenario: Scenario,
+    context: registry.MethodContext,
+    issues: list[ConfigIssue],
+    solver: SolverFactory | None = None,
+) -> registry.Made | None:
+    """The method's factory over these robots, its errors as issues at the scenario's paths; None with issues."""
+    first = robots[0]
+    plans = [_plan(r, scenario, context.checks, solver) for r in robots]
     try:
-        controller: Controller
-        if kind == "sdre":
-            controller = _sdre(robot, scenario, checks, avoidance=True)
-        elif kind == "lqr":
-            controller = LQRController(robot.design, robot.goal, robot.Q0, robot.R, solver=ScipyCareSolver(checks))
-        else:
-            params = method_params(APFForceParams, section.apf_force, f"{robot.section_where}.apf_force", issues)
-            if params is None:
-                return None
-            nominal = _sdre(robot, scenario, checks, avoidance=section.nominal_avoidance)
-            controller = APFForceController(nominal, robot.design, params, obstacles)
-        return LimitedController(controller, robot.limits) if robot.limits is not None else controller
+        return chosen.factory(plans, params, context)
     except RiccatiError as err:
-        issues.append(ConfigIssue(f"{robot.section_where}.kind", f"{kind} for {robot.spec.name}: the goal linearization has no accepted LQR gain: {err}"))
+        if chosen.group:
+            issues.append(ConfigIssue(f"{first.section_where}.kind", f"{chosen.name}: a design was rejected: {err}"))
+        else:
+            why = f"{chosen.name} for {first.spec.name}: the goal linearization has no accepted LQR gain: {err}"
+            issues.append(ConfigIssue(f"{first.section_where}.kind", why))
+    except InputError as err:
+        # a factory names scenario paths (controller.kind), a robot (models[k]: robot k of the ones it was given),
+        # a parameter of the method's section, or (per-robot methods) a field of the robot
+        named = re.fullmatch(r"models\[(\d+)\]", err.field)
+        if named is not None:
+            who = robots[int(named.group(1))]
+            issues.append(ConfigIssue(f"{who.where}.model", f"{who.spec.model!r}: {err.reason}"))
+        elif err.field.startswith("controller"):
+            issues.append(ConfigIssue(first.section_where + err.field[len("controller") :], f"{err.value!r}: {err.reason}"))
+        elif chosen.group and chosen.section is not None:
+            issues.append(ConfigIssue(f"{first.section_where}.{chosen.section}.{err.field}", f"{err.value!r}: {err.reason}"))
+        else:
+            issues.append(ConfigIssue(f"{first.where}.{err.field}", str(err)))
     except SdreapfError as err:
-        field = f"{robot.where}.{err.field}" if isinstance(err, InputError) else robot.where
-        issues.append(ConfigIssue(field, str(err)))
+        issues.append(ConfigIssue(first.section_where if chosen.group else first.where, str(err)))
     return None
 
 
-def _team(
-    kind: str, team: list[_Robot], scenario: Scenario, obstacles: Sequence[Obstacle], checks: RiccatiChecks, issues: list[ConfigIssue]
-) -> list[Controller] | None:
-    """One team object (cbf_team / orca_team) over every robot of the kind, in scene order; None with issues."""
-    first = team[0]
-    module = _team_module(kind, first.section_where, issues)
-    if module is None:
-        return None
-    key = _KIND_SECTIONS[kind]
-    cls = module.CBFParams if kind == "cbf-qp" else module.ORCAParams
-    all_params = [method_params(cls, getattr(r.section, key), f"{r.section_where}.{key}", issues) for r in team]
-    if any(p is None for p in all_params):
-        return None
-    for robot, params in zip(team, all_params, strict=True):
-        if params != all_params[0]:
-            why = f"differs from {first.spec.name}'s: every {kind} robot is in one team with one parameter set"
-            issues.append(ConfigIssue(f"{robot.section_where}.{key}", why))
-            return None
-    radii = []
-    for robot in team:
-        radius = robot.bundle.geometry.sphere_radius()
-        if radius is None:
-            why = f"{kind} needs robots that are one sphere at their reference point ({robot.spec.name} is not)"
-            issues.append(ConfigIssue(f"{robot.section_where}.kind", why))
-            return None
-        radii.append(radius)
-    limits = [r.limits for r in team]
-    designs = [r.design for r in team]
-    try:
-        if kind == "cbf-qp":
-            nominals = [_sdre(r, scenario, checks, avoidance=r.section.nominal_avoidance) for r in team]
-            controllers = module.cbf_team(nominals, designs, radii, limits, all_params[0], obstacles=obstacles)
-        else:
-            goals, dt_s = [r.goal for r in team], scenario.simulation.dt_s
-            trackers = [r.bundle.velocity_tracker for r in team]  # what each model's bundle declares (None: the point tracker)
-            controllers = module.orca_team(designs, goals, radii, limits, all_params[0], dt_s, obstacles=obstacles, trackers=trackers)
-    except RiccatiError as err:
-        issues.append(ConfigIssue(f"{first.section_where}.kind", f"{kind}: a design was rejected: {err}"))
-        return None
-    except InputError as err:
-        # the team functions name scenario paths (controller.kind), a robot (models[k]: robot k of the team is
-        # robot k of the scene) or their own arguments (a params field)
-        named = re.fullmatch(r"models\[(\d+)\]", err.field)
-        if named is not None:
-            who = team[int(named.group(1))]
-            issues.append(ConfigIssue(f"{who.where}.model", f"{who.spec.model!r}: {err.reason}"))
-            return None
-        field = first.section_where + err.field[len("controller") :] if err.field.startswith("controller") else f"{first.section_where}.{key}.{err.field}"
-        issues.append(ConfigIssue(field, f"{err.value!r}: {err.reason}"))
-        return None
-    except SdreapfError as err:
-        issues.append(ConfigIssue(first.section_where, str(err)))
-        return None
-    return list(controllers)
-
-
-def _agents(robots: list[_Robot], scenario: Scenario, obstacles: Sequence[Obstacle], checks: RiccatiChecks, issues: list[ConfigIssue]) -> list[Agent]:
-    """Every robot with its controller: single-robot kinds one by one, team kinds one team object per kind."""
-    # the team methods index their robots by the scene's index: a team is the whole scenario
-    team_kinds = [r.section.kind for r in robots if r.section.kind in _TEAM_KINDS]
-    if team_kinds:
-        for robot in robots:
-            if robot.section.kind != team_kinds[0]:
-                why = f"{team_kinds[0]} decides for the whole team: every robot must be {team_kinds[0]} ({robot.spec.name} is {robot.section.kind})"
+def _agents(
+    robots: list[_Robot],
+    scenario: Scenario,
+    obstacles: Sequence[Obstacle],
+    checks: RiccatiChecks,
+    issues: list[ConfigIssue],
+    solver: SolverFactory | None = None,
+) -> list[Agent]:
+    """Every robot with its controller and policy: per-robot methods one by one, a group method once over its robots."""
+    methods = [registry.method(r.section.kind) for r in robots]
+    # a group method decides for every robot it owns from the whole scene: it is the whole scenario
+    groups = [m for m in methods if m.group]
+    if groups:
+        for robot, chosen in zip(robots, methods, strict=True):
+            if chosen is not groups[0]:
+                why = f"{groups[0].name} decides for the whole team: every robot must be {groups[0].name} ({robot.spec.name} is {chosen.name})"
                 issues.append(ConfigIssue(f"{robot.section_where}.kind", why))
                 return []
-    controllers: dict[int, Controller] = {}
-    for k, robot in enumerate(robots):
-        if robot.section.kind not in _TEAM_KINDS:
-            controller = _single(robot, scenario, obstacles, checks, issues)
-            if controller is not None:
-                controllers[k] = controller
-    for kind in _TEAM_KINDS:
-        members = [k for k, r in enumerate(robots) if r.section.kind == kind]
-        if members:
-            team = _team(kind, [robots[k] for k in members], scenario, obstacles, checks, issues)
+    context = registry.MethodContext(scenario.simulation.dt_s, tuple(obstacles), checks)
+    made: dict[int, tuple[Controller, Policy]] = {}
+    for chosen in dict.fromkeys(methods):
+        members = [k for k, m in enumerate(methods) if m is chosen]
+        parts = [(k, *_method_params(chosen, robots[k], issues)) for k in members]
+        if any(not ok for _, ok, _ in parts):
+            continue
+        if chosen.sphere:
+            flat = [k for k in members if robots[k].kind.geometry.sphere_radius() is None]
+            for k in flat:
+                why = f"{chosen.name} needs robots that are one sphere at their reference point ({robots[k].spec.name} is not)"
+                issues.append(ConfigIssue(f"{robots[k].section_where}.kind", why))
+            if flat:
+                continue
+        if chosen.group:
+            first = parts[0][2]
+            differs = [k for k, _, params in parts if params != first]
+            for k in differs[:1]:
+                why = f"differs from {robots[members[0]].spec.name}'s: every {chosen.name} robot is in one team with one parameter set"
+                issues.append(ConfigIssue(f"{robots[k].section_where}.{chosen.section}", why))
+            if differs:
+                continue
+            team = _made(chosen, [robots[k] for k in members], first, scenario, context, issues, solver)
             if team is not None:
-                controllers.update(zip(members, team, strict=True))
+                made.update(zip(members, team, strict=True))
+        else:
+            for k, _, params in parts:
+                one = _made(chosen, [robots[k]], params, scenario, context, issues, solver)
+                if one is not None:
+                    made[k] = one[0]
     if issues:
         return []
     agents = []
     for k, robot in enumerate(robots):
-        b = robot.bundle
+        kind, (controller, policy) = robot.kind, made[k]
         try:
-            agents.append(Agent(robot.spec.name, b.plant, controllers[k], robot.x0, b.outputs, b.geometry, robot.spec.model))
+            agents.append(Agent(robot.spec.name, robot.plant, controller, robot.x0, kind.outputs, kind.geometry, robot.spec.model, kind=kind, policy=policy))
         except InputError as err:
             issues.append(ConfigIssue(robot.where, str(err)))
     return agents

@@ -5,16 +5,17 @@ validation, so ``--set generator.agents=16`` and ``--set generator.seed=3`` reac
 new document in which
 
 * ``[[agents]]`` holds one entry per robot, named ``uav1`` .. ``uavN``: the keys of
-  ``[agent_template]`` (``q`` and ``r`` required; ``model`` default ``"hexarotor"``, ``plant``,
+  ``[agent_template]`` (``q`` and ``r`` required; ``model`` default the hexarotor
+  (:data:`sdreapf.models.registry.DEFAULT_MODEL`), ``plant``,
   ``params``, ``avoidance_entries``, ``obstacle_entries``) plus the start and goal, at rest;
 * ``[[obstacles]]`` gains the generator's obstacles (``obstacle-field`` only; entries already in
   the document are kept, before them);
 * ``[generator]`` and ``[agent_template]`` are removed and ``generated = {kind, ...}`` records every
   parameter as resolved (defaults filled in), so a resolved ``scenario.toml`` states the team it ran.
 
-Starts and goals are positions in metres, z up. For ``model = "hexarotor"`` they are written as
-full 12-entry states at rest (``initial_state`` / ``goal``: position, zero attitude, zero
-velocities); for any other model as ``initial_point`` / ``goal_point`` (the model maps them).
+Starts and goals are positions in metres, z up, written as ``initial_point`` / ``goal_point``:
+the robot's kind maps each to a full state at rest (:meth:`sdreapf.models.kind.RobotKind.state_at_point`;
+the hexarotor: that position, zero attitude, zero velocities).
 
 Kinds and their keys (units in the name; defaults in brackets):
 
@@ -66,6 +67,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ConfigError, ConfigIssue
+from ..models.registry import DEFAULT_MODEL
 
 TEMPLATE_KEYS = ("model", "plant", "params", "q", "r", "avoidance_entries", "obstacle_entries")
 """Keys ``[agent_template]`` may hold; each robot gets a copy of every one given."""
@@ -73,7 +75,6 @@ TEMPLATE_KEYS = ("model", "plant", "params", "q", "r", "avoidance_entries", "obs
 FILLED_KEYS = ("name", "initial_state", "goal", "initial_point", "goal_point")
 """Agent keys the generator writes itself (not allowed in the template)."""
 
-HEXAROTOR_STATES = 12
 MAX_AGENTS = 10_000
 """Largest team a generator writes."""
 _MAX_SEED = 2**63 - 1
@@ -414,7 +415,7 @@ def _check_template(template: Any, issues: list[ConfigIssue]) -> dict[str, Any]:
     for key in ("q", "r"):
         if key not in template:
             issues.append(ConfigIssue(f"agent_template.{key}", "required field missing"))
-    model = template.get("model", "hexarotor")
+    model = template.get("model", DEFAULT_MODEL)
     if not isinstance(model, str):
         issues.append(ConfigIssue("agent_template.model", f"must be a model name (got {model!r})"))
     return {k: v for k, v in template.items() if k in TEMPLATE_KEYS}
@@ -439,17 +440,11 @@ def _check_separation(layout: _Layout, sep: float, names: list[str]) -> None:
 
 
 def _agent(name: str, template: Mapping[str, Any], start: np.ndarray, goal: np.ndarray) -> dict[str, Any]:
-    model = template.get("model", "hexarotor")
-    agent: dict[str, Any] = {"name": name, "model": model}
+    agent: dict[str, Any] = {"name": name, "model": template.get("model", DEFAULT_MODEL)}
     for key in TEMPLATE_KEYS:
         if key in template and key != "model":
             agent[key] = copy.deepcopy(template[key])
-    s, g = [float(v) for v in start], [float(v) for v in goal]
-    if model == "hexarotor":
-        rest = [0.0] * (HEXAROTOR_STATES - 3)
-        agent["initial_state"], agent["goal"] = s + rest, g + list(rest)
-    else:
-        agent["initial_point"], agent["goal_point"] = s, g
+    agent["initial_point"], agent["goal_point"] = [float(v) for v in start], [float(v) for v in goal]
     return agent
 
 

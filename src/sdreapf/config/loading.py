@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -85,13 +85,13 @@ def _point_dim(model: str, params: Mapping[str, Any], plant: str | None) -> int 
     import numpy as np
 
     from ..models.base import dimensions
-    from ..models.registry import build_bundle
+    from ..models.registry import build_kind
 
     try:
-        bundle = build_bundle(model, params, plant)
-        if bundle.state_from_point is None:
+        kind = build_kind(model, params, plant)
+        if not kind.has_state_at_point:
             return None
-        return int(np.asarray(bundle.design.collision_point(np.zeros(dimensions(bundle.design)[0]))).size)
+        return int(np.asarray(kind.design.collision_point(np.zeros(dimensions(kind.design)[0]))).size)
     except Exception:  # the model's code, possibly a user's: whatever it raises, build reports it
         return None
 
@@ -133,7 +133,7 @@ def read_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
 
 def _folder_hint(path: Path) -> str:
     """What to do with a folder given where a scenario is expected (a results folder: draw it or rerun its scenario)."""
-    from ..results.files import folder_kind, is_results_folder
+    from ..folders import folder_kind, is_results_folder
 
     rerun = f"`sdreapf run {path / 'scenario.toml'}`"
     kind = folder_kind(path)
@@ -212,8 +212,31 @@ def load_scenario(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Sc
     (``agents.uav3.goal=[...]``, ``agents.0.q=[...]``), so they apply after the expansion; the
     others (``generator.agents=16``) before it.
     """
+    return scenario_loader(name_or_path, cache=0)(overrides)
+
+
+def scenario_loader(name_or_path: str | Path, *, cache: int = 256) -> Callable[[Sequence[str]], Scenario]:
+    """``overrides -> load_scenario(name_or_path, overrides)``, reading the file once and expanding each generator setting once.
+
+    Many runs of one base (a study's methods and seeds) share the file, and runs that differ only
+    in overrides applied after the expansion (every method of a seed) share the generated team:
+    up to ``cache`` expansions are kept, keyed by the overrides applied before it. The result is
+    the same :class:`Scenario` as :func:`load_scenario` gives for every override list.
+    """
     document, source = read_document(name_or_path)
     generated = "generator" in document
-    late = [a for a in overrides if generated and parse_override(a)[0][0] == "agents"]
-    early = [a for a in overrides if a not in late]
-    return validate_document(apply_overrides(expand_document(apply_overrides(document, early), source), late), source)
+    expanded: dict[tuple[str, ...], dict[str, Any]] = {}
+
+    def load(overrides: Sequence[str]) -> Scenario:
+        late = [a for a in overrides if generated and parse_override(a)[0][0] == "agents"]
+        early = tuple(a for a in overrides if a not in late)
+        team = expanded.get(early)
+        if team is None:
+            team = expand_document(apply_overrides(document, early), source)
+            if cache > 0:
+                if len(expanded) >= cache:
+                    expanded.pop(next(iter(expanded)))
+                expanded[early] = team
+        return validate_document(apply_overrides(team, late), source)  # apply_overrides copies: the kept team stays as expanded
+
+    return load

@@ -169,27 +169,57 @@ class LimitsSection(_Strict):
     upper: list[InfFloat] | None = None
 
 
-CONTROLLER_KINDS = ("sdre", "lqr", "apf-force", "cbf-qp", "orca")
-"""The methods a robot can be controlled by (see docs/baselines.md)."""
-
-
 class ControllerSection(_Strict):
     """``[controller]`` (every robot) or an agent's ``controller`` table (that robot; it replaces the scenario's as a whole).
 
-    ``apf_force``, ``cbf``, ``orca`` are the parameters of those kinds, checked against
-    :class:`~sdreapf.control.apf_force.APFForceParams`, ``CBFParams`` and ``ORCAParams`` (their
-    defaults apply to every field left out); a section for another kind than ``kind`` is an error.
+    ``kind`` is a registered method (:data:`sdreapf.control.registry.METHODS`: ``sdre``, ``lqr``,
+    ``apf-force``, ``cbf-qp``, ``orca`` and any a user registers). A method's parameters are the
+    table named by its section key (``apf_force``, ``cbf``, ``orca``, ...), checked at build against
+    its parameter class (e.g. :class:`~sdreapf.control.apf_force.APFForceParams`; their defaults
+    apply to every field left out); a section for another kind than ``kind`` is an error.
     ``nominal_avoidance`` (apf-force, cbf-qp): the nominal SDRE keeps the scenario's APF term in Q
     (default false: the plain SDRE regulator with Q = q, so that the method's own avoidance is
     what is compared).
     """
 
-    kind: Literal["sdre", "lqr", "apf-force", "cbf-qp", "orca"] = "sdre"
+    # the parameter tables of the registered methods are extra keys, checked against the registry below
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
+
+    kind: str = "sdre"
     limits: LimitsSection | None = None
     nominal_avoidance: bool = False
-    apf_force: ParamsTable | None = None
-    cbf: ParamsTable | None = None
-    orca: ParamsTable | None = None
+
+    @model_validator(mode="after")
+    def _registered(self) -> ControllerSection:
+        """``kind`` is a registered method; every other key is a registered method's parameter table."""
+        from ..control import registry
+        from ..errors import InputError
+
+        try:
+            registry.method(self.kind)  # a "module:attribute" method is imported and registered here
+        except InputError as err:
+            raise FieldIssue("kind", f"{self.kind!r}: {err.reason}") from None
+        sections = registry.parameter_sections()
+        known = ("kind", "limits", "nominal_avoidance", *sections.values())
+        for key, value in (self.model_extra or {}).items():
+            if key not in sections.values():
+                raise FieldIssue(key, f"unknown key; known: {', '.join(known)}")
+            if not isinstance(value, dict) or not all(isinstance(k, str) and _is_param_value(v) for k, v in value.items()):
+                raise FieldIssue(key, f"must be a table of numbers, booleans, strings or lists of numbers (got {value!r})")
+        return self
+
+
+def _is_param_value(value: object) -> bool:
+    """What a :data:`ParamsTable` entry may be."""
+    if isinstance(value, list):
+        return all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    return isinstance(value, bool | int | float | str)
+
+
+def section_table(section: ControllerSection, key: str) -> dict[str, Any] | None:
+    """The parameter table ``key`` of a controller section, or None when it has none."""
+    value = (section.model_extra or {}).get(key)
+    return dict(value) if value is not None else None
 
 
 class AgentSection(_Strict):

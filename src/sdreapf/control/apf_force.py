@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -50,6 +51,7 @@ import numpy as np
 from ..errors import InputError
 from ..models.base import Array, Plant
 from ..models.geometry import Obstacle
+from ..models.kind import PointReader
 from ..models.kinematics import point_dynamics
 from .base import Controller, ControllerReport, ControlOutput
 
@@ -125,13 +127,24 @@ class APFForceController:
         Gain, influence distance, floor, cap.
     obstacles
         The world's static obstacles, in the scene's order (their names are checked at the first step).
+    point
+        ``x -> PointDynamics`` of the robot's reference point (its kind's
+        :meth:`~sdreapf.models.kind.RobotKind.point_reader`); None: the numerical default of ``model``.
     """
 
     kind = "apf-force"
 
-    def __init__(self, nominal: Controller, model: Plant, params: APFForceParams | None = None, obstacles: Sequence[Obstacle] = ()) -> None:
+    def __init__(
+        self,
+        nominal: Controller,
+        model: Plant,
+        params: APFForceParams | None = None,
+        obstacles: Sequence[Obstacle] = (),
+        point: PointReader | None = None,
+    ) -> None:
         self.nominal = nominal
         self.model = model
+        self.point: PointReader = point if point is not None else partial(point_dynamics, model)
         self.params = params if params is not None else APFForceParams()
         self.obstacles = tuple(obstacles)
         self.goal = nominal.goal
@@ -185,7 +198,7 @@ class APFForceController:
         self._active += 1
         self._capped += int(capped)
         self._max = max(self._max, size)
-        Bp = point_dynamics(self.model, x).Bp
+        Bp = self.point(x).Bp
         delta_u = np.linalg.lstsq(Bp, a_rep, rcond=None)[0]
         return ControlOutput(out.u + delta_u, out.u_ff)
 

@@ -1,8 +1,16 @@
 r"""CBF-QP safety filter around any nominal controller (``controller.kind = "cbf-qp"``).
 
 Each robot i is a protective sphere of radius :math:`r_i` at its reference point :math:`p_i`, whose
-acceleration is affine in the input through the design model (:mod:`sdreapf.models.kinematics`):
-:math:`\ddot p_i = a_{0,i} + B_{p,i} u_i`, with the exact velocity :math:`v_i` from the state.
+acceleration is affine in the input through the design model, as the robot's kind declares it
+(:meth:`~sdreapf.models.kind.RobotKind.point_reader`: analytic for the hexarotor, the checked
+numerical :mod:`sdreapf.models.kinematics` by default): :math:`\ddot p_i = a_{0,i} + B_{p,i} u_i`,
+with the exact velocity :math:`v_i` from the state.
+
+The filter is a group policy (:class:`CBFPolicy`, :mod:`sdreapf.control.group`): one
+``step(scene, states, channels, outputs)`` at each sample computes every robot's point dynamics,
+barriers and rows once, then the inputs of all its robots. Every robot of the scene must be one of
+its robots (the barriers need every neighbour); ``range_m`` of the policy is inf (every pair is
+measured; ``CBFParams.range_m`` only decides which barriers get a row).
 
 **Barrier** (Wang, Ames & Egerstedt, "Safety barrier certificates for collisions-free multirobot
 systems", IEEE T-RO 2017, arXiv 1609.00651). For a pair, :math:`\Delta p = p_i - p_j`,
@@ -48,9 +56,9 @@ shipped obstacle is convex); row :math:`n^\top a_i \ge c`.
   inside the QP: clipping afterwards would break the barrier's promise.
 
 **QP**: :math:`\min_u \tfrac12 (u - u_{nom})^\top H (u - u_{nom})` subject to the rows, solved by
-DAQP (:mod:`.qp`). :math:`H` is the nominal controller's input weight :math:`R` (``cost =
-"nominal-R"``: the smallest change in the nominal's own input cost; the identity if it has none)
-or the identity (``cost = "identity"``). When :math:`H` is diagonal, inputs whose column of
+DAQP (:mod:`.qp`). :math:`H` is the robot's input weight :math:`R`, the nominal SDRE's (``cost =
+"nominal-R"``: the smallest change in the nominal's own input cost; the identity for a robot given
+none) or the identity (``cost = "identity"``). When :math:`H` is diagonal, inputs whose column of
 :math:`B_p` is zero (the hexarotor's torques) do not enter any row: they keep their nominal value
 clipped to their limits and the QP is over the others (the problem separates exactly).
 
@@ -58,16 +66,19 @@ clipped to their limits and the QP is over the others (the problem separates exa
   :math:`n^\top a_i \ge c/2` (robot j takes :math:`-n^\top a_j \ge c/2`; the two add up to the pair
   row). No assumption about the other's acceleration is needed: each robot's half involves its own
   input only; the pair is safe if both comply (a robot without the filter breaks it).
-* ``centralized``: one QP over every robot's input at each sample, with the full pair rows; the
-  first ``step`` of a sample (``scene.k`` changes) runs every nominal controller and solves for the
-  whole team from ``scene.states``; each robot then returns its slice.
+* ``centralized``: one QP over every robot's input at each sample, with the full pair rows: the
+  policy's step runs every nominal controller, then solves for the whole team; each robot gets its
+  slice.
+
+In the decentralized mode the step runs, robot after robot in the policy's order, that robot's
+nominal controller and then its own QP.
 
 **Infeasibility** (status of the channel ``cbf.status``): 0 solved; 1 relaxed: the barrier and
 speed rows are shifted by one slack :math:`\delta \ge 0` (all by the same amount, so :math:`\delta`
 is the largest violation) with cost :math:`\tfrac12 w \delta^2`, ``w = relaxation_weight``, the limits
 stay hard; 2 fallback: even that failed (the input and acceleration boxes contradict each other):
-maximum braking :math:`a^* = -\min(a_{max}, \|v\|/\Delta t)\,\hat v` by least squares on
-:math:`B_p`, clipped to the input limits.
+maximum braking :math:`a^* = -\min(a_{max}, \|v\|/\Delta t)\,\hat v` (:math:`\Delta t` the run's control
+period, :attr:`~.group.RunContext.dt_s`) by least squares on :math:`B_p`, clipped to the input limits.
 
 **Sampled data**: the rows hold at the sample instant, for :math:`a_{0,i}` and :math:`B_{p,i}` of
 the measured state; the input is then held for :math:`\Delta t` while :math:`a_{0,i}` drifts. For the
@@ -98,16 +109,18 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions
 from ..models.geometry import GroundObstacle, Obstacle, SphereObstacle
-from ..models.kinematics import point_dynamics
+from ..models.kind import PlantKind, PointReader, RobotKind
 from .base import Controller, ControllerReport, ControlOutput
+from .group import GroupPolicy, RunContext
 from .limits import InputLimits
 from .qp import QPSolution, require_daqp, solve_qp
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
+    from .plan import Made, MethodContext, RobotPlan
 
 IntArray = NDArray[np.intp]
 Mode = Literal["decentralized", "centralized"]
@@ -211,7 +224,7 @@ def _obstacle_geometry(ob: Obstacle, P: Array, V: Array) -> tuple[Array, Array, 
 
 
 class _Team:
-    """What the filters of one team share: settings, per-sample point dynamics, barriers and rows, the team QP.
+    """The filter's numbers for its robots: settings, per-sample point dynamics, barriers and rows, the QPs.
 
     Layout: robot i's QP variables are its inputs ``idx[i]`` (k of them; the columns of B_p that
     are not zero, or all of them when H is not diagonal), padded to the team's largest k with
@@ -222,44 +235,33 @@ class _Team:
 
     def __init__(
         self,
-        nominals: Sequence[Controller],
-        models: Sequence[SDCModel],
+        readers: Sequence[PointReader],
+        sizes: Sequence[int],
         radii_m: Sequence[float],
         limits: Sequence[InputLimits | None],
+        costs: Sequence[Array],
         params: CBFParams,
         obstacles: Sequence[Obstacle],
     ) -> None:
-        self.nominals, self.models, self.params, self.obstacles = list(nominals), list(models), params, list(obstacles)
+        self.readers, self.params, self.obstacles = tuple(readers), params, list(obstacles)
         self.radii = np.asarray(radii_m, dtype=np.float64)
-        self.n = len(self.nominals)
-        self.sizes = [dimensions(m)[1] for m in models]
+        self.n = len(self.readers)
+        self.sizes = list(sizes)
         self.m_max = max(self.sizes)
         self.u_lower = [np.full(m, -np.inf) if lim is None else np.asarray(lim.lower) for m, lim in zip(self.sizes, limits, strict=True)]
         self.u_upper = [np.full(m, np.inf) if lim is None else np.asarray(lim.upper) for m, lim in zip(self.sizes, limits, strict=True)]
-        self.H = [_cost_matrix(nom, m, params.cost) for nom, m in zip(self.nominals, self.sizes, strict=True)]
+        self.H = list(costs)
         self.diagonal = [bool(np.count_nonzero(H - np.diag(np.diag(H))) == 0) for H in self.H]
-        self.scratch = [np.empty(len(nom.channel_names)) for nom in self.nominals]
         self.not_self = ~np.eye(self.n, dtype=bool)
         self.qp_time_s = 0.0
-        self.dt_s = 1e-3
+        self.dt_s = math.nan  # the run's control period, set by CBFPolicy.start
         self._used: NDArray[np.bool_] | None = None
-        self.reset()
-
-    def reset(self) -> None:
-        self.measured_at: tuple[int, float] | None = None
-        self.solved_at: tuple[int, float] | None = None
-        self.outputs: list[ControlOutput] = []
-        self.answers: list[_Answer] = []
 
     # --- once per sample: point dynamics, barriers, rows ---------------------------------------
 
-    def measure(self, scene: Scene) -> None:
-        """Point dynamics of every robot, every barrier and every robot's rows at this sample."""
-        key = (scene.k, scene.t)
-        if self.measured_at == key:
-            return
-        self.dt_s = scene.dt_s
-        dyn = [point_dynamics(model, x) for model, x in zip(self.models, scene.states, strict=True)]
+    def measure(self, scene: Scene, states: Sequence[Array]) -> None:
+        """Point dynamics of every robot (``states``, the team's order), every barrier and every robot's rows at this sample."""
+        dyn = [read(x) for read, x in zip(self.readers, states, strict=True)]
         self.P = np.array([d.p for d in dyn])
         self.V = np.array([d.v for d in dyn])
         self.A0 = np.array([d.a0 for d in dyn])
@@ -275,7 +277,6 @@ class _Team:
         self._own_rows()
         if self.params.mode == "decentralized":
             self._decentralized_rows()
-        self.measured_at = key
 
     def _select_columns(self, Bp: Array) -> None:
         """QP columns of each robot (cached while the pattern of B_p's nonzero columns holds)."""
@@ -459,22 +460,6 @@ class _Team:
         correction = np.linalg.lstsq(Bp, target - a0 - Bp @ u_nom, rcond=None)[0]
         return np.clip(u_nom + correction, self.u_lower[i], self.u_upper[i])
 
-    def run_centralized(self, scene: Scene) -> None:
-        """At the first step of a sample: every nominal input, then the team QP."""
-        key = (scene.k, scene.t)
-        if self.solved_at == key:
-            return
-        self.outputs = [nom.step(j, scene.states[j], scene, self.scratch[j]) for j, nom in enumerate(self.nominals)]
-        self.answers = self.solve_all([out.u for out in self.outputs])
-        self.solved_at = key
-
-
-def _cost_matrix(nominal: Controller, m: int, cost: Cost) -> Array:
-    R = getattr(nominal, "R", None) if cost == "nominal-R" else None
-    if R is not None and np.shape(R) == (m, m):
-        return np.array(R, dtype=np.float64)
-    return np.eye(m)
-
 
 @dataclass(frozen=True, slots=True)
 class _Answer:
@@ -483,67 +468,6 @@ class _Answer:
     active: int
     slack: float
     solution: QPSolution
-
-
-class CBFController:
-    """One robot's CBF-QP filter around its nominal controller (a :class:`~sdreapf.control.base.Controller`).
-
-    Made by :func:`cbf_team`; ``kind = "cbf-qp"``, ``goal`` and the first channels are the nominal's,
-    then :data:`CHANNELS`. ``u_ff`` is the nominal's feed-forward.
-    """
-
-    kind = "cbf-qp"
-
-    def __init__(self, team: _Team, index: int) -> None:
-        self.team = team
-        self.index = index
-        self.nominal = team.nominals[index]
-        self.model = team.models[index]
-        self.goal = self.nominal.goal
-        self.channel_names = (*self.nominal.channel_names, *CHANNELS)
-        self._slot = len(self.nominal.channel_names)
-        self._tally = _CBFTally()
-
-    def reset(self) -> None:
-        """Reset the nominal controller, the team's per-sample state and the counters."""
-        self.nominal.reset()
-        self.team.reset()
-        self._tally = _CBFTally()
-
-    def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
-        """The nominal input, filtered; fills the nominal's channels and ``cbf.*``."""
-        if i != self.index:
-            raise InputError("agents", i, f"the cbf-qp filter of robot {self.index} called as robot {i}: the team's controllers must be the agents in order")
-        team = self.team
-        team.measure(scene)
-        slot = self._slot
-        if team.params.mode == "centralized":
-            team.run_centralized(scene)
-            channels[:slot] = team.scratch[i]
-            out, answer = team.outputs[i], team.answers[i]
-        else:
-            out = self.nominal.step(i, x, scene, channels[:slot])
-            answer = team.solve_one(i, out.u)
-        h_min = float(team.h_min[i])
-        channels[slot] = answer.status
-        channels[slot + 1] = h_min
-        channels[slot + 2] = answer.active
-        self._tally.add(scene.t, answer, h_min, team.qp_time_s)
-        return ControlOutput(answer.u, out.u_ff)
-
-    def report(self) -> ControllerReport:
-        """The nominal's report with the filter's counts, maxima and first events added."""
-        inner, t = self.nominal.report(), self._tally
-        counts = {
-            **inner.counts,
-            "qp_solves": t.solves,
-            "qp_infeasible": t.relaxed + t.fallbacks,
-            "qp_relaxed": t.relaxed,
-            "qp_fallbacks": t.fallbacks,
-            "h_negative_samples": t.h_negative,
-        }
-        maxima = {**inner.maxima, "max_qp_time_us": t.max_time_s * 1e6, "max_slack_m_s2": t.max_slack}
-        return ControllerReport(kind=self.kind, counts=counts, maxima=maxima, breakdown=inner.breakdown, events=(*inner.events, *t.events))
 
 
 class _CBFTally:
@@ -568,6 +492,122 @@ class _CBFTally:
             self.fallbacks += 1
 
 
+class CBFPolicy(GroupPolicy):
+    """The CBF-QP filter of a team around each robot's nominal controller: one step for all its robots.
+
+    Made by :func:`cbf_team` (by hand) or :func:`cbf_group` (a scenario). Robot k's
+    ``Agent.controller`` is ``members[k]`` and its ``Agent.policy`` this policy; its goal and first
+    channels are the nominal's, then :data:`CHANNELS`; ``u_ff`` is the nominal's feed-forward. The
+    robots must be the scene's, in the policy's order (every barrier needs every neighbour).
+
+    Attributes
+    ----------
+    params
+        The filter's settings.
+    nominals
+        Each robot's nominal controller, (N,).
+    """
+
+    range_m = math.inf  # every pair: the barriers of CBFParams.range_m are decided from the measured gaps
+
+    def __init__(self, nominals: Sequence[Controller], team: _Team) -> None:
+        super().__init__("cbf-qp", [nom.goal for nom in nominals], [(*nom.channel_names, *CHANNELS) for nom in nominals])
+        self.nominals = tuple(nominals)
+        self.params = team.params
+        self._team = team
+        self._slots = [len(nom.channel_names) for nom in self.nominals]
+        self._scratch = [np.empty(slot) for slot in self._slots]  # the nominals' channels of a centralized step
+        self._tallies = [_CBFTally() for _ in self.nominals]
+
+    def start(self, context: RunContext) -> None:
+        """Take the control period (the braking fallback's), reset the nominal controllers and the counts."""
+        self._team.dt_s = context.dt_s
+        for nominal in self.nominals:
+            nominal.reset()
+        self._tallies = [_CBFTally() for _ in self.nominals]
+
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """Every robot's nominal input, filtered; fills the nominals' channels and ``cbf.*`` of each row."""
+        team, rows = self._team, self.rows
+        if len(states) != team.n:
+            why = f"the cbf-qp policy has {team.n} robots, the scene {len(states)}: every robot must be a cbf-qp robot (the barriers need every neighbour)"
+            raise ControlFailure("control_failure", why)
+        mine = [states[i] for i in rows]
+        team.measure(scene, mine)
+        if self.params.mode == "centralized":
+            nominal = [nom.step(i, x, scene, scratch) for i, x, nom, scratch in zip(rows, mine, self.nominals, self._scratch, strict=True)]
+            answers = team.solve_all([out.u for out in nominal])
+            for k, i in enumerate(rows):
+                channels[i][: self._slots[k]] = self._scratch[k]
+                outputs[i] = self._filtered(k, channels[i], scene.t, nominal[k], answers[k])
+        else:  # each robot's nominal, then its own QP: the order of the arithmetic is the robots'
+            for k, i in enumerate(rows):
+                out = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])
+                outputs[i] = self._filtered(k, channels[i], scene.t, out, team.solve_one(k, out.u))
+
+    def _filtered(self, k: int, channels: Array, t: float, nominal: ControlOutput, answer: _Answer) -> ControlOutput:
+        """Robot k's ``cbf.*`` channels and counts of this sample; its output."""
+        slot, h_min = self._slots[k], float(self._team.h_min[k])
+        channels[slot] = answer.status
+        channels[slot + 1] = h_min
+        channels[slot + 2] = answer.active
+        self._tallies[k].add(t, answer, h_min, self._team.qp_time_s)
+        return ControlOutput(answer.u, nominal.u_ff)
+
+    def report(self, member: int) -> ControllerReport:
+        """The nominal's report of robot ``member`` with the filter's counts, maxima and first events added."""
+        inner, t = self.nominals[member].report(), self._tallies[member]
+        counts = {
+            **inner.counts,
+            "qp_solves": t.solves,
+            "qp_infeasible": t.relaxed + t.fallbacks,
+            "qp_relaxed": t.relaxed,
+            "qp_fallbacks": t.fallbacks,
+            "h_negative_samples": t.h_negative,
+        }
+        maxima = {**inner.maxima, "max_qp_time_us": t.max_time_s * 1e6, "max_slack_m_s2": t.max_slack}
+        return ControllerReport(kind=self.kind, counts=counts, maxima=maxima, breakdown=inner.breakdown, events=(*inner.events, *t.events))
+
+
+def _cost_matrix(field: str, weight: Array | None, m: int, cost: Cost) -> Array:
+    """H of one robot: its input weight R (m, m) for ``cost = "nominal-R"`` (the identity without one), else the identity."""
+    if cost != "nominal-R" or weight is None:
+        return np.eye(m)
+    R = np.array(weight, dtype=np.float64)
+    if R.shape != (m, m):
+        raise InputError(field, R.shape, f"must be an ({m}, {m}) input weight")
+    return R
+
+
+def _policy(
+    nominals: Sequence[Controller],
+    models: Sequence[SDCModel],
+    readers: Sequence[PointReader],
+    radii_m: Sequence[float],
+    limits: Sequence[InputLimits | None],
+    weights: Sequence[Array | None],
+    params: CBFParams,
+    obstacles: Sequence[Obstacle],
+) -> CBFPolicy:
+    """The checked policy (see :func:`cbf_team` for what is checked)."""
+    require_daqp()
+    n = len(nominals)
+    if n < 1:
+        raise InputError("nominals", n, "need at least one robot")
+    for name, seq in (("models", models), ("radii_m", radii_m), ("limits", limits), ("input_weights", weights)):
+        if len(seq) != n:
+            raise InputError(name, len(seq), f"must have one entry per robot ({n})")
+    for i, r in enumerate(radii_m):
+        if not (isinstance(r, int | float) and math.isfinite(r) and r >= 0):
+            raise InputError(f"radii_m[{i}]", r, "must be a finite number >= 0 (m)")
+    sizes = [dimensions(model)[1] for model in models]
+    for i, (m, lim) in enumerate(zip(sizes, limits, strict=True)):
+        if lim is not None and lim.size != m:
+            raise InputError(f"limits[{i}]", lim.size, f"has {lim.size} entries, the model has {m} inputs")
+    costs = [_cost_matrix(f"input_weights[{i}]", w, m, params.cost) for i, (w, m) in enumerate(zip(weights, sizes, strict=True))]
+    return CBFPolicy(nominals, _Team(readers, sizes, radii_m, limits, costs, params, obstacles))
+
+
 def cbf_team(
     nominals: Sequence[Controller],
     models: Sequence[SDCModel],
@@ -576,8 +616,13 @@ def cbf_team(
     params: CBFParams,
     *,
     obstacles: Sequence[Obstacle] = (),
-) -> list[Controller]:
-    """The team's CBF-QP filters, one per robot in the agents' order, around their nominal controllers.
+    input_weights: Sequence[Array | None] | None = None,
+    kinds: Sequence[RobotKind] | None = None,
+) -> CBFPolicy:
+    """The CBF-QP filter of a team built by hand, around each robot's nominal controller.
+
+    Robot k of the team is robot k of the scene: give its :class:`~sdreapf.sim.config.Agent`
+    ``controller=policy.members[k], policy=policy``.
 
     Parameters
     ----------
@@ -593,26 +638,46 @@ def cbf_team(
         The filter's settings.
     obstacles
         The world's static obstacles, in the world's order (the scene's ``obstacle_names``).
+    input_weights
+        Each robot's input weight R (m, m), H of ``cost = "nominal-R"`` (pass the nominal SDRE's
+        ``R``); None (for all, or for a robot): the identity.
+    kinds
+        Each robot's :class:`~sdreapf.models.kind.RobotKind`, whose declared point dynamics the
+        rows use (the hexarotor's are analytic); None: the numerical default of every model
+        (:func:`~sdreapf.models.kinematics.point_dynamics`).
 
     Raises
     ------
     InputError
-        Lengths that differ, a radius that is not finite and >= 0, limits of the wrong size, or
-        daqp not installed.
+        Lengths that differ, a radius that is not finite and >= 0, limits or an input weight of
+        the wrong size, or daqp not installed.
     """
-    require_daqp()
-    n = len(nominals)
-    if n < 1:
-        raise InputError("nominals", n, "need at least one robot")
-    for name, seq in (("models", models), ("radii_m", radii_m), ("limits", limits)):
-        if len(seq) != n:
-            raise InputError(name, len(seq), f"must have one entry per robot ({n})")
-    for i, r in enumerate(radii_m):
-        if not (isinstance(r, int | float) and math.isfinite(r) and r >= 0):
-            raise InputError(f"radii_m[{i}]", r, "must be a finite number >= 0 (m)")
-    for i, (model, lim) in enumerate(zip(models, limits, strict=True)):
-        m = dimensions(model)[1]
-        if lim is not None and lim.size != m:
-            raise InputError(f"limits[{i}]", lim.size, f"has {lim.size} entries, the model has {m} inputs")
-    team = _Team(nominals, models, radii_m, limits, params, obstacles)
-    return [CBFController(team, i) for i in range(n)]
+    if kinds is not None and len(kinds) != len(models):
+        raise InputError("kinds", len(kinds), f"must have one entry per model ({len(models)})")
+    weights: Sequence[Array | None] = input_weights if input_weights is not None else [None] * len(nominals)
+    given = kinds if kinds is not None else [PlantKind(model) for model in models]  # the numerical default of a bare model
+    readers = [kind.point_reader(model) for kind, model in zip(given, models, strict=True)]
+    return _policy(nominals, models, readers, radii_m, limits, weights, params, obstacles)
+
+
+def cbf_group(nominals: Sequence[Controller], robots: Sequence[RobotPlan], params: CBFParams, context: MethodContext) -> Made:
+    """The factory of ``controller.kind = "cbf-qp"`` (:mod:`~sdreapf.control.registry`): one policy over ``robots``.
+
+    Each robot's rows use its kind's point dynamics of its design model, its limits, its radius and
+    (``cost = "nominal-R"``) its input weight R; the obstacles are the context's. Returns robot k's
+    ``(policy.members[k], policy)``.
+
+    Raises
+    ------
+    InputError
+        ``models[k]`` for a robot that is not one sphere; the fields of :func:`cbf_team` otherwise.
+    """
+    radii = []
+    for k, robot in enumerate(robots):
+        if robot.radius_m is None:
+            raise InputError(f"models[{k}]", robot.kind.label, "cbf-qp needs a robot that is one sphere at its reference point")
+        radii.append(robot.radius_m)
+    readers = [robot.kind.point_reader(robot.design) for robot in robots]
+    models, limits, weights = [r.design for r in robots], [r.limits for r in robots], [r.R for r in robots]
+    policy = _policy(nominals, models, readers, radii, limits, weights, params, context.obstacles)
+    return tuple((member, policy) for member in policy.members)

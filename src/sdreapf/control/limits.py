@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ControlFailure, InputError
 from ..models.base import Array
 from .base import Controller, ControllerReport, ControlOutput
 
@@ -85,19 +85,14 @@ class InputLimits:
 class LimitedController:
     """Any :class:`~sdreapf.control.base.Controller` with its input clipped by :class:`InputLimits`.
 
-    ``kind``, ``goal`` and the design ``model`` (if the inner controller has one) are the inner
-    controller's; the channels are the inner ones plus ``limits.saturated``. ``u_ff`` is passed
-    through unchanged (the feed-forward the inner controller meant), so ``u - u_ff`` is the
-    feedback actually applied.
+    ``kind`` and ``goal`` are the inner controller's; the channels are the inner ones plus
+    ``limits.saturated``. ``u_ff`` is passed through unchanged (the feed-forward the inner
+    controller meant), so ``u - u_ff`` is the feedback actually applied. Limits of another size
+    than the input end the run at the first sample (:class:`~sdreapf.errors.ControlFailure`;
+    :func:`sdreapf.config.build.build` refuses them before).
     """
 
     def __init__(self, inner: Controller, limits: InputLimits) -> None:
-        m = np.asarray(inner.goal).shape[0]
-        model = getattr(inner, "model", None)
-        if model is not None:
-            m = len(model.input_names)
-        if limits.size != m:
-            raise InputError("limits", limits.size, f"has {limits.size} entries, the controller has {m} inputs")
         self.inner = inner
         self.limits = limits
         self.kind = inner.kind
@@ -106,8 +101,6 @@ class LimitedController:
         self._slot = len(inner.channel_names)
         self._saturated = 0
         self._first: float | None = None
-        if model is not None:
-            self.model = model
 
     def reset(self) -> None:
         """Reset the inner controller and the saturation count."""
@@ -118,6 +111,8 @@ class LimitedController:
     def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
         """The inner controller's input, clipped; ``limits.saturated`` is 1 where clipping changed it."""
         out = self.inner.step(i, x, scene, channels[: self._slot])
+        if out.u.shape != (self.limits.size,):
+            raise ControlFailure("control_failure", f"the input limits have {self.limits.size} entries, the controller's input {out.u.shape[0]}")
         u = self.limits.clip(out.u)
         saturated = bool(np.any(u != out.u))
         channels[self._slot] = 1.0 if saturated else 0.0

@@ -4,9 +4,11 @@ Two layers per robot i, every ``replan_period_s`` (the ORCA period :math:`\Delta
 of the control period) and at every control period respectively:
 
 1. **ORCA** (:mod:`.orca_lp`, RVO2-3D's agent step): from the same sample's positions
-   :math:`p_j` and exact velocities :math:`v_j` of every robot (``scene.states`` through
-   :func:`~sdreapf.models.kinematics.point_dynamics`; all robots read the same sample:
-   synchronous), the preferred velocity toward the goal point :math:`g_i`
+   :math:`p_j` and exact velocities :math:`v_j` of every robot (its state through its kind's
+   declared point dynamics, :meth:`~sdreapf.models.kind.RobotKind.point_reader`; a team whose
+   every robot's kind declares the same vectorized reader, :meth:`~sdreapf.models.kind.RobotKind.team_points`
+   (the hexarotor's :func:`~sdreapf.models.hexarotor.team_centres`), reads them all at once; all
+   robots read the same sample: synchronous), the preferred velocity toward the goal point :math:`g_i`
 
    .. math::
 
@@ -19,11 +21,12 @@ of the control period) and at every control period respectively:
    The LP is 3-D; a team of planar robots (points of 2 coordinates, m) is solved in the plane
    :math:`z = 0` of it (every half-space normal and the preferred velocity lie in that plane, so
    does the answer; its third coordinate is dropped).
-2. **Velocity tracker**, one per robot, chosen by what the robot's model declares
-   (``trackers``, from :attr:`~sdreapf.models.registry.ModelBundle.velocity_tracker` in a scenario):
+2. **Velocity tracker**, one per robot, chosen by what the robot's kind declares
+   (:attr:`~sdreapf.models.kind.RobotKind.velocity_tracker`; ``trackers`` of :func:`orca_team`):
 
-   * ``None`` (any model): :class:`PointVelocityTracker`, through the point dynamics
-     :math:`\ddot p = a_0(x) + B_p(x)\,u` of :mod:`sdreapf.models.kinematics`. The desired point
+   * ``None`` (any model): :class:`PointVelocityTracker`, through the kind's point dynamics
+     :math:`\ddot p = a_0(x) + B_p(x)\,u` (the checked numerical :mod:`sdreapf.models.kinematics`
+     by default). The desired point
      acceleration is a first-order approach of :math:`v^*` with the time constant
      :math:`\tau_v` (``tracker_time_constant_s``), mapped into the inputs by least squares around
      the model's feed-forward :math:`u_{ff}(x)`:
@@ -42,7 +45,7 @@ of the control period) and at every control period respectively:
      :math:`|J_h(x)\,\partial f/\partial u\, e_j| \le 10^{-6}(1 + |\partial f/\partial u\, e_j|)` for
      every input j (checked at the goal, :class:`~sdreapf.errors.InputError` naming the model
      otherwise); a kinematic model (:math:`\dot p = u`, relative degree 1) is refused.
-   * ``"hexarotor-hover"`` (:class:`HoverVelocityTracker`, declared by the hexarotor bundle): a
+   * ``"hexarotor-hover"`` (:class:`HoverVelocityTracker`, declared by the hexarotor kind): a
      constant-gain LQR of the hexarotor hover model's attitude, body velocity and body rates
      :math:`z = [\eta, \upsilon_1, \upsilon_2]` (the model's states 3..11; position is left to
      ORCA, whose next sample sees where the robot is). Its design pair is the SDC form at the goal
@@ -59,8 +62,7 @@ of the control period) and at every control period respectively:
 
      the gravity feed-forward of the model plus the drag at the commanded velocity (which makes
      :math:`\upsilon_1 = \upsilon_1^{ref}` an equilibrium of the hover model's
-     :math:`\dot\upsilon_1 = (R F_B - m g e_3 - D\upsilon_1)/m`). A team whose every robot declares
-     it reads positions and velocities vectorized (:func:`hexarotor_point_velocities`).
+     :math:`\dot\upsilon_1 = (R F_B - m g e_3 - D\upsilon_1)/m`).
 
    Input limits, when given, clip :math:`u` (ORCA's LP is over velocities: the limits cannot enter it).
 
@@ -69,6 +71,11 @@ Channels: ``orca.lp`` (0 feasible, 1 fallback, of the ORCA sample in force), ``o
 maximum ``tracker_spectral_abscissa`` (1/s: the hover LQR's closed loop, :math:`-1/\tau_v` for the
 point tracker). Every robot of the scene must belong to the team (ORCA needs every neighbour's
 velocity and radius), and every robot's point has the same number of coordinates (2 or 3).
+
+The team is a group policy (:class:`ORCAPolicy`, :mod:`sdreapf.control.group`): one
+``step(scene, states, channels, outputs)`` per control period runs the ORCA layer at ORCA samples
+(sample k with k a multiple of ``replan_period_s / dt``, dt the run's control period) and every
+robot's tracker; its ``range_m`` is inf (every pair is measured).
 """
 
 from __future__ import annotations
@@ -77,6 +84,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from functools import partial
 from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
 import numpy as np
@@ -86,14 +94,17 @@ from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions, sdc_function
 from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
 from ..models.hexarotor import HexarotorHover, rotation_zyx
+from ..models.kind import PlantKind, PointReader, RobotKind, TeamPoints
 from ..models.kinematics import point_dynamics
 from ..riccati.core import ScipyCareSolver
 from . import orca_lp
 from .base import ControllerReport, ControlOutput
+from .group import GroupPolicy, RunContext
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from .limits import InputLimits
+    from .plan import Made, MethodContext, RobotPlan
 
 HeadOn = Literal["right", "reference"]
 Precision = Literal["float64", "float32"]
@@ -175,19 +186,6 @@ def preferred_velocities(positions: Array, goals: Array, max_speed: float, time_
     return delta * scale[:, None]
 
 
-def hexarotor_point_velocities(X: Array) -> Array:
-    """World velocities R(eta) v1 of hexarotor states X (N, 12), (N, 3), m/s (vectorized :func:`rotation_zyx`)."""
-    cph, sph = np.cos(X[:, 3]), np.sin(X[:, 3])
-    cth, sth = np.cos(X[:, 4]), np.sin(X[:, 4])
-    cps, sps = np.cos(X[:, 5]), np.sin(X[:, 5])
-    u, v, w = X[:, 6], X[:, 7], X[:, 8]
-    out = np.empty((X.shape[0], 3))
-    out[:, 0] = cps * cth * u + (cps * sth * sph - sps * cph) * v + (cps * sth * cph + sps * sph) * w
-    out[:, 1] = sps * cth * u + (sps * sth * sph + cps * cph) * v + (sps * sth * cph - cps * sph) * w
-    out[:, 2] = -sth * u + cth * sph * v + cth * cph * w
-    return out
-
-
 def obstacle_anchors(obstacles: Sequence[Obstacle], positions: Array) -> tuple[Array, Array]:
     """Each robot's zero-velocity sphere for each obstacle: centres (N, M, dim) m, radii (M,) m.
 
@@ -210,7 +208,7 @@ def obstacle_anchors(obstacles: Sequence[Obstacle], positions: Array) -> tuple[A
         elif isinstance(ob, GroundObstacle):
             centres[:, k, 0:2], radii[k] = positions[:, 0:2], 0.0
             centres[:, k, 2] = ob.z_m
-        else:  # checked by ORCATeam
+        else:  # checked by ORCAPolicy
             raise InputError(f"obstacles[{k}]", ob.describe(), "not an obstacle ORCA can avoid")
     return centres, radii
 
@@ -228,124 +226,8 @@ HOVER = "hexarotor-hover"
 """The declared tracker of the hexarotor hover layout (:class:`HoverVelocityTracker`)."""
 
 
-class ORCATeam:
-    """The ORCA layer of a team: every robot's command v* from one sample, recomputed every ORCA period.
-
-    ``update(scene)`` is called by each member's ``step``; the first call of a sample computes
-    (at ORCA samples) and the others read. ``velocities`` (N, dim) m/s and ``status`` (N,) hold the
-    commands in force (dim = 2 or 3, the robots' point). ``wall_s`` and ``agent_steps`` time the
-    layer (ORCA samples only). ``trackers`` are the robots' declared trackers (None: the point
-    tracker); a team that declares :data:`HOVER` for every robot reads positions and velocities
-    vectorized from the hexarotor layout.
-    """
-
-    def __init__(
-        self,
-        models: Sequence[SDCModel],
-        goals: Sequence[Array],
-        radii_m: Sequence[float],
-        params: ORCAParams,
-        dt_s: float,
-        obstacles: Sequence[Obstacle] = (),
-        trackers: Sequence[str | None] | None = None,
-    ) -> None:
-        n = len(models)
-        if n < 1 or len(goals) != n or len(radii_m) != n:
-            raise InputError("goals", (n, len(goals), len(radii_m)), "need one goal and one radius per model (and at least one model)")
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise InputError("dt_s", dt_s, "must be a finite number > 0")
-        ratio = max(1, round(params.replan_period_s / dt_s))
-        if params.replan_period_s > 0 and abs(ratio * dt_s - params.replan_period_s) > 1e-9 * params.replan_period_s:
-            raise InputError("replan_period_s", params.replan_period_s, f"must be a multiple of the control period {dt_s} s")
-        declared = tuple(trackers) if trackers is not None else (None,) * n
-        if len(declared) != n:
-            raise InputError("trackers", len(declared), f"need one entry (or None) per model: {n}")
-        self.params = params
-        self.models = tuple(models)
-        self._hexarotors = all(t == HOVER for t in declared)
-        self.ratio = ratio
-        self.period_s = ratio * dt_s
-        points = [point_dynamics(mdl, np.asarray(g, dtype=np.float64)).p for mdl, g in zip(models, goals, strict=True)]
-        sizes = sorted({point.shape for point in points})
-        if len(sizes) != 1 or sizes[0] not in ((2,), (3,)):
-            raise InputError("models", [list(s) for s in sizes], "ORCA needs every robot's point to have the same 2 or 3 coordinates")
-        self.goal_points = np.array(points)
-        self.dim = self.goal_points.shape[1]
-        radii = np.array(radii_m, dtype=np.float64)
-        if not np.all(np.isfinite(radii) & (radii >= 0)):
-            raise InputError("radii_m", radii.tolist(), "must be finite and >= 0 (m)")
-        self.radii = radii
-        self.max_speed = np.full(n, params.max_speed_m_s)
-        self.responsibility = np.full((n, n), params.responsibility)
-        np.fill_diagonal(self.responsibility, 0.0)
-        for k, ob in enumerate(obstacles):
-            if self.dim == 3:
-                supported = isinstance(ob, CylinderObstacle | GroundObstacle) or (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (3,))
-                if not supported:
-                    raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D spheres, vertical cylinders, 3-D boxes and the ground")
-            elif not (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (2,)):
-                raise InputError(f"obstacles[{k}]", ob.describe(), "a planar ORCA team avoids 2-D spheres (discs) and 2-D boxes")
-        self.obstacles = tuple(obstacles)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the commands, the last sample seen and the timing."""
-        n = len(self.models)
-        self.velocities = np.zeros((n, self.dim))
-        self.status = np.zeros(n, dtype=np.int8)
-        self.updates = 0
-        self.wall_s = 0.0
-        self.agent_steps = 0
-        self._k = -1
-
-    def update(self, scene: Scene) -> None:
-        """Compute every robot's command at an ORCA sample (once per sample); a no-op otherwise."""
-        if scene.k == self._k:
-            return
-        self._k = scene.k
-        if scene.k % self.ratio:
-            return
-        n = len(self.models)
-        if len(scene.states) != n:
-            raise ControlFailure("control_failure", f"ORCA's team has {n} robots, the scene {len(scene.states)}: every robot must be an ORCA robot")
-        started = time.perf_counter()
-        p = self.params
-        if self._hexarotors:  # the same p and v as point_dynamics, for the whole team at once
-            X = np.array(scene.states)
-            positions, velocities = X[:, 0:3], hexarotor_point_velocities(X)
-        else:
-            positions, velocities = np.empty((n, self.dim)), np.empty((n, self.dim))
-            for i, (model, x) in enumerate(zip(self.models, scene.states, strict=True)):
-                point = point_dynamics(model, x)
-                positions[i], velocities[i] = point.p, point.v
-        preferred = preferred_velocities(positions, self.goal_points, p.max_speed_m_s, p.goal_time_constant_s)
-        obstacle_centres, obstacle_radii = obstacle_anchors(self.obstacles, positions)
-        positions, velocities, preferred, obstacle_centres = (_in_space(a) for a in (positions, velocities, preferred, obstacle_centres))
-        dtype = np.float32 if p.precision == "float32" else np.float64
-        arrays: tuple[NDArray[Any], ...] = (np.ascontiguousarray(positions), velocities, preferred, self.radii, self.max_speed, self.responsibility)
-        if dtype is np.float32:
-            arrays = tuple(a.astype(np.float32) for a in arrays)
-        out, status = orca_lp.team_velocities(
-            *arrays,
-            neighbor_dist=p.neighbor_dist_m,
-            max_neighbors=p.max_neighbors,
-            time_horizon=p.time_horizon_s,
-            time_step=self.period_s,
-            obstacle_centres=obstacle_centres.astype(dtype, copy=False),
-            obstacle_radii=obstacle_radii.astype(dtype, copy=False),
-            obstacle_responsibility=p.obstacle_responsibility,
-            head_on=1 if p.head_on == "right" else 0,
-        )
-        velocities_out = out.astype(np.float64, copy=False)
-        self.velocities = velocities_out if self.dim == 3 else np.ascontiguousarray(velocities_out[:, : self.dim])
-        self.status = status
-        self.updates += 1
-        self.wall_s += time.perf_counter() - started
-        self.agent_steps += n
-
-
 class VelocityTracker(Protocol):
-    """What :class:`ORCAController` needs from a tracker: the input that makes the point's velocity follow v*."""
+    """What :class:`ORCAPolicy` needs from a tracker: the input that makes the point's velocity follow v*."""
 
     @property
     def spectral_abscissa(self) -> float:
@@ -361,7 +243,7 @@ class HoverVelocityTracker:
     """The constant-gain LQR that makes the hexarotor hover model's point velocity follow v* (module docstring).
 
     For a design model with the hover layout (12 states, 6 inputs, ``params`` of
-    :class:`~sdreapf.models.hexarotor.HexarotorParams`): the tracker a hexarotor bundle declares
+    :class:`~sdreapf.models.hexarotor.HexarotorParams`): the tracker the hexarotor kind declares
     (:data:`HOVER`).
     """
 
@@ -402,6 +284,9 @@ class PointVelocityTracker:
     r"""Velocity tracking through the point dynamics p'' = a0 + Bp u, for any model whose point has relative degree 2.
 
     :math:`u = u_{ff}(x) + B_p^{+}((v^* - v)/\tau_v - a_0 - B_p u_{ff}(x))` (module docstring).
+    ``point`` is the robot's point dynamics, ``x -> PointDynamics`` (its kind's
+    :meth:`~sdreapf.models.kind.RobotKind.point_reader`); None: the checked numerical
+    :func:`~sdreapf.models.kinematics.point_dynamics` of ``model``.
 
     Raises
     ------
@@ -411,12 +296,12 @@ class PointVelocityTracker:
         its acceleration (rank of B_p below the point's coordinates).
     """
 
-    def __init__(self, model: SDCModel, goal: Array, params: ORCAParams, dt_s: float) -> None:
+    def __init__(self, model: SDCModel, goal: Array, params: ORCAParams, dt_s: float, *, point: PointReader | None = None) -> None:
         tau = params.tracker_time_constant_s
-        if tau < dt_s:
-            raise InputError("tracker_time_constant_s", tau, f"must be >= the control period {dt_s} s (the velocity error decays by 1 - dt / tau per period)")
+        _check_time_constant(tau, dt_s)
+        self.point: PointReader = point if point is not None else partial(point_dynamics, model)
         try:
-            at_goal = point_dynamics(model, np.asarray(goal, dtype=np.float64))
+            at_goal = self.point(np.asarray(goal, dtype=np.float64))
         except InputError as err:
             if not err.field.startswith("input "):  # not the relative-degree check: a bad goal
                 raise
@@ -437,69 +322,222 @@ class PointVelocityTracker:
 
     def __call__(self, x: Array, v_star: Array) -> tuple[Array, Array]:
         """(u, u_ff), (m,) each: the input whose point acceleration is (v* - v)/tau_v, least squares around u_ff(x)."""
-        point = point_dynamics(self.model, x)
+        point = self.point(x)
         u_ff = np.asarray(self.model.feedforward(x), dtype=np.float64)
         demand = (v_star - point.v) * self.rate - point.acceleration(u_ff)
         return u_ff + np.linalg.lstsq(point.Bp, demand, rcond=None)[0], u_ff
 
 
+def _check_time_constant(tau: float, dt_s: float) -> None:
+    if tau < dt_s:
+        raise InputError("tracker_time_constant_s", tau, f"must be >= the control period {dt_s} s (the velocity error decays by 1 - dt / tau per period)")
+
+
 TRACKERS = {HOVER: HoverVelocityTracker}
-"""The trackers a model can declare by name (``ModelBundle.velocity_tracker``); None is the point tracker."""
+"""The trackers a kind can declare by name (:attr:`~sdreapf.models.kind.RobotKind.velocity_tracker`); None is the point tracker."""
 
 
-class ORCAController:
-    """One robot of an :class:`ORCATeam` with its velocity tracker (a :class:`~sdreapf.control.base.Controller`)."""
+def _replan_ratio(replan_period_s: float, dt_s: float) -> int:
+    """Control periods per ORCA period (1 for ``replan_period_s = 0``); InputError unless it is a multiple of ``dt_s``."""
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise InputError("dt_s", dt_s, "must be a finite number > 0")
+    ratio = max(1, round(replan_period_s / dt_s))
+    if replan_period_s > 0 and abs(ratio * dt_s - replan_period_s) > 1e-9 * replan_period_s:
+        raise InputError("replan_period_s", replan_period_s, f"must be a multiple of the control period {dt_s} s")
+    return ratio
 
-    kind = "orca"
+
+class ORCAPolicy(GroupPolicy):
+    """ORCA for a team: every robot's command v* from one sample, recomputed every ORCA period, and each robot's tracker.
+
+    Made by :func:`orca_team` (by hand) or :func:`orca_group` (a scenario). Robot k's
+    ``Agent.controller`` is ``members[k]`` and its ``Agent.policy`` this policy; the robots must be
+    the scene's, in the policy's order (ORCA needs every neighbour's velocity and radius).
+    ``velocities`` (N, dim) m/s and ``status`` (N,) hold the commands in force (dim = 2 or 3, the
+    robots' point). ``wall_s`` and ``agent_steps`` time the ORCA layer (ORCA samples only).
+
+    Parameters
+    ----------
+    goals
+        Each robot's goal state, (n_k,).
+    points
+        Each robot's point dynamics, ``x -> PointDynamics``.
+    team_points
+        The robots' vectorized positions and velocities ``X (N, n) -> (P, V)`` when every robot
+        declares the same reader, else None (each robot's ``points``).
+    trackers
+        Each robot's velocity tracker.
+    point_tracked
+        Whether robot k's tracker is the point tracker (its time constant must cover the control period).
+    limits
+        Each robot's input limits, or None.
+    radii_m
+        Each robot's protective sphere radius (m).
+    params
+        The settings.
+    dt_s
+        The control period the team is built for (s); the run's is checked again at :meth:`start`.
+    obstacles
+        Static obstacles (:func:`obstacle_anchors`).
+    """
+
+    range_m = math.inf  # every pair: ORCA reads every neighbour within neighbor_dist_m from the states
     channel_names = ("orca.lp", "orca.speed")
 
-    def __init__(self, team: ORCATeam, index: int, goal: Array, tracker: VelocityTracker, limits: InputLimits | None = None) -> None:
-        self.team = team
-        self.index = index
-        self.goal = np.asarray(goal, dtype=np.float64)
-        self.tracker = tracker
-        self.limits = limits
-        self.reset()
+    def __init__(
+        self,
+        goals: Sequence[Array],
+        points: Sequence[PointReader],
+        team_points: TeamPoints | None,
+        trackers: Sequence[VelocityTracker],
+        point_tracked: Sequence[bool],
+        limits: Sequence[InputLimits | None],
+        radii_m: Sequence[float],
+        params: ORCAParams,
+        dt_s: float,
+        obstacles: Sequence[Obstacle] = (),
+    ) -> None:
+        n = len(goals)
+        if n < 1 or len(radii_m) != n:
+            raise InputError("goals", (n, len(goals), len(radii_m)), "need one goal and one radius per model (and at least one model)")
+        super().__init__("orca", [np.asarray(g, dtype=np.float64) for g in goals], [self.channel_names] * n)
+        self.ratio = _replan_ratio(params.replan_period_s, dt_s)
+        self.period_s = self.ratio * dt_s
+        self.params = params
+        self.points = tuple(points)
+        self.team_points = team_points
+        self.trackers = tuple(trackers)
+        self.point_tracked = tuple(point_tracked)
+        self.limits = tuple(limits)
+        goal_points = [read(goal).p for read, goal in zip(self.points, (m.goal for m in self.members), strict=True)]
+        sizes = sorted({point.shape for point in goal_points})
+        if len(sizes) != 1 or sizes[0] not in ((2,), (3,)):
+            raise InputError("models", [list(s) for s in sizes], "ORCA needs every robot's point to have the same 2 or 3 coordinates")
+        self.goal_points = np.array(goal_points)
+        self.dim = self.goal_points.shape[1]
+        radii = np.array(radii_m, dtype=np.float64)
+        if not np.all(np.isfinite(radii) & (radii >= 0)):
+            raise InputError("radii_m", radii.tolist(), "must be finite and >= 0 (m)")
+        self.radii = radii
+        self.max_speed = np.full(n, params.max_speed_m_s)
+        self.responsibility = np.full((n, n), params.responsibility)
+        np.fill_diagonal(self.responsibility, 0.0)
+        for k, ob in enumerate(obstacles):
+            if self.dim == 3:
+                supported = isinstance(ob, CylinderObstacle | GroundObstacle) or (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (3,))
+                if not supported:
+                    raise InputError(f"obstacles[{k}]", ob.describe(), "ORCA avoids 3-D spheres, vertical cylinders, 3-D boxes and the ground")
+            elif not (isinstance(ob, SphereObstacle | BoxObstacle) and ob.dims == (2,)):
+                raise InputError(f"obstacles[{k}]", ob.describe(), "a planar ORCA team avoids 2-D spheres (discs) and 2-D boxes")
+        self.obstacles = tuple(obstacles)
+        self._forget()
 
-    def reset(self) -> None:
-        """Reset the team's commands (idempotent across members) and this robot's counts."""
-        self.team.reset()
-        self.fallbacks = 0
-        self.saturated = 0
-        self._seen = -1
-        self._events: list[str] = []
+    def _forget(self) -> None:
+        n = len(self.members)
+        self.velocities = np.zeros((n, self.dim))
+        self.status = np.zeros(n, dtype=np.int8)
+        self.updates = 0
+        self.wall_s = 0.0
+        self.agent_steps = 0
+        self._fallbacks = [0] * n
+        self._saturated = [0] * n
+        self._events: list[list[str]] = [[] for _ in range(n)]
 
-    def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
-        """Track this robot's ORCA command; fill ``orca.lp`` and ``orca.speed``."""
-        team = self.team
-        team.update(scene)
-        j = self.index
-        v_star = team.velocities[j]
-        flag = int(team.status[j])
-        if team.updates != self._seen:  # count each ORCA sample once
-            self._seen = team.updates
-            if flag:
-                if not self.fallbacks:
-                    self._events.append(f"first ORCA LP fallback (infeasible half-spaces) at t = {scene.t:.6g} s")
-                self.fallbacks += 1
-        channels[0] = flag
-        channels[1] = math.sqrt(float(v_star @ v_star))
-        u, u_ff = self.tracker(x, v_star)
-        if self.limits is not None:
-            clipped = self.limits.clip(u)
-            if not np.array_equal(clipped, u):
-                self.saturated += 1
-            u = clipped
-        return ControlOutput(u, u_ff)
+    def start(self, context: RunContext) -> None:
+        """Take the run's control period (the ORCA period's ratio to it), forget the commands, the counts and the timing.
 
-    def report(self) -> ControllerReport:
-        """``lp_fallbacks``, ``orca_updates``, ``saturated_samples``; the tracker's design abscissa."""
+        Raises
+        ------
+        InputError
+            ``replan_period_s`` is not a multiple of the run's control period, or a point tracker's
+            ``tracker_time_constant_s`` is below it.
+        """
+        self.ratio = _replan_ratio(self.params.replan_period_s, context.dt_s)
+        self.period_s = self.ratio * context.dt_s
+        if any(self.point_tracked):
+            _check_time_constant(self.params.tracker_time_constant_s, context.dt_s)
+        self._forget()
+
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """At an ORCA sample every robot's command; then every robot tracks its command; fills ``orca.lp`` and ``orca.speed``."""
+        n = len(self.members)
+        if len(states) != n:
+            raise ControlFailure("control_failure", f"ORCA's team has {n} robots, the scene {len(states)}: every robot must be an ORCA robot")
+        mine = [states[i] for i in self.rows]
+        replanned = scene.k % self.ratio == 0
+        if replanned:
+            self._plan(mine)
+        for k, i in enumerate(self.rows):
+            v_star = self.velocities[k]
+            flag = int(self.status[k])
+            if replanned and flag:  # each ORCA sample counted once
+                if not self._fallbacks[k]:
+                    self._events[k].append(f"first ORCA LP fallback (infeasible half-spaces) at t = {scene.t:.6g} s")
+                self._fallbacks[k] += 1
+            row = channels[i]
+            row[0] = flag
+            row[1] = math.sqrt(float(v_star @ v_star))
+            u, u_ff = self.trackers[k](mine[k], v_star)
+            limits = self.limits[k]
+            if limits is not None:
+                clipped = limits.clip(u)
+                if not np.array_equal(clipped, u):
+                    self._saturated[k] += 1
+                u = clipped
+            outputs[i] = ControlOutput(u, u_ff)
+
+    def _plan(self, states: Sequence[Array]) -> None:
+        """Every robot's command v* from the states (the team's order) of this sample."""
+        n = len(self.members)
+        started = time.perf_counter()
+        p = self.params
+        if self.team_points is not None:  # the same p and v as each robot's reader, for the whole team at once
+            positions, velocities = self.team_points(np.array(states))
+        else:
+            positions, velocities = np.empty((n, self.dim)), np.empty((n, self.dim))
+            for k, (read, x) in enumerate(zip(self.points, states, strict=True)):
+                point = read(x)
+                positions[k], velocities[k] = point.p, point.v
+        preferred = preferred_velocities(positions, self.goal_points, p.max_speed_m_s, p.goal_time_constant_s)
+        obstacle_centres, obstacle_radii = obstacle_anchors(self.obstacles, positions)
+        positions, velocities, preferred, obstacle_centres = (_in_space(a) for a in (positions, velocities, preferred, obstacle_centres))
+        dtype = np.float32 if p.precision == "float32" else np.float64
+        arrays: tuple[NDArray[Any], ...] = (np.ascontiguousarray(positions), velocities, preferred, self.radii, self.max_speed, self.responsibility)
+        if dtype is np.float32:
+            arrays = tuple(a.astype(np.float32) for a in arrays)
+        out, status = orca_lp.team_velocities(
+            *arrays,
+            neighbor_dist=p.neighbor_dist_m,
+            max_neighbors=p.max_neighbors,
+            time_horizon=p.time_horizon_s,
+            time_step=self.period_s,
+            obstacle_centres=obstacle_centres.astype(dtype, copy=False),
+            obstacle_radii=obstacle_radii.astype(dtype, copy=False),
+            obstacle_responsibility=p.obstacle_responsibility,
+            head_on=1 if p.head_on == "right" else 0,
+        )
+        velocities_out = out.astype(np.float64, copy=False)
+        self.velocities = velocities_out if self.dim == 3 else np.ascontiguousarray(velocities_out[:, : self.dim])
+        self.status = status
+        self.updates += 1
+        self.wall_s += time.perf_counter() - started
+        self.agent_steps += n
+
+    def report(self, member: int) -> ControllerReport:
+        """``lp_fallbacks``, ``orca_updates``, ``saturated_samples`` of robot ``member``; its tracker's design abscissa."""
         return ControllerReport(
             kind=self.kind,
-            counts={"lp_fallbacks": self.fallbacks, "orca_updates": self.team.updates, "saturated_samples": self.saturated},
-            maxima={"tracker_spectral_abscissa": self.tracker.spectral_abscissa},
-            events=tuple(self._events),
+            counts={"lp_fallbacks": self._fallbacks[member], "orca_updates": self.updates, "saturated_samples": self._saturated[member]},
+            maxima={"tracker_spectral_abscissa": self.trackers[member].spectral_abscissa},
+            events=tuple(self._events[member]),
         )
+
+
+def _team_reader(kinds: Sequence[RobotKind], models: Sequence[SDCModel]) -> TeamPoints | None:
+    """The one vectorized reader every robot's kind declares for its design, or None (some declare none, or differ)."""
+    readers = [kind.team_points(model) for kind, model in zip(kinds, models, strict=True)]
+    first = readers[0]
+    return first if first is not None and all(r is first for r in readers) else None
 
 
 def orca_team(
@@ -512,21 +550,52 @@ def orca_team(
     *,
     obstacles: Sequence[Obstacle] = (),
     trackers: Sequence[str | None] | None = None,
-) -> list[ORCAController]:
-    """One :class:`ORCAController` per robot, sharing one :class:`ORCATeam` (robot i = scene robot i).
+    kinds: Sequence[RobotKind] | None = None,
+) -> ORCAPolicy:
+    """ORCA for a team built by hand: one :class:`ORCAPolicy` (robot k of the team = scene robot k).
 
-    ``goals`` are goal states (n,) of the models; ``radii_m`` the robots' protective sphere radii;
-    ``limits`` one entry (or None) per robot; ``dt_s`` the control period; ``obstacles`` static
-    obstacles (spheres, vertical cylinders, boxes, the ground; :func:`obstacle_anchors`), avoided
-    with ``obstacle_responsibility``; ``trackers`` each robot's declared tracker (a key of
-    :data:`TRACKERS`, e.g. ``"hexarotor-hover"``, or None: :class:`PointVelocityTracker`; default
-    None for every robot). Raises :class:`InputError` for inconsistent inputs (``models[k]``: a
-    model the point tracker cannot serve, with the rule), :class:`~sdreapf.errors.RiccatiError`
-    if a hover tracker's design is rejected.
+    Give robot k's :class:`~sdreapf.sim.config.Agent` ``controller=policy.members[k], policy=policy``.
+    ``models`` are the design models; ``goals`` goal states (n,) of the models; ``radii_m`` the
+    robots' protective sphere radii; ``limits`` one entry (or None) per robot; ``dt_s`` the control
+    period; ``obstacles`` static obstacles (spheres, vertical cylinders, boxes, the ground;
+    :func:`obstacle_anchors`), avoided with ``obstacle_responsibility``; ``trackers`` each robot's
+    tracker (a key of :data:`TRACKERS`, e.g. ``"hexarotor-hover"``, or None:
+    :class:`PointVelocityTracker`; default: what each kind declares, None without ``kinds``);
+    ``kinds`` each robot's :class:`~sdreapf.models.kind.RobotKind`, whose declared point dynamics
+    ORCA and the point tracker read (the hexarotor's are analytic and vectorized); None: the
+    numerical default of every model (:func:`~sdreapf.models.kinematics.point_dynamics`).
+
+    Raises
+    ------
+    InputError
+        Inconsistent inputs (``models[k]``: a model the point tracker cannot serve, with the rule).
+    RiccatiError
+        A hover tracker's design is rejected.
     """
+    n = len(models)
+    if kinds is not None and len(kinds) != n:
+        raise InputError("kinds", len(kinds), f"need one entry per robot: {n}")
+    given = tuple(kinds) if kinds is not None else tuple(PlantKind(model) for model in models)  # the numerical default of a bare model
+    declared = tuple(trackers) if trackers is not None else tuple(kind.velocity_tracker for kind in given)
+    return _policy(models, goals, radii_m, limits, params, dt_s, obstacles, declared, given)
+
+
+def _policy(
+    models: Sequence[SDCModel],
+    goals: Sequence[Array],
+    radii_m: Sequence[float],
+    limits: Sequence[InputLimits | None],
+    params: ORCAParams,
+    dt_s: float,
+    obstacles: Sequence[Obstacle],
+    declared: Sequence[str | None],
+    kinds: Sequence[RobotKind],
+) -> ORCAPolicy:
+    """The checked policy (:func:`orca_team`)."""
+    if not models or len(goals) != len(models) or len(radii_m) != len(models):
+        raise InputError("goals", (len(models), len(goals), len(radii_m)), "need one goal and one radius per model (and at least one model)")
     if len(limits) != len(models):
         raise InputError("limits", len(limits), f"need one entry (or None) per robot: {len(models)}")
-    declared = tuple(trackers) if trackers is not None else (None,) * len(models)
     if len(declared) != len(models):
         raise InputError("trackers", len(declared), f"need one entry (or None) per robot: {len(models)}")
     for k, (model, goal) in enumerate(zip(models, goals, strict=False)):
@@ -539,14 +608,45 @@ def orca_team(
         lim = limits[k]
         if lim is not None and lim.lower.shape != (m,):
             raise InputError(f"limits[{k}]", lim.lower.tolist(), f"must have {m} entries")
+    points = [kind.point_reader(model) for kind, model in zip(kinds, models, strict=True)]
     chosen: list[VelocityTracker] = []
     for k, (model, goal) in enumerate(zip(models, goals, strict=True)):
         key = declared[k]
         try:
-            chosen.append(TRACKERS[key](model, goal, params) if key is not None else PointVelocityTracker(model, goal, params, dt_s))
+            chosen.append(TRACKERS[key](model, goal, params) if key is not None else PointVelocityTracker(model, goal, params, dt_s, point=points[k]))
         except InputError as err:
             if err.field != "model":
                 raise
             raise InputError(f"models[{k}]", err.value, err.reason) from None
-    team = ORCATeam(models, goals, radii_m, params, dt_s, obstacles, declared)
-    return [ORCAController(team, k, goal, tracker, limits[k]) for k, (goal, tracker) in enumerate(zip(goals, chosen, strict=True))]
+    point_tracked = [key is None for key in declared]
+    return ORCAPolicy(goals, points, _team_reader(kinds, models), chosen, point_tracked, limits, radii_m, params, dt_s, obstacles)
+
+
+def orca_group(robots: Sequence[RobotPlan], params: ORCAParams, context: MethodContext) -> Made:
+    """The factory of ``controller.kind = "orca"`` (:mod:`~sdreapf.control.registry`): one policy over ``robots``.
+
+    Each robot's design model, goal, limits and radius; its kind's point dynamics and declared
+    tracker (:attr:`~sdreapf.models.kind.RobotKind.velocity_tracker`); the context's control period
+    and obstacles. Returns robot k's ``(policy.members[k], policy)``.
+
+    Raises
+    ------
+    InputError
+        ``models[k]`` for a robot ORCA cannot serve (not one sphere, a tracker that is not known,
+        a point the tracker cannot drive); a params field (``replan_period_s``, ...) or
+        ``obstacles[k]`` otherwise.
+    RiccatiError
+        A hover tracker's design is rejected.
+    """
+    radii = []
+    for k, robot in enumerate(robots):
+        if robot.radius_m is None:
+            raise InputError(f"models[{k}]", robot.kind.label, "ORCA needs a robot that is one sphere at its reference point")
+        tracker = robot.kind.velocity_tracker
+        if tracker is not None and tracker not in TRACKERS:
+            raise InputError(f"models[{k}]", robot.kind.label, f"declares the velocity tracker {tracker!r}; known: {', '.join(TRACKERS)} (or None)")
+        radii.append(robot.radius_m)
+    models, goals, limits = [r.design for r in robots], [r.goal for r in robots], [r.limits for r in robots]
+    declared = [r.kind.velocity_tracker for r in robots]
+    policy = _policy(models, goals, radii, limits, params, context.dt_s, context.obstacles, declared, [r.kind for r in robots])
+    return tuple((member, policy) for member in policy.members)

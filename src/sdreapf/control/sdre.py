@@ -17,17 +17,18 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
 
 import numpy as np
 
+from .. import accel
 from ..avoidance.scene import Scene
 from ..avoidance.weights import StateWeight, weight_matrix
 from ..errors import ControlFailure, InputError, RiccatiError
-from ..models.base import Array, SDCModel, dimensions, sdc_function
+from ..models.base import Array, ModelCapabilities, SDCModel, dimensions, sdc_function
 from ..riccati import compiled
 from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
 from .base import ControllerReport, ControlOutput
+from .compiled_step import CompiledStep, sdre_step_of
 
 
 class FailurePolicy(enum.Enum):
@@ -47,25 +48,16 @@ sets) exceeds this limit are counted, and the first one is reported as an event:
 not a faithful picture of the continuous design."""
 
 
-CompiledStep = Callable[..., int]
-"""A model's compiled control step: ``(x, p, goal, Q0, weights, coefs, dt, <the solver's compiled
-warm state>, u, u_ff, info) -> code``, which forms A(x), B(x) and u_ff(x) and calls
-:func:`sdreapf.riccati.compiled.control_step` (e.g. :func:`sdreapf.models.hexarotor_kernels.sdre_step`)."""
-
-
 def compiled_step_of(model: object) -> tuple[CompiledStep, Array] | None:
-    """The model's compiled control step and its parameter vector, or None (the general path).
+    """The compiled control step of the model's kind (:mod:`.compiled_step`) and its parameter vector, or None (the general path).
 
-    Declared by the model as ``compiled_sdre_step`` (``(kernel, params)`` or None). The hover
-    hexarotor, which does not declare it yet, is recognized by its compiled kernel module.
+    From the kernels the model declares (:attr:`~sdreapf.models.base.ModelCapabilities.compiled_kernels`).
     """
-    declared: tuple[CompiledStep, Array] | None = getattr(model, "compiled_sdre_step", None)
-    if declared is not None:
-        return declared
-    kernels = getattr(model, "_kernels", None)
-    step = getattr(kernels, "sdre_step_entry", None)
-    params = getattr(model, "_kernel_params", None)
-    return (step, params) if step is not None and params is not None else None
+    declared = model.compiled_kernels if isinstance(model, ModelCapabilities) else None
+    if declared is None:
+        return None
+    # the dispatcher of a just-in-time step rather than its stand-in: one Python call fewer at every step
+    return accel.dispatcher(sdre_step_of(declared.kernels).entry), declared.params
 
 
 def _frobenius(M: Array) -> float:
@@ -134,14 +126,13 @@ class SDREController:
         self._x_shape = (n,)
         self._coefs = np.zeros(len(weight.terms))
         # The compiled step (weights, SDC, warm solve, feedback in one call) needs a model kernel
-        # and a solver that exposes its compiled warm state; anything else takes the general path.
-        step = compiled_step_of(model)
-        warm_state = getattr(self.solver, "compiled_warm_state", None)
+        # and a solver that lends its compiled warm state; anything else takes the general path.
+        step = compiled_step_of(model) if self.solver.supports_compiled_step else None
         self._kernel: CompiledStep | None = None
         self._kernel_params: Array | None = None
-        if step is not None and warm_state is not None:
+        if step is not None:
             self._kernel, self._kernel_params = step
-        self._warm_state = warm_state
+        self._warm_state = self.solver.compiled_warm_state
         self._goal_c = np.ascontiguousarray(goal)
         self._Q0_c = np.ascontiguousarray(weight.Q0, dtype=np.float64)
         self._diagonal = np.ascontiguousarray(weight.diagonal_weights)
@@ -171,7 +162,7 @@ class SDREController:
             weight.coefficients(scene.nearest.item(i), 0.0, scene.nearest_obstacle.item(i), 0.0, channels, coefs)
         after_compiled = False
         if self._kernel is not None and x.dtype.type is np.float64 and x.shape == self._x_shape and x.flags.c_contiguous:
-            c = self._warm_state()  # type: ignore[misc]
+            c = self._warm_state()
             if c is not None:
                 if c.arrays is not self._warm_arrays:
                     self._warm_arrays = c.arrays
@@ -179,7 +170,7 @@ class SDREController:
                 u, u_ff, info = np.empty(self._m), np.empty(self._m), self._info
                 code = self._kernel(x, *self._kernel_args, u, u_ff, info)
                 if code == 0:
-                    self.solver.compiled_step_done()  # type: ignore[attr-defined]
+                    self.solver.compiled_step_done()
                     self._last_gain = c.gain_out  # rewritten only by the next accepted compiled solve
                     tally = self._tally
                     tally.solves += 1
@@ -245,7 +236,7 @@ class SDREController:
         """The solver's checked result; any other exception from it becomes a diagnosed RiccatiError."""
         try:
             if after_compiled:
-                return self.solver.continue_after_compiled_failure(A, B, Q, self.R)  # type: ignore[attr-defined]
+                return self.solver.continue_after_compiled_failure(A, B, Q, self.R)
             return self.solver.solve(A, B, Q, self.R)
         except RiccatiError:
             raise

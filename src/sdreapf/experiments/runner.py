@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import signal
 import sys
@@ -13,11 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import accel
-from ..config.scenario import Scenario, build
+from ..config.scenario import BuiltScenario, Scenario, build
 from ..errors import InputError
 from ..results.files import claim_folder, timeseries_columns, write_results
 from ..results.summary import RunSummary
-from ..sim.simulate import ProgressCallback, SimulationResult, simulate
+from ..sim.config import SimulationConfig
+from ..sim.simulate import ProgressCallback, simulate
+from ..sim.trajectory import SimulationResult
 
 COMPILE_NOTICE = "compiling kernels (first run on this machine, about 30-90 s)..."
 """Said (through ``on_warm_up``) when the warm-up takes longer than :data:`COMPILE_NOTICE_AFTER_S` and numba is in use."""
@@ -71,22 +74,34 @@ def signals_deferred() -> Iterator[None]:
             signal.raise_signal(caught[0])
 
 
+WARM_UP_PERIODS = 20
+"""Control periods the warm-up simulates: every warm-start order of the solvers is reached."""
+
+
 def _short_copy(scenario: Scenario, periods: int) -> Scenario:
     sim = scenario.simulation
     return scenario.model_copy(update={"simulation": sim.model_copy(update={"t_final_s": periods * sim.dt_s, "stop_on_collision": False})})
 
 
-def warm_up_kernels(scenario: Scenario, *, on_slow: Callable[[str], None] | None = None) -> float | None:
+def _short(config: SimulationConfig, periods: int) -> SimulationConfig:
+    """``config`` cut to ``periods`` control periods, not stopping at a collision (what :func:`_short_copy` builds)."""
+    return dataclasses.replace(config, t_final_s=periods * config.dt_s, stop_on_collision=False)
+
+
+def warm_up_kernels(scenario: Scenario, *, on_slow: Callable[[str], None] | None = None, built: BuiltScenario | None = None) -> float | None:
     """Load (or, the first time on a machine, compile) the compiled kernels the scenario uses.
 
-    Runs a copy of the scenario for 20 control periods (every warm-start order is reached) and
-    returns the seconds it took, or None without compiled kernels. Keeps a one-time compile out
-    of the run's own wall time and real-time factor. ``on_slow`` is called (from a timer thread)
-    once the warm-up has taken :data:`COMPILE_NOTICE_AFTER_S`, with :func:`warm_up_notice`.
+    Simulates :data:`WARM_UP_PERIODS` control periods of the scenario and returns the seconds it
+    took, or None without compiled kernels. Keeps a one-time compile out of the run's own wall time
+    and real-time factor. ``built`` (the scenario, built) is simulated itself: ``simulate`` resets
+    every controller, solver and responsibility rule at its start, so a run of ``built`` after the
+    warm-up is the run of a fresh build, bit for bit; without it a copy is built here. ``on_slow``
+    is called (from a timer thread) once the warm-up has taken :data:`COMPILE_NOTICE_AFTER_S`, with
+    :func:`warm_up_notice`.
     """
     if not accel.AVAILABLE:
         return None
-    built = build(_short_copy(scenario, 20))
+    team = built if built is not None else build(_short_copy(scenario, WARM_UP_PERIODS))
     timer = None
     if on_slow is not None:
         timer = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: on_slow(warm_up_notice()))
@@ -94,20 +109,21 @@ def warm_up_kernels(scenario: Scenario, *, on_slow: Callable[[str], None] | None
         timer.start()
     started = time.perf_counter()
     try:
-        simulate(built.agents, built.config, world=built.world)
+        simulate(team.agents, _short(team.config, WARM_UP_PERIODS), world=team.world)
     finally:
         if timer is not None:
             timer.cancel()
     return time.perf_counter() - started
 
 
-def check_columns(scenario: Scenario) -> None:
-    """Simulate one control period of a copy and check its column names (raises :class:`~.results.ColumnClash`).
+def check_columns(scenario: Scenario, *, built: BuiltScenario | None = None) -> None:
+    """Simulate one control period and check its column names (raises :class:`~.results.ColumnClash`).
 
-    A clash of names is then reported before the run, not after it.
+    A clash of names is then reported before the run, not after it. ``built`` as for
+    :func:`warm_up_kernels` (its own robots, or a copy built here).
     """
-    built = build(_short_copy(scenario, 1))
-    timeseries_columns(simulate(built.agents, built.config, world=built.world))
+    team = built if built is not None else build(_short_copy(scenario, 1))
+    timeseries_columns(simulate(team.agents, _short(team.config, 1), world=team.world))
 
 
 def run_scenario(
@@ -118,21 +134,26 @@ def run_scenario(
     on_warm_up: Callable[[str], None] | None = None,
     overwrite: bool = False,
     arrival_tolerance_m: float | None = None,
+    built: BuiltScenario | None = None,
 ) -> RunOutcome:
     """Build and simulate ``scenario``, write ``out_dir``; results are written whatever the status.
 
-    Nothing is created before the scenario has been built and its column names checked; the
-    folder is then claimed (:func:`~.results.claim_folder`: a folder of an earlier run is
-    emptied of its result files, a foreign non-empty folder is refused unless ``overwrite``).
-    ``on_warm_up`` is called with a one-line notice when the warm-up is slow (a compile, or a
-    large team; a message hook for the CLI); the seconds spent are reported as ``kernel_warm_up_s``.
-    ``arrival_tolerance_m`` replaces the models' default arrival tolerances in the summary.
+    The scenario is built once (``built``: already built, e.g. when a plan was validated): the
+    warm-up and the one-period column check simulate its own robots before the run, which
+    ``simulate`` starts afresh (every controller, solver and rule reset), bit for bit the run of
+    a fresh build. Nothing is created before the scenario has been built and its column names
+    checked; the folder is then claimed (:func:`~.results.claim_folder`: a folder of an earlier
+    run is emptied of its result files, a foreign non-empty folder is refused unless
+    ``overwrite``). ``on_warm_up`` is called with a one-line notice when the warm-up is slow (a
+    compile, or a large team; a message hook for the CLI); the seconds spent are reported as
+    ``kernel_warm_up_s``. ``arrival_tolerance_m`` replaces the models' default arrival tolerances
+    in the summary.
     """
     if arrival_tolerance_m is not None and not (math.isfinite(arrival_tolerance_m) and arrival_tolerance_m > 0):
         raise InputError("arrival_tolerance_m", arrival_tolerance_m, "must be a finite number > 0")
-    built = build(scenario)
-    warm_up_s = warm_up_kernels(scenario, on_slow=on_warm_up)  # first: a compile is timed here, not in the check
-    check_columns(scenario)
+    built = built if built is not None else build(scenario)
+    warm_up_s = warm_up_kernels(scenario, on_slow=on_warm_up, built=built)  # first: a compile is timed here, not in the check
+    check_columns(scenario, built=built)
     claim_folder(out_dir, "run", overwrite=overwrite)
     result = simulate(built.agents, built.config, world=built.world, progress=progress)
     with signals_deferred():

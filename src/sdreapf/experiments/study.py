@@ -6,7 +6,9 @@ sizes (``generator.agents``), **methods** (named sets of ``--set``-style overrid
 ``"controller.kind" = "lqr"`` or ``"responsibility.rule" = "farther-yields"``), a seed count and
 root, and overrides for every run. :func:`plan_study` expands it, scenario by scenario, team size
 by team size, method by method, seed by seed, into :class:`RunSpec` s; overrides apply in the order
-study, scenario, team size, method, seed (a later one wins).
+study, scenario, team size, method, seed (a later one wins), exactly as ``sdreapf run --set`` applies
+them (:func:`~sdreapf.config.loading.load_scenario`: in a generated scenario the ``agents.*`` keys
+address the robots the generator wrote).
 
 **Seeds.** Seed index ``s`` of the study (0 .. count - 1) is ``SeedSequence([root, s])``; its
 ``generate_state`` (63 bits) is the run's ``generator.seed``. Every method and team size sees the
@@ -28,48 +30,42 @@ or worker, SIGKILL included) resumes by running the same command: each run once,
 that fails (Riccati failure, divergence, an exception in the worker) is a row with its status; only
 a run cut short by an interrupt or a lost worker has no row (and runs on the resume).
 
-**Executors** (:class:`Executor`): the client process itself (``jobs = 1``), a local process pool
-(``jobs > 1``; a pool whose worker dies is restarted and the lost runs resubmitted, up to
-:data:`MAX_POOL_RESTARTS` times), a Dask ``LocalCluster`` or an existing Dask scheduler. Every
-executor runs :func:`run_one` on the same specs, so the rows are identical but for
-:data:`~.study_metrics.TIMING_COLUMNS`. BLAS is limited to one thread in every run.
+**Executors** (:class:`~.batch.Executor`, the engine of :mod:`.batch`): the client process itself
+(``jobs = 1``), a local process pool (``jobs > 1``; a pool whose worker dies is restarted and the
+lost runs resubmitted, up to :data:`~.batch.MAX_POOL_RESTARTS` times), a Dask ``LocalCluster`` or
+an existing Dask scheduler. Every executor runs :func:`run_one` on the same specs, so the rows are
+identical but for :data:`~.study_metrics.TIMING_COLUMNS`. BLAS is limited to one thread in every
+run. An interrupt kills the runs in progress (they have no row and run on the resume).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import logging
-import multiprocessing
 import os
-import signal
-import threading
 import time
-import uuid
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..config.build import build
-from ..config.loading import apply_overrides, expand_document, read_document, validate_document
+from ..blas import single_blas_thread
+from ..config.build import BuiltScenario, build
+from ..config.loading import read_document, scenario_loader, validate_document
 from ..config.schema import Scenario
 from ..errors import ConfigError, ConfigIssue, InputError, SdreapfError
 from ..results.files import atomic_write_text, check_folder, claim_folder
-from ..riccati.core import single_blas_thread
 from . import study_metrics
+from .batch import MAX_POOL_RESTARTS as MAX_POOL_RESTARTS  # the engine's, named here as before
+from .batch import Batch, ClientOnly, Engine, Executor, kept_results
 
 STUDY_RECORD = "study.json"
 RUNS_FOLDER = "runs"
 KEPT_FOLDER = "kept"
-MAX_POOL_RESTARTS = 3
-"""A local pool whose worker died is restarted this many times at most, then the study ends."""
 _MAX_SEED = 2**63 - 1
 
 OverrideValue = str | int | float | bool | list[Any]
@@ -161,6 +157,8 @@ class RunSpec:
     arrival_tolerance_m: float | None = None
     keep_dir: str | None = None
     """Folder under which :func:`run_one` saves the run's results folder (``<keep_dir>/<run id>``), or None."""
+    planned: ClientOnly[tuple[Scenario, BuiltScenario]] = field(default_factory=ClientOnly, repr=False, compare=False)
+    """The scenario as :func:`plan_study` validated and built it (first seeds), for :func:`run_one` in the same process; empty elsewhere."""
 
 
 def seed_of(root: int, index: int) -> tuple[np.random.SeedSequence, int]:
@@ -191,27 +189,13 @@ def _base_path(base: str, study_dir: Path) -> str:
     return base
 
 
-_BEFORE_EXPANSION = ("generator", "agent_template", "agents", "obstacles", "generated")
-"""Sections a generator reads or writes: their overrides apply before it runs, the others' after (same result)."""
-
-
-def _split(assignments: Sequence[str]) -> tuple[list[str], list[str]]:
-    before = [a for a in assignments if a.partition("=")[0].strip().split(".")[0] in _BEFORE_EXPANSION]
-    return before, [a for a in assignments if a not in before]
-
-
-def _patched(document: Mapping[str, Any], assignments: Sequence[str]) -> dict[str, Any]:
-    """``apply_overrides`` copying only the sections the assignments touch (the team is shared, not copied)."""
-    touched = {a.partition("=")[0].strip().split(".")[0] for a in assignments}
-    return {**document, **apply_overrides({k: document[k] for k in touched if k in document}, assignments)}
-
-
 def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = None) -> list[RunSpec]:
     """Expand a study into its runs (see the module docstring); ConfigError on a bad combination.
 
-    Every combination of scenario, team size and method is built once (its first seed) so that
-    a typo in an override fails here, before anything runs. A generated team is expanded once
-    per scenario, team size and seed (:data:`_BEFORE_EXPANSION`) and shared by the methods.
+    Every run's scenario is the base with its overrides as ``sdreapf run --set`` gives it
+    (:func:`~sdreapf.config.loading.load_scenario`). Every combination of scenario, team size and
+    method is built once (its first seed) so that a typo in an override fails here, before
+    anything runs; :func:`run_one` reuses that build in the same process.
     """
     total = sum(len(e.agents) or 1 for e in study.scenarios) * len(study.methods) * study.seeds.count
     if total == 0:
@@ -222,9 +206,8 @@ def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = Non
     seen: dict[str, str] = {}
     for entry in study.scenarios:
         base = _base_path(entry.base, study_dir)
-        raw, source = read_document(base)
-        generated = "generator" in raw
-        expanded: dict[str, dict[str, Any]] = {}
+        generated = "generator" in read_document(base)[0]
+        load = scenario_loader(base)  # the route of `sdreapf run --set` (load_scenario): overrides as they apply there
         if entry.agents and not generated:
             raise ConfigError([ConfigIssue("agents", f"{entry.base} has no [generator]: team sizes cannot be set")], f"{study.name}: scenario {entry.label}")
         team_sizes: list[int | None] = list(entry.agents) or [None]
@@ -235,15 +218,12 @@ def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = Non
                 common += _assignments(overrides)
                 for index in range(study.seeds.count):
                     sequence, seed = seed_of(study.seeds.root, index)
-                    before, after = _split(common + ([f"generator.seed={seed}"] if generated else []))
+                    planned: ClientOnly[tuple[Scenario, BuiltScenario]] = ClientOnly()
                     try:
-                        key = json.dumps(before)
-                        if key not in expanded:  # the team of this size and seed, shared by the methods
-                            expanded[key] = expand_document(apply_overrides(raw, before), source)
-                        scenario = validate_document(_patched(expanded[key], after), where)
+                        scenario = load(common + ([f"generator.seed={seed}"] if generated else []))
                         if index == 0:
                             with single_blas_thread():  # small CAREs: threaded BLAS only slows them
-                                build(scenario)
+                                planned = ClientOnly((scenario, build(scenario)))
                     except ConfigError as err:
                         raise ConfigError(err.issues, where) from None
                     document = scenario.model_dump(mode="json", exclude_none=True)
@@ -263,7 +243,7 @@ def plan_study(study: StudyFile, study_dir: Path, *, keep_dir: Path | None = Non
                     if rid in seen:
                         raise ConfigError([ConfigIssue("methods", f"{method!r} gives the same runs as {seen[rid]!r} (identical scenario and seed)")], where)
                     seen[rid] = f"{method}" if n is None else f"{method} (N = {n})"
-                    specs.append(RunSpec(rid, labels, document, tolerance, None if keep_dir is None else str(keep_dir)))
+                    specs.append(RunSpec(rid, labels, document, tolerance, None if keep_dir is None else str(keep_dir), planned))
     return specs
 
 
@@ -278,32 +258,53 @@ def _warm_key(document: Mapping[str, Any]) -> str:
     return json.dumps([agents, document.get("controller")], sort_keys=True)
 
 
-def _warm_up(scenario: Scenario, document: Mapping[str, Any]) -> None:
+def _warm_up(scenario: Scenario, built: BuiltScenario, document: Mapping[str, Any]) -> None:
     """Load the compiled kernels once per process and kind of team, so that no run's wall time includes it.
 
-    Pool workers forked after the client warmed up inherit the loaded kernels (and this record).
+    Simulates ``built`` itself (the run that follows starts afresh, see
+    :func:`~.runner.warm_up_kernels`). Pool workers forked after the client warmed up inherit the
+    loaded kernels (and this record).
     """
     from .runner import warm_up_kernels
 
     key = _warm_key(document)
     if key not in _WARMED:
         with single_blas_thread():
-            warm_up_kernels(scenario)
+            warm_up_kernels(scenario, built=built)
         _WARMED.add(key)
+
+
+def _warm_up_before_fork(specs: Sequence[RunSpec], todo: Sequence[int]) -> None:
+    """Warm up the client once per kind of team of ``todo``, on the plan's build where it has one: the forked workers inherit it."""
+    first: dict[str, RunSpec] = {}
+    for i in todo:
+        first.setdefault(_warm_key(specs[i].document), specs[i])
+    for spec in first.values():
+        if _warm_key(spec.document) in _WARMED:
+            continue
+        planned = spec.planned.peek()
+        with single_blas_thread():
+            scenario, built = planned if planned is not None else _built(validate_document(spec.document, "warm-up"))
+        _warm_up(scenario, built, spec.document)
+
+
+def _built(scenario: Scenario) -> tuple[Scenario, BuiltScenario]:
+    return scenario, build(scenario)
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one spec and return its row (labels, then :data:`~.study_metrics.MEASURED_COLUMNS`); never raises an Exception.
 
-    An exception of the build, the run or the metrics becomes a row of status ``error``. An
+    The spec is built here unless its plan's build is at hand (the client, first seeds). An
+    exception of the build, the run or the metrics becomes a row of status ``error``. An
     interrupt inside the loop gives status ``interrupted`` (the client does not keep such a row).
     """
     started = time.perf_counter()
     with single_blas_thread():
         try:
-            scenario = validate_document(spec.document, spec.run_id)
-            built = build(scenario)
-            _warm_up(scenario, spec.document)
+            planned = spec.planned.take()
+            scenario, built = planned if planned is not None else _built(validate_document(spec.document, spec.run_id))
+            _warm_up(scenario, built, spec.document)
             result = built.simulate()
             row = study_metrics.measured_row(result, arrival_tolerance_m=spec.arrival_tolerance_m)
             if spec.keep_dir is not None and result.status.value != "interrupted":
@@ -319,202 +320,9 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     return spec.labels | row
 
 
-# --- executors -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Executor:
-    """Where the runs go: ``local`` (``jobs`` processes; 1 = the client itself), ``dask-local`` or ``scheduler``."""
-
-    kind: Literal["local", "dask-local", "scheduler"] = "local"
-    jobs: int = 1
-    address: str | None = None
-    connect_timeout_s: float = 5.0
-
-    def __post_init__(self) -> None:
-        if self.jobs < 1:
-            raise InputError("--jobs", self.jobs, "must be >= 1")
-        if self.kind == "scheduler" and not self.address:
-            raise InputError("--scheduler", self.address, "needs an address (tcp://host:8786)")
-        if not self.connect_timeout_s > 0:
-            raise InputError("--connect-timeout", self.connect_timeout_s, "must be > 0")
-
-    @property
-    def option(self) -> str:
-        """The command-line option that chose it."""
-        return {"local": "--jobs", "dask-local": "--dask-local", "scheduler": "--scheduler"}[self.kind]
-
-
-OnRow = Callable[[RunSpec, dict[str, Any]], None]
-
-
-class _Interrupted(Exception):
-    """A run ended as interrupted inside the client (jobs = 1)."""
-
-
-def _watch_parent(parent: int) -> None:
-    while True:
-        if os.getppid() != parent:  # the client died (SIGKILL): a worker must not outlive it
-            os._exit(1)
-        time.sleep(0.5)
-
-
-def _worker_init(parent: int) -> None:
-    """Pool worker: SIGINT is the client's to handle, BLAS has one thread, exit with the client."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from threadpoolctl import threadpool_limits
-
-    global _LIMITS
-    _LIMITS = threadpool_limits(limits=1, user_api="blas")
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-
-
-_LIMITS: Any = None
-
-
-def _serial(todo: Sequence[RunSpec], on_row: OnRow) -> list[RunSpec]:
-    for spec in todo:
-        row = run_one(spec)
-        if row["status"] == "interrupted":
-            raise KeyboardInterrupt
-        on_row(spec, row)
-    return []
-
-
-def _pool_processes(pool: ProcessPoolExecutor) -> list[int]:
-    return [p.pid for p in list(getattr(pool, "_processes", {}).values()) if p.pid is not None]
-
-
-def _kill(pids: Sequence[int]) -> None:
-    for pid in pids:  # the pool's own workers, by pid
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
-
-
-def _local_pool(todo: Sequence[RunSpec], jobs: int, on_row: OnRow, log: Callable[[str], None]) -> list[RunSpec]:
-    """Run ``todo`` on a process pool, ``2 jobs`` runs in flight; return the runs left undone (workers lost)."""
-    pending = deque(todo)
-    restarts = 0
-    context = multiprocessing.get_context()
-    if context.get_start_method() == "fork":  # the workers inherit what the client loads once
-        for document in {_warm_key(s.document): s.document for s in todo}.values():
-            _warm_up(validate_document(document, "warm-up"), document)
-    while pending:
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init, initargs=(os.getpid(),))
-        inflight: dict[Future[dict[str, Any]], RunSpec] = {}
-        broken = False
-        try:
-            while pending or inflight:
-                while pending and len(inflight) < 2 * jobs and not broken:
-                    spec = pending.popleft()
-                    try:
-                        inflight[pool.submit(run_one, spec)] = spec
-                    except BrokenProcessPool:
-                        pending.appendleft(spec)
-                        broken = True
-                if not inflight:
-                    break
-                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-                for future in done:
-                    spec = inflight.pop(future)
-                    try:
-                        row = future.result()
-                    except BrokenProcessPool:
-                        pending.appendleft(spec)
-                        broken = True
-                        continue
-                    except Exception as err:  # noqa: BLE001 - e.g. a result that cannot be unpickled: the run's row says so
-                        row = spec.labels | study_metrics.error_row(f"{type(err).__name__}: {err}")
-                    on_row(spec, row)
-                if broken:
-                    break
-        except BaseException:
-            _kill(_pool_processes(pool))
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        if broken:
-            pending.extendleft(reversed(list(inflight.values())))
-            _kill(_pool_processes(pool))
-        pool.shutdown(wait=True, cancel_futures=True)
-        if broken:
-            restarts += 1
-            if restarts > MAX_POOL_RESTARTS:
-                log(f"a worker process died {restarts} times; stopping with {len(pending)} run(s) not done (run the study again to resume)")
-                return list(pending)
-            log(f"a worker process died; restarting the pool ({restarts}/{MAX_POOL_RESTARTS}) and resubmitting {len(pending)} run(s)")
-    return []
-
-
-class _Dask:
-    """A Dask client (and the LocalCluster it owns, if any)."""
-
-    def __init__(self, executor: Executor) -> None:
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:
-            raise InputError(executor.option, executor.address or True, "needs Dask: pip install 'sdreapf[dask]'") from None
-        self.cluster: Any = None
-        if executor.kind == "dask-local":
-            try:
-                self.cluster = LocalCluster(n_workers=executor.jobs, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR)
-            except RuntimeError as err:  # its workers are spawned: they import the caller's __main__ again
-                hint = '; a script that starts one needs `if __name__ == "__main__":` around it'
-                raise InputError("--dask-local", executor.jobs, f"the Dask LocalCluster did not start ({err}){hint}") from None
-            self.client = Client(self.cluster)
-        else:
-            try:
-                self.client = Client(executor.address, timeout=f"{executor.connect_timeout_s}s")
-            except (OSError, TimeoutError, ValueError) as err:
-                raise InputError("--scheduler", executor.address, f"cannot connect: {err}") from None
-
-    def close(self) -> None:
-        """Close the client and the cluster it started."""
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-
-    def run(self, todo: Sequence[RunSpec], on_row: OnRow, log: Callable[[str], None]) -> list[RunSpec]:
-        """Run ``todo``, ``2 x threads`` runs in flight; return the runs left undone (a task killed its workers)."""
-        from distributed import as_completed
-        from distributed.scheduler import KilledWorker
-
-        window = max(2, 2 * sum(self.client.nthreads().values()))
-        pending = deque(todo)
-        lost: list[RunSpec] = []
-        by_key: dict[str, RunSpec] = {}
-        futures = as_completed()
-
-        def submit() -> None:
-            spec = pending.popleft()
-            key = f"sdreapf-run-{spec.run_id}-{uuid.uuid4().hex[:8]}"  # unique: identical calls must not merge
-            by_key[key] = spec
-            futures.add(self.client.submit(run_one, spec, key=key, pure=False))
-
-        try:
-            while pending and len(by_key) < window:
-                submit()
-            for future in futures:
-                spec = by_key.pop(future.key)
-                try:
-                    row = future.result()
-                except KilledWorker:
-                    lost.append(spec)
-                    log(f"run {spec.run_id} killed its workers; left for the resume")
-                    row = None
-                except Exception as err:  # noqa: BLE001 - the run's row says what went wrong
-                    row = spec.labels | study_metrics.error_row(f"{type(err).__name__}: {err}")
-                future.release()
-                if row is not None:
-                    on_row(spec, row)
-                if pending:
-                    submit()
-        except BaseException:
-            for f in list(futures.futures):
-                f.cancel()
-            raise
-        return lost
+def _cut_short(row: Mapping[str, Any]) -> bool:
+    """A row of a run ended by an interrupt: not a result (the run has no row and runs again on the resume)."""
+    return bool(row["status"] == "interrupted")
 
 
 # --- the study -----------------------------------------------------------------------------------
@@ -599,46 +407,42 @@ def run_study(
     say = log or (lambda line: None)
     started = time.perf_counter()
     check_study_folder(out_dir, overwrite=overwrite)
-    dask = _Dask(executor) if executor.kind != "local" else None
-    interrupted = False
-    try:
+    with Engine(executor) as engine:
         claim_folder(out_dir, "study", overwrite=overwrite, clear=False)
         atomic_write_text(out_dir / STUDY_RECORD, json.dumps(study_record(study, specs), indent=1) + "\n")
         (out_dir / RUNS_FOLDER).mkdir(exist_ok=True)
-        todo = [s for s in specs if read_row(row_path(out_dir, s.run_id)) is None]
-        kept = len(specs) - len(todo)
-        counts: Counter[str] = Counter(str(r["status"]) for r in planned_rows(out_dir, specs)) if kept else Counter()
+        kept = kept_results(len(specs), lambda i: read_row(row_path(out_dir, specs[i].run_id)))
+        counts: Counter[str] = Counter(str(r["status"]) for r in kept.values())
         if kept:
-            say(f"resuming the study in {out_dir}: kept {kept} row(s) of {len(specs)}, running {len(todo)}")
-        done = kept
-        if progress is not None:
-            progress(done, len(specs), counts)
+            say(f"resuming the study in {out_dir}: kept {len(kept)} row(s) of {len(specs)}, running {len(specs) - len(kept)}")
 
-        def on_row(spec: RunSpec, row: dict[str, Any]) -> None:
-            nonlocal done
-            if row["status"] == "interrupted":  # a worker's run cut short by a signal: not a result, it runs again
-                return
-            atomic_write_text(row_path(out_dir, spec.run_id), json.dumps(study_metrics.typed(row), allow_nan=False) + "\n")
-            done += 1
+        def on_row(i: int, row: dict[str, Any]) -> None:
+            atomic_write_text(row_path(out_dir, specs[i].run_id), json.dumps(study_metrics.typed(row), allow_nan=False) + "\n")
             counts[str(row["status"])] += 1
-            if progress is not None:
-                progress(done, len(specs), counts)
 
-        try:
-            if dask is not None:
-                dask.run(todo, on_row, say)
-            elif executor.jobs == 1:
-                _serial(todo, on_row)
-            else:
-                _local_pool(todo, executor.jobs, on_row, say)
-        except KeyboardInterrupt:
-            interrupted = True
-    finally:
-        if dask is not None:
-            dask.close()
+        def error_row(i: int, err: Exception) -> dict[str, Any]:  # e.g. a result that cannot be unpickled: the run's row says so
+            return specs[i].labels | study_metrics.error_row(f"{type(err).__name__}: {err}")
+
+        batch = Batch(
+            run_one,
+            specs,
+            [s.run_id for s in specs],
+            interrupted=_cut_short,
+            what="study",
+            on_error=error_row,
+            before_fork=lambda todo: _warm_up_before_fork(specs, todo),
+        )
+        outcome = engine.run(
+            batch,
+            (i for i in range(len(specs)) if i not in kept),
+            on_row,
+            done=len(kept),
+            progress=None if progress is None else lambda done, total: progress(done, total, counts),
+            log=say,
+        )
     rows = planned_rows(out_dir, specs)
     write_tables(out_dir, rows)
-    return StudyOutcome(rows, len(specs), kept, len(specs) - len(rows), interrupted, time.perf_counter() - started)
+    return StudyOutcome(rows, len(specs), len(kept), len(specs) - len(rows), outcome.interrupted, time.perf_counter() - started)
 
 
 # --- tables --------------------------------------------------------------------------------------

@@ -42,7 +42,7 @@ import numpy as np
 
 from .._version import __version__
 from ..results.summary import RunSummary, summarize
-from ..sim.simulate import SimulationResult
+from ..sim.trajectory import SimulationResult
 
 DEADLOCK_SPEED_M_S = 1e-3
 """Every robot slower than this (m/s) ..."""

@@ -9,7 +9,12 @@ Resuming: a run whose folder holds a finished ``summary.json`` (any status excep
 ``interrupted``) for the same resolved scenario and arrival tolerance is kept, not run again, so
 an interrupted sweep resumes where it stopped. A SIGINT/SIGTERM ends the sweep after the runs in
 progress have written their (interrupted) results; the points not reached are ``unfinished``.
-Runs go to a process pool when ``jobs > 1``.
+Runs go to a process pool when ``jobs > 1`` (the engine of :mod:`.batch`: a pool whose worker
+dies is restarted and the point resubmitted; points lost beyond that stay ``unfinished``).
+
+A sweep is a study with one scenario, a grid for its methods and no seeds: its points are loaded
+as ``sdreapf run --set`` loads a scenario and built once to validate them, and that build is the
+one a point run in the client uses.
 
 Every row of the table has ``status`` (the run's status, or ``unfinished``), ``outcome``
 (:attr:`sdreapf.results.summary.RunSummary.outcome`, or ``unfinished``), ``collision``,
@@ -20,25 +25,24 @@ Every row of the table has ``status`` (the run's status, or ``unfinished``), ``o
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import itertools
 import json
 import math
-import os
-import signal
 import tomllib
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from ..config.scenario import Scenario, build, load_scenario, parse_override
+from ..config.scenario import BuiltScenario, Scenario, build, load_scenario, parse_override
 from ..errors import ConfigError, ConfigIssue, InputError
 from ..results.files import FolderInUse, atomic_write_text, check_folder, claim_folder, folder_kind
 from ..results.summary import RunSummary
+from .batch import Batch, ClientOnly, Engine, Executor, kept_results
 from .runner import run_scenario
 
 SWEEP_RECORD = "sweep.json"
@@ -134,41 +138,35 @@ def _kept_summary(folder: Path, scenario: Scenario, arrival_tolerance_m: float |
     return summary if on_disk == _canonical(scenario.model_dump(mode="json", exclude_none=True)) else None
 
 
-_IN_WORKER = False
-_STOP: Any = None  # a multiprocessing Event in a pool worker: set when the sweep is interrupted
+@dataclass(frozen=True)
+class _Point:
+    """One grid point to run: its scenario, its run folder, and (in the client) the build that validated it."""
+
+    scenario: Scenario
+    folder: str
+    arrival_tolerance_m: float | None
+    built: ClientOnly[BuiltScenario] = field(default_factory=ClientOnly, repr=False, compare=False)
 
 
-def _worker_init(stop: Any) -> None:
-    """Process-pool initializer: an idle worker ignores SIGINT (a run in progress takes it, see :func:`_run_one`)."""
-    global _IN_WORKER, _STOP
-    _IN_WORKER, _STOP = True, stop
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _run_point(point: _Point, notice: Callable[[str], None] | None = None) -> RunSummary:
+    """Run one grid point and return its summary (raises KeyboardInterrupt if an interrupt left no whole run folder).
 
-
-def _interrupt_once(signum: int, frame: object) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second SIGINT (the sweep forwards one) is ignored
-    raise KeyboardInterrupt
-
-
-def _run_one(
-    base: str, overrides: list[str], out_dir: str, arrival_tolerance_m: float | None, notice: Callable[[str], None] | None = None
-) -> RunSummary | None:
-    """Run one grid point; None when it was not run (the sweep was interrupted before it began)."""
-    folder = Path(out_dir)
-    if not _IN_WORKER:
-        loaded = load_scenario(base, overrides)
-        return run_scenario(loaded, folder, overwrite=True, arrival_tolerance_m=arrival_tolerance_m, on_warm_up=notice).summary
-    signal.signal(signal.SIGINT, _interrupt_once)
-    scenario: Scenario | None = None  # None until loaded: an interrupt before then keeps no summary
+    ``notice`` receives the warm-up notices (in the client only).
+    """
+    folder = Path(point.folder)
     try:
-        if _STOP is not None and _STOP.is_set():
-            return None
-        scenario = load_scenario(base, overrides)
-        return run_scenario(scenario, folder, overwrite=True, arrival_tolerance_m=arrival_tolerance_m).summary
+        return run_scenario(
+            point.scenario, folder, overwrite=True, arrival_tolerance_m=point.arrival_tolerance_m, on_warm_up=notice, built=point.built.take()
+        ).summary
     except KeyboardInterrupt:  # after the files were written (a deferred signal) or before the run began
-        return None if scenario is None else _kept_summary(folder, scenario, arrival_tolerance_m, interrupted=True)
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        whole = _kept_summary(folder, point.scenario, point.arrival_tolerance_m, interrupted=True)
+        if whole is None:
+            raise
+        return whole
+
+
+def _cut_short(summary: RunSummary) -> bool:
+    return summary.interrupted
 
 
 def _value(assignment: str) -> Any:
@@ -229,10 +227,10 @@ class SweepOutcome:
 
     @property
     def exit_code(self) -> int:
-        """130 interrupted, 1 when any run failed, else 0."""
+        """130 interrupted, 1 when any run failed or was not run (its worker process kept dying), else 0."""
         if self.interrupted or self.count("interrupted"):
             return 130
-        return 1 if self.failed else 0
+        return 1 if self.failed or self.count(UNFINISHED) else 0
 
 
 def sweep_record(base: str, axes: Sequence[GridAxis], fixed: Sequence[str]) -> dict[str, Any]:
@@ -285,20 +283,16 @@ def run_sweep(
     points = [list(fixed) + combo for combo in expand(axes)]
     scenarios = [load_scenario(base, overrides) for overrides in points]
     _same_points(points, scenarios, len(fixed))
-    for scenario in scenarios:
-        build(scenario)
+    builds = [build(scenario) for scenario in scenarios]
     record = sweep_record(base, axes, fixed)
     resuming = check_sweep_folder(out_dir, record, overwrite=overwrite)
     claim_folder(out_dir, "sweep", overwrite=overwrite, clear=not resuming)
     atomic_write_text(out_dir / SWEEP_RECORD, json.dumps(record, indent=2) + "\n")
     names = [f"run-{i:04d}" for i in range(len(points))]
-    summaries: list[RunSummary | None] = [None] * len(points)
-    if resuming:
-        for i, scenario in enumerate(scenarios):
-            summaries[i] = _kept_summary(out_dir / names[i], scenario, arrival_tolerance_m)
-    kept = sum(s is not None for s in summaries)
+    kept = kept_results(len(points), lambda i: _kept_summary(out_dir / names[i], scenarios[i], arrival_tolerance_m)) if resuming else {}
+    summaries: list[RunSummary | None] = [kept.get(i) for i in range(len(points))]
     if resuming and log is not None:
-        log(f"resuming the sweep in {out_dir}: kept {kept} finished run(s) of {len(points)}, running {len(points) - kept}")
+        log(f"resuming the sweep in {out_dir}: kept {len(kept)} finished run(s) of {len(points)}, running {len(points) - len(kept)}")
     todo = [i for i in range(len(points)) if summaries[i] is None]
     table = out_dir / "sweep.csv"
 
@@ -308,83 +302,12 @@ def run_sweep(
     def finish(index: int, summary: RunSummary) -> None:
         summaries[index] = summary
         _write_table(table, rows())
-        if progress is not None:
-            progress(sum(s is not None for s in summaries), len(points))
 
     _write_table(table, rows())
-    if progress is not None:
-        progress(kept, len(points))
-    interrupted = False
-    if jobs <= 1:
-        try:
-            for i in todo:
-                summary = _run_one(base, points[i], str(out_dir / names[i]), arrival_tolerance_m, log)
-                if summary is not None:
-                    finish(i, summary)
-                if summary is None or summary.interrupted:
-                    interrupted = True
-                    break
-        except KeyboardInterrupt:
-            interrupted = True
-            current = next((i for i in todo if summaries[i] is None), None)  # its files may be whole (deferred signal)
-            if current is not None:
-                whole = _kept_summary(out_dir / names[current], scenarios[current], arrival_tolerance_m, interrupted=True)
-                if whole is not None:
-                    finish(current, whole)
-    else:
-        interrupted = _run_pool(base, points, [str(out_dir / names[i]) for i in range(len(points))], todo, jobs, arrival_tolerance_m, finish)
+    payloads = [_Point(scenarios[i], str(out_dir / names[i]), arrival_tolerance_m, ClientOnly(None if i in kept else builds[i])) for i in range(len(points))]
+    del builds  # the points hold what is still to run
+    batch = Batch(_run_point, payloads, names, interrupted=_cut_short, keep_interrupted=True, what="sweep", run_here=functools.partial(_run_point, notice=log))
+    with Engine(Executor(jobs=max(1, jobs))) as engine:
+        outcome = engine.run(batch, todo, finish, done=len(kept), progress=progress, log=log)
     _write_table(table, rows())
-    return SweepOutcome(rows(), kept, interrupted, summaries)
-
-
-def _run_pool(
-    base: str,
-    points: list[list[str]],
-    folders: list[str],
-    todo: list[int],
-    jobs: int,
-    arrival_tolerance_m: float | None,
-    finish: Callable[[int, RunSummary], None],
-) -> bool:
-    """Run ``todo`` in a process pool; return whether it was interrupted.
-
-    On an interrupt the queued points are skipped (a shared stop flag), the runs in progress get
-    a SIGINT and end as interrupted with their results written.
-    """
-    import multiprocessing
-
-    interrupted = False
-    stop = multiprocessing.get_context().Event()
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(stop,))
-    futures: dict[Future[RunSummary | None], int] = {}
-    try:
-        futures = {pool.submit(_run_one, base, points[i], folders[i], arrival_tolerance_m): i for i in todo}
-        for future in as_completed(futures):
-            summary = future.result()
-            if summary is not None:
-                finish(futures[future], summary)
-            if summary is None or summary.interrupted:
-                interrupted = True
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-    if interrupted:
-        stop.set()
-        for future in futures:
-            future.cancel()
-        for process in list(getattr(pool, "_processes", {}).values()):  # the runs in progress end as interrupted
-            try:
-                os.kill(process.pid, signal.SIGINT)
-            except OSError:
-                pass
-        for future, i in futures.items():
-            if future.cancelled():
-                continue
-            try:
-                summary = future.result()
-            except (Exception, KeyboardInterrupt):  # a worker lost in the interrupt: its point stays unfinished
-                continue
-            if summary is not None:
-                finish(i, summary)
-    pool.shutdown(wait=True, cancel_futures=True)
-    return interrupted
+    return SweepOutcome(rows(), len(kept), outcome.interrupted, summaries)

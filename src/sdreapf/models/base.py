@@ -24,15 +24,15 @@ approximation otherwise.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, Self, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
-from ..riccati.blocks import Blocks
+if TYPE_CHECKING:
+    from .compiled import BoundKernels
 
 Array = NDArray[np.float64]
 
@@ -74,8 +74,8 @@ class Plant(Protocol):
     -----
     A plant may also declare ``input_units``, one unit string per input (e.g. ``("N", "N m")``),
     for the unit of the control effort in the summaries. It is optional and so not a member of
-    the protocol (an ``isinstance`` check would demand it); :func:`input_units_of` reads it, and
-    an input without a declared unit counts as ``u`` (effort in ``(u)^2 s``).
+    the protocol (an ``isinstance`` check would demand it); :func:`sdreapf.models.kind.input_units_of`
+    reads it, and an input without a declared unit counts as ``u`` (effort in ``(u)^2 s``).
     """
 
     @property
@@ -124,25 +124,6 @@ def dimensions(model: Plant) -> tuple[int, int]:
     return len(model.state_names), len(model.input_names)
 
 
-def input_units_of(model: Plant) -> tuple[str | None, ...]:
-    """The model's optional ``input_units``, one per input; None for each input when it declares none.
-
-    Raises
-    ------
-    InputError
-        ``input_units`` is not one non-empty string per input.
-    """
-    m = len(model.input_names)
-    declared = getattr(model, "input_units", None)
-    if declared is None:
-        return (None,) * m
-    # a bare string would otherwise be read one character per input
-    if isinstance(declared, str) or not isinstance(declared, tuple | list) or len(declared) != m or not all(isinstance(u, str) and u.strip() for u in declared):
-        shown = list(declared) if isinstance(declared, tuple | list) else declared
-        raise InputError("input_units", shown, f"must be {m} non-empty unit strings, one per input {list(model.input_names)}")
-    return tuple(u.strip() for u in declared)
-
-
 def christoffel_coriolis(dM: Array, qd: Array) -> Array:
     r"""Coriolis matrix from the partial derivatives of a mass matrix (Christoffel symbols).
 
@@ -174,6 +155,12 @@ def check_sdc_identity(model: SDCModel, x: Array, u: Array) -> float:
     return float(np.max(np.abs(lhs - rhs)) / (1.0 + np.max(np.abs(lhs))))
 
 
+Blocks = Sequence[tuple[Sequence[int], Sequence[int]]]
+"""Independent (state indices, input indices) blocks: A(x), B(x) and the weights never couple them.
+
+The same type as :data:`sdreapf.riccati.blocks.Blocks`, which the solvers take; declared here so that
+the models need nothing from the solvers."""
+
 SDCBlocks = Blocks
 """Independent (state indices, input indices) blocks of an SDC model (see :mod:`sdreapf.riccati.blocks`)."""
 
@@ -185,7 +172,12 @@ class ModelCapabilities:
 
     * ``sdc(x) -> (A, B)``: both matrices from one evaluation (default: ``A(x)``, ``B(x)``);
     * ``sdc_blocks``: the independent blocks of the SDC form (default None: detected by the solver);
-    * ``compiled_rk4``: ``(x, u, dt, substeps) -> x_next``, a compiled RK4 control period (default None).
+    * ``compiled_kernels``: its compiled kernels with their parameters (:class:`~sdreapf.models.compiled.BoundKernels`;
+      default None), from which the SDRE controller generates its compiled control step;
+    * ``compiled_rk4``: ``(x, u, dt, substeps) -> x_next``, a compiled RK4 control period (default:
+      the one of ``compiled_kernels``, None without them);
+    * ``with_compiled(enabled)``: the same model with its compiled kernels switched on or off
+      (default: the model itself).
 
     Models that only implement the :class:`Plant` / :class:`SDCModel` protocols get the defaults
     through :func:`sdc_function`, :func:`sdc_blocks_of` and :func:`compiled_rk4_of`.
@@ -198,9 +190,22 @@ class ModelCapabilities:
         return self.A(x), self.B(x)  # type: ignore[attr-defined]
 
     @property
-    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
-        """A compiled RK4 control period, or None."""
+    def compiled_kernels(self) -> BoundKernels | None:
+        """The model's compiled kernels and their parameter vector, or None (the numpy code only)."""
         return None
+
+    @property
+    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
+        """A compiled RK4 control period ``(x, u, dt, substeps) -> x_next``, or None."""
+        kernels = self.compiled_kernels
+        return None if kernels is None else kernels.rk4
+
+    def with_compiled(self, enabled: bool) -> Self:
+        """The same model with its compiled kernels switched on (``enabled``) or off.
+
+        The default returns the model itself: a model without compiled kernels has nothing to switch.
+        """
+        return self
 
 
 def sdc_function(model: SDCModel) -> Callable[[Array], tuple[Array, Array]]:

@@ -54,17 +54,24 @@ How far the two agree (``f`` of each, same state and input):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import ClassVar, final
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from functools import partial
+from types import MappingProxyType
+from typing import Any, ClassVar, cast, final
 
 import numpy as np
 
 from .. import accel
 from ..errors import InputError
 from . import hexarotor_kernels
-from .base import Array, ModelCapabilities, StateGroup, christoffel_coriolis
+from .base import Array, ModelCapabilities, OutputMap, Plant, SDCModel, StateGroup, christoffel_coriolis
+from .compiled import BoundKernels
+from .geometry import Geometry, SphereAtPoint
+from .kind import Actuation, Drawing, PointReader, ReferencePoint, RobotKind, TeamPoints
+from .kinematics import PointDynamics
 from .mechanical import InverseDynamicsBlocks, inverse_dynamics_blocks
+from .params import dataclass_params, split_options
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 INPUT_NAMES = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
@@ -181,7 +188,7 @@ class _HexarotorLayout(ModelCapabilities):
     params: HexarotorParams = field(default_factory=HexarotorParams)
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
-    input_units: ClassVar[tuple[str, ...]] = ("N", "N", "N", "N m", "N m", "N m")  # body force and torque (base.input_units_of)
+    input_units: ClassVar[tuple[str, ...]] = ("N", "N", "N", "N m", "N m", "N m")  # body force and torque (kind.input_units_of)
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
 
     def collision_point(self, x: Array) -> Array:
@@ -202,14 +209,24 @@ class HexarotorHover(_HexarotorLayout):
         object.__setattr__(self, "_inertia", np.array(self.params.inertia_kg_m2, dtype=float))
         object.__setattr__(self, "_drag", np.array(self.params.drag_kg_per_s, dtype=float))
         p = self.params
-        kernel_params = np.array([p.mass_kg, p.gravity_m_s2, *p.drag_kg_per_s, *p.inertia_kg_m2], dtype=float)
-        object.__setattr__(self, "_kernel_params", kernel_params)
-        object.__setattr__(self, "_kernels", hexarotor_kernels if (self.compiled and accel.AVAILABLE) else None)
+        kernel_params = hexarotor_kernels.PARAMETERS.vector(
+            mass_kg=p.mass_kg, gravity_m_s2=p.gravity_m_s2, drag_kg_per_s=p.drag_kg_per_s, inertia_kg_m2=p.inertia_kg_m2
+        )
+        object.__setattr__(self, "_kernels", hexarotor_kernels.HOVER.bind(kernel_params) if (self.compiled and accel.AVAILABLE) else None)
 
     @property
     def uses_compiled_kernels(self) -> bool:
         """Whether sdc, f and compiled_rk4 run the compiled kernels."""
         return self._kernels is not None  # type: ignore[attr-defined]
+
+    @property
+    def compiled_kernels(self) -> BoundKernels | None:
+        """The compiled kernels (:data:`.hexarotor_kernels.HOVER`) with this model's parameters; None without numba or with ``compiled=False``."""
+        return self._kernels  # type: ignore[attr-defined]
+
+    def with_compiled(self, enabled: bool) -> HexarotorHover:
+        """The same model with its compiled kernels switched on (``enabled``, when numba is available) or off."""
+        return replace(self, compiled=enabled)
 
     def _rotational(self, x: Array) -> tuple[Array, InverseDynamicsBlocks]:
         # J(eta) omega' + C omega = tau_B: the same M, C -> (M^-1, -M^-1 C) blocks as any mechanical model
@@ -225,8 +242,7 @@ class HexarotorHover(_HexarotorLayout):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (12, 12) and (12, 6), evaluating the rotational terms once."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            k = self._kernels  # type: ignore[attr-defined]
-            return accel.by_shape(k.hover_sdc_entry, k.hover_sdc, x, (12,), self._kernel_params)  # type: ignore[attr-defined]
+            return self._kernels.sdc(x)  # type: ignore[attr-defined]
         T, rot = self._rotational(x)
         R = rotation_zyx(x[3:6])
         A = np.zeros((12, 12))
@@ -257,18 +273,11 @@ class HexarotorHover(_HexarotorLayout):
     def f(self, x: Array, u: Array) -> Array:
         """Hover-model dynamics, (12,)."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            return self._kernels.hover_f(x, u, self._kernel_params)  # type: ignore[attr-defined]
+            return self._kernels.f(x, u)  # type: ignore[attr-defined]
         A, B = self.sdc(x)
         xdot = A @ x + B @ u
         xdot[8] -= self.params.gravity_m_s2
         return xdot
-
-    @property
-    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
-        """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
-        if self._kernels is None:  # type: ignore[attr-defined]
-            return None
-        return accel.guarded_rk4(self._kernels.hover_rk4_entry, self._kernel_params)  # type: ignore[attr-defined]
 
 
 @final
@@ -327,3 +336,191 @@ class RotorAllocation:
     def __call__(self, x: Array, u: Array) -> Array:
         """Per-rotor thrusts (N) that produce the wrench u = [F_B, tau_B]; negative = infeasible."""
         return self._inverse @ u  # type: ignore[attr-defined]
+
+
+# --- the robot kind ----------------------------------------------------------------------------
+
+NAME = "hexarotor"
+"""The model name of scenario files."""
+
+PLANTS = ("hover", "rigid-body")
+"""The simulated models a scenario can choose (``plant``): the paper's hover model (default) or the rigid body."""
+
+ARRIVAL_TOLERANCE_M = 0.05
+"""The hexarotor has arrived when its centre stays within 5 cm of the goal."""
+
+
+def hover_point_dynamics(params: HexarotorParams, x: Array) -> PointDynamics:
+    r"""The centre's :math:`\ddot p = a_0 + B_p u` under the hover model (analytic).
+
+    :math:`\dot p = R\upsilon_1`, :math:`\dot R = R[\upsilon_2]_\times`, so
+    :math:`a_0 = R(\upsilon_2\times\upsilon_1) - R(m g e_3 + D\upsilon_1)/m` and
+    :math:`B_p = [R R / m,\ 0_{3\times3}]` (the hover model's :math:`\dot\upsilon_1` is a world-frame
+    acceleration that :math:`R` rotates once more: the model's own inconsistency, reproduced exactly).
+    """
+    mass, g = params.mass_kg, params.gravity_m_s2
+    drag = np.asarray(params.drag_kg_per_s, dtype=np.float64)
+    R = rotation_zyx(x[3:6])
+    v1, w = x[6:9], x[9:12]
+    # omega x v1 written out: the same arithmetic as np.cross, whose overhead dominated this function
+    cross = np.array([w[1] * v1[2] - w[2] * v1[1], w[2] * v1[0] - w[0] * v1[2], w[0] * v1[1] - w[1] * v1[0]])
+    a0 = R @ (cross - (drag * v1) / mass)
+    a0[:] -= g * R[:, 2]  # R (m g e3) / m = g R e3
+    Bp = np.zeros((3, 6))
+    Bp[:, 0:3] = R @ R / mass
+    return PointDynamics(p=x[0:3].copy(), v=R @ v1, a0=a0, Bp=Bp)
+
+
+def rigid_body_point_dynamics(params: HexarotorParams, x: Array) -> PointDynamics:
+    r"""The centre's :math:`\ddot p = a_0 + B_p u` under the rigid body (analytic): the transport term cancels.
+
+    :math:`\ddot p = R F_B/m - g e_3 - D R\upsilon_1/m`: :math:`a_0 = -g e_3 - D R \upsilon_1/m`,
+    :math:`B_p = [R/m,\ 0_{3\times3}]`.
+    """
+    mass, g = params.mass_kg, params.gravity_m_s2
+    drag = np.asarray(params.drag_kg_per_s, dtype=np.float64)
+    R = rotation_zyx(x[3:6])
+    v1 = x[6:9]
+    a0 = -(drag * (R @ v1)) / mass
+    a0[2] -= g
+    Bp = np.zeros((3, 6))
+    Bp[:, 0:3] = R / mass
+    return PointDynamics(p=x[0:3].copy(), v=R @ v1, a0=a0, Bp=Bp)
+
+
+def team_centres(X: Array) -> tuple[Array, Array]:
+    """Centres X[:, 0:3] and world velocities R(eta) v1 of hexarotor states X (N, 12): (N, 3) m and (N, 3) m/s (vectorized :func:`rotation_zyx`)."""
+    cph, sph = np.cos(X[:, 3]), np.sin(X[:, 3])
+    cth, sth = np.cos(X[:, 4]), np.sin(X[:, 4])
+    cps, sps = np.cos(X[:, 5]), np.sin(X[:, 5])
+    u, v, w = X[:, 6], X[:, 7], X[:, 8]
+    out = np.empty((X.shape[0], 3))
+    out[:, 0] = cps * cth * u + (cps * sth * sph - sps * cph) * v + (cps * sth * cph + sps * sph) * w
+    out[:, 1] = sps * cth * u + (sps * sth * sph + cps * cph) * v + (sps * sth * cph - cps * sph) * w
+    out[:, 2] = -sth * u + cth * sph * v + cth * cph * w
+    return X[:, 0:3], out
+
+
+def _hover_reader(design: SDCModel) -> PointReader:
+    # the kind's design is the hover model of its own parameters (HexarotorKind.design)
+    return partial(hover_point_dynamics, cast(HexarotorHover, design).params)
+
+
+def _team_reader(design: SDCModel) -> TeamPoints:
+    return team_centres
+
+
+@final
+class HexarotorKind(RobotKind):
+    """The tilted hexarotor: the hover SDC design, the hover or rigid-body plant, a protective sphere, six rotors.
+
+    Declares its centre as the one reference point (analytic point dynamics of the hover design),
+    the state layout, the rotors as its actuators (:class:`RotorAllocation`: u = M a, no thrust
+    limits declared: idealized), the ORCA hover tracker and its drawing.
+    """
+
+    def __init__(self, params: HexarotorParams, plant: str = "hover", rotor_outputs: bool = False) -> None:
+        if plant not in PLANTS:
+            raise InputError("plant", plant, f"hexarotor plants are {', '.join(PLANTS)}")
+        self.params = params
+        self._design = HexarotorHover(params)
+        self._plant: Plant = self._design if plant == "hover" else HexarotorRigidBody(params)
+        self._allocation = RotorAllocation(params)
+        self._outputs = self._allocation if rotor_outputs else None
+
+    @staticmethod
+    def from_table(params: Mapping[str, Any], plant: str | None) -> HexarotorKind:
+        """The kind of a scenario's ``params`` table.
+
+        The table holds :class:`HexarotorParams` fields plus ``rotor_allocation`` (bool, default
+        false: record the per-rotor thrusts).
+        """
+        physical, options = split_options(params, {"rotor_allocation": False})
+        if not isinstance(options["rotor_allocation"], bool):
+            raise InputError("params.rotor_allocation", options["rotor_allocation"], "must be true or false")
+        return HexarotorKind(dataclass_params(HexarotorParams, physical), plant or "hover", options["rotor_allocation"])
+
+    @property
+    def label(self) -> str:
+        """``"hexarotor"``."""
+        return NAME
+
+    @property
+    def plant(self) -> Plant:
+        """The hover model or the rigid body."""
+        return self._plant
+
+    @property
+    def design(self) -> SDCModel:
+        """The hover model (the paper's)."""
+        return self._design
+
+    @property
+    def geometry(self) -> Geometry:
+        """The protective sphere: arm plus propeller radius (0.325 m with the paper's values)."""
+        return SphereAtPoint(self.params.collision_radius_m)
+
+    @property
+    def outputs(self) -> OutputMap | None:
+        """The rotor thrusts when asked for (``rotor_allocation``)."""
+        return self._outputs
+
+    @property
+    def layout(self) -> Mapping[str, StateGroup]:
+        """The slices: position (x, y, z), attitude (phi, theta, psi), velocity (u, v, w: body frame), angular_velocity (p, q, r)."""
+        names = ("position", "attitude", "velocity", "angular_velocity")
+        units = ("m", "rad", "m/s", "rad/s")
+        return MappingProxyType({name: StateGroup(name, tuple(range(3 * k, 3 * k + 3)), unit) for k, (name, unit) in enumerate(zip(names, units, strict=True))})
+
+    @property
+    def points(self) -> tuple[ReferencePoint, ...]:
+        """The centre, with the hover model's analytic point dynamics and the vectorized team reader."""
+        return (ReferencePoint("centre", self._plant.collision_point, _hover_reader, _team_reader),)
+
+    @property
+    def actuation(self) -> Actuation:
+        """Six rotor thrusts through the fixed-tilt allocation; no thrust limits declared (idealized)."""
+        return Actuation(self._allocation.output_names, ("N",) * 6, self._allocation.matrix)  # type: ignore[attr-defined]
+
+    @property
+    def input_units(self) -> tuple[str | None, ...]:
+        """N for the forces, N m for the torques."""
+        return HexarotorHover.input_units
+
+    @property
+    def arrival_tolerance_m(self) -> float:
+        """:data:`ARRIVAL_TOLERANCE_M`."""
+        return ARRIVAL_TOLERANCE_M
+
+    @property
+    def drawing(self) -> Drawing:
+        """Six arms with rotor discs, posed by the position and attitude states."""
+        p = self.params
+        return Drawing(
+            "rotorcraft",
+            MappingProxyType(
+                {
+                    "rotors": 6,
+                    "arm_length_m": p.arm_length_m,
+                    "rotor_radius_m": p.propeller_radius_m,
+                    "position": STATE_NAMES[0:3],
+                    "attitude": STATE_NAMES[3:6],
+                }
+            ),
+        )
+
+    @property
+    def velocity_tracker(self) -> str | None:
+        """The hover model's constant-gain LQR velocity tracker of ORCA."""
+        return "hexarotor-hover"
+
+    def state_at_point(self, point: Array) -> Array:
+        """At rest at ``point`` (level, zero velocities)."""
+        x = np.zeros(len(STATE_NAMES))
+        x[0:3] = point
+        return x
+
+    @property
+    def has_state_at_point(self) -> bool:
+        """Yes."""
+        return True

@@ -1,9 +1,12 @@
-r"""Compiled kernels of the hexarotor hover model: SDC matrices, dynamics and one RK4 period.
+r"""Compiled kernels of the hexarotor hover model: SDC matrices, feed-forward and dynamics (:data:`HOVER`).
 
 The same formulas as :class:`sdreapf.models.hexarotor.HexarotorHover` (the reference, written
 with the shared mechanical blocks), written as scalar loops that numba compiles
-(:mod:`sdreapf.accel`); tests compare the two. Parameter vector ``p`` (8,):
-``[mass_kg, gravity_m_s2, drag_x, drag_y, drag_z, I_xx, I_yy, I_zz]`` (SI units).
+(:mod:`sdreapf.accel`); tests compare the two. The parameter vector ``p`` (8,) has the entries
+:data:`PARAMETERS`, named as the fields of :class:`~sdreapf.models.hexarotor.HexarotorParams` (SI
+units). The RK4 control period (``hover_rk4``) is derived from :func:`hover_f`
+(:func:`sdreapf.rk4.compiled_rk4`) and the SDRE control step (``hover_sdre_step``) from
+:func:`hover_sdc` and :func:`hover_feedforward` by the controller (:mod:`sdreapf.control.compiled_step`).
 
 Rotational terms at :math:`\eta = (\phi, \theta, \psi)`, body rates :math:`\omega`:
 :math:`J = W^\top I W`, :math:`\partial J/\partial\eta_k = \partial W_k^\top I W + (\cdot)^\top`
@@ -18,9 +21,19 @@ import math
 
 import numpy as np
 
-from ..accel import ahead_of_time, njit
-from ..riccati.compiled import control_step
+from ..accel import njit, njit_inline
 from .base import Array
+from .compiled import ModelKernels, ParameterLayout
+
+PARAMETERS = ParameterLayout(
+    ("mass_kg", "gravity_m_s2", "drag_kg_per_s[0]", "drag_kg_per_s[1]", "drag_kg_per_s[2]", "inertia_kg_m2[0]", "inertia_kg_m2[1]", "inertia_kg_m2[2]")
+)
+"""The entries of ``p``: mass m (kg), gravity g (m/s^2), drag D (kg/s, x y z), inertia I (kg m^2, xx yy zz)."""
+
+_MASS = PARAMETERS.index("mass_kg")
+_GRAVITY = PARAMETERS.index("gravity_m_s2")
+_DRAG = PARAMETERS.start("drag_kg_per_s", 3)
+_INERTIA = PARAMETERS.start("inertia_kg_m2", 3)
 
 
 @njit
@@ -54,12 +67,12 @@ def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
         for j in range(3):
             acc = 0.0
             for m in range(3):
-                acc += p[5 + m] * W[m, i] * W[m, j]
+                acc += p[_INERTIA + m] * W[m, i] * W[m, j]
             J[i, j] = acc
             for k in range(2):
                 acc = 0.0
                 for m in range(3):
-                    acc += p[5 + m] * (dW[k, m, i] * W[m, j] + W[m, i] * dW[k, m, j])
+                    acc += p[_INERTIA + m] * (dW[k, m, i] * W[m, j] + W[m, i] * dW[k, m, j])
                 dJ[k, i, j] = acc
     qd = np.zeros(3)
     for i in range(3):
@@ -104,12 +117,12 @@ def hover_sdc(x: Array, p: Array) -> tuple[Array, Array]:
     A = np.zeros((12, 12))
     B = np.zeros((12, 6))
     for i in range(3):
-        A[6 + i, 6 + i] = -p[2 + i] / p[0]
+        A[6 + i, 6 + i] = -p[_DRAG + i] / p[_MASS]
         for j in range(3):
             A[i, 6 + j] = R[i, j]
             A[3 + i, 9 + j] = T[i, j]
             A[9 + i, 9 + j] = minus_Jinv_C[i, j]
-            B[6 + i, j] = R[i, j] / p[0]
+            B[6 + i, j] = R[i, j] / p[_MASS]
             B[9 + i, 3 + j] = J_inv[i, j]
     return A, B
 
@@ -122,78 +135,28 @@ def hover_f(x: Array, u: Array, p: Array) -> Array:
     for i in range(3):
         pos = 0.0
         att = 0.0
-        vel = -p[2 + i] / p[0] * x[6 + i]
+        vel = -p[_DRAG + i] / p[_MASS] * x[6 + i]
         rate = 0.0
         for j in range(3):
             pos += R[i, j] * x[6 + j]
             att += T[i, j] * x[9 + j]
-            vel += R[i, j] / p[0] * u[j]
+            vel += R[i, j] / p[_MASS] * u[j]
             rate += minus_Jinv_C[i, j] * x[9 + j] + J_inv[i, j] * u[3 + j]
         xdot[i], xdot[3 + i], xdot[6 + i], xdot[9 + i] = pos, att, vel, rate
-    xdot[8] -= p[1]
+    xdot[8] -= p[_GRAVITY]
     return xdot
 
 
-@njit
-def hover_rk4(x: Array, u: Array, dt: float, substeps: int, p: Array) -> Array:
-    """Advance x over dt (s) with u held: ``substeps`` classical RK4 steps (as :func:`sdreapf.sim.integrators.rk4_step`)."""
-    h = dt / substeps
-    stage = np.empty(12)
-    x = x.copy()
-    for _ in range(substeps):
-        k1 = hover_f(x, u, p)
-        for i in range(12):
-            stage[i] = x[i] + 0.5 * h * k1[i]
-        k2 = hover_f(stage, u, p)
-        for i in range(12):
-            stage[i] = x[i] + 0.5 * h * k2[i]
-        k3 = hover_f(stage, u, p)
-        for i in range(12):
-            stage[i] = x[i] + h * k3[i]
-        k4 = hover_f(stage, u, p)
-        for i in range(12):
-            x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return x
-
-
-@njit
-def sdre_step(
-    x: Array,
-    p: Array,
-    goal: Array,
-    Q0: Array,
-    weights: Array,
-    coefs: Array,
-    dt: float,
-    ix: np.ndarray,
-    Rinv: Array,
-    Kst: Array,
-    Cst: np.ndarray,
-    states: Array,
-    settings: Array,
-    out: Array,
-    K_out: Array,
-    gain_out: Array,
-    u: Array,
-    u_ff: Array,
-    info: Array,
-) -> int:
-    """One SDRE control step of the hover model in one compiled call (:func:`sdreapf.riccati.compiled.control_step`).
-
-    A(x), B(x) from :func:`hover_sdc`; the feed-forward ``u_ff`` = [m g R^T e3, 0] as
-    :meth:`~sdreapf.models.hexarotor.HexarotorHover.feedforward` (written into ``u_ff``).
-    """
-    A, B = hover_sdc(x, p)
-    mg = p[0] * p[1]
+@njit_inline  # into the generated SDRE step, as the few lines it is
+def hover_feedforward(x: Array, p: Array, u_ff: Array) -> None:
+    """Gravity compensation u_ff = [m g R^T e3, 0] into ``u_ff`` (6,), as :meth:`~sdreapf.models.hexarotor.HexarotorHover.feedforward`."""
+    mg = p[_MASS] * p[_GRAVITY]
     cth = math.cos(x[4])
     u_ff[0] = mg * -math.sin(x[4])
     u_ff[1] = mg * (cth * math.sin(x[3]))
     u_ff[2] = mg * (cth * math.cos(x[3]))
     u_ff[3] = u_ff[4] = u_ff[5] = 0.0
-    return control_step(A, B, x, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)
 
 
-# Called from Python at every step: the ahead-of-time export when installed (sdreapf.aot_build).
-sdre_step_entry = ahead_of_time("models.hexarotor_kernels", "sdre_step", sdre_step)
-hover_rk4_entry = ahead_of_time("models.hexarotor_kernels", "hover_rk4", hover_rk4)
-hover_sdc_entry = ahead_of_time("models.hexarotor_kernels", "hover_sdc", hover_sdc)
+HOVER = ModelKernels(__name__, "hover", 12, 6, PARAMETERS, sdc=hover_sdc, feedforward=hover_feedforward, f=hover_f)
+"""The hover model's kernels, as :class:`~sdreapf.models.hexarotor.HexarotorHover` declares them."""

@@ -14,16 +14,9 @@ that is affine in :math:`u` and whose point has relative degree 2 (:math:`J_h(x)
 
 with :math:`v(x) = J_h(x) f(x, 0)` and :math:`u` held (zero-order hold, as in the loop).
 
-* :class:`~.hexarotor.HexarotorHover` (analytic): :math:`\dot p = R\upsilon_1`,
-  :math:`\dot R = R[\upsilon_2]_\times` (the body rates :math:`\upsilon_2 = W\dot\eta`), so
-  :math:`\ddot p = R(\upsilon_2\times\upsilon_1) + R(R F_B - m g e_3 - D\upsilon_1)/m`:
-  :math:`a_0 = R(\upsilon_2\times\upsilon_1) - R(m g e_3 + D\upsilon_1)/m`,
-  :math:`B_p = [R R / m,\ 0_{3\times3}]` (the hover model's :math:`\dot\upsilon_1` is a world-frame
-  acceleration that :math:`R` rotates once more: the model's own inconsistency, reproduced exactly).
-* :class:`~.hexarotor.HexarotorRigidBody` (analytic): the transport term cancels,
-  :math:`\ddot p = R F_B/m - g e_3 - D R\upsilon_1/m`: :math:`a_0 = -g e_3 - D R \upsilon_1/m`,
-  :math:`B_p = [R/m,\ 0_{3\times3}]`.
-* Any other :class:`~.base.Plant` (numerical): directional central differences of :math:`h` along
+* A robot kind that knows its point's dynamics declares them (:class:`~.kind.ReferencePoint`;
+  the hexarotor's are analytic, :func:`~.hexarotor.hover_point_dynamics`); this module is the default.
+* Any :class:`~.base.Plant` (numerical): directional central differences of :math:`h` along
   :math:`f` (step :math:`\epsilon^{1/3}` for :math:`v`, nested steps :math:`\epsilon^{1/4}` for
   :math:`J_v`, both scaled by the direction's size), with :math:`G e_j = f(x, e_j) - f(x, 0)`
   (exact for control-affine :math:`f`; a non-affine plant gets the linearization at :math:`u = 0`).
@@ -42,7 +35,6 @@ import numpy as np
 
 from ..errors import InputError
 from .base import Array, Plant, dimensions
-from .hexarotor import HexarotorHover, HexarotorRigidBody, rotation_zyx
 
 _EPS = float(np.finfo(np.float64).eps)
 _STEP_V = _EPS ** (1.0 / 3.0)  # central first derivative: truncation t^2 against rounding eps/t
@@ -85,7 +77,8 @@ class PointDynamics:
 def point_dynamics(model: Plant, x: Array) -> PointDynamics:
     """Return the :class:`PointDynamics` of ``model``'s collision point at state ``x`` (n,).
 
-    Analytic for the hexarotor models, numerical (checked) otherwise; see the module docstring.
+    Numerical and checked (see the module docstring): the default of every robot kind; a kind
+    that knows the analytic form declares it (:meth:`sdreapf.models.kind.RobotKind.point_reader`).
 
     Raises
     ------
@@ -96,29 +89,7 @@ def point_dynamics(model: Plant, x: Array) -> PointDynamics:
     x = np.asarray(x, dtype=np.float64)
     if x.shape != (n,) or not np.all(np.isfinite(x)):
         raise InputError("x", x.tolist(), f"must be {n} finite numbers")
-    if isinstance(model, HexarotorHover | HexarotorRigidBody):
-        return _hexarotor(model, x)
     return _numerical(model, x, n, m)
-
-
-def _hexarotor(model: HexarotorHover | HexarotorRigidBody, x: Array) -> PointDynamics:
-    params = model.params
-    mass, g = params.mass_kg, params.gravity_m_s2
-    drag = np.asarray(params.drag_kg_per_s, dtype=np.float64)
-    R = rotation_zyx(x[3:6])
-    v1, omega = x[6:9], x[9:12]
-    Bp = np.zeros((3, 6))
-    if isinstance(model, HexarotorHover):
-        w, v = omega, v1  # omega x v1 written out: the same arithmetic as np.cross, whose overhead dominated this function
-        cross = np.array([w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]])
-        a0 = R @ (cross - (drag * v1) / mass)
-        a0[:] -= g * R[:, 2]  # R (m g e3) / m = g R e3
-        Bp[:, 0:3] = R @ R / mass
-    else:
-        a0 = -(drag * (R @ v1)) / mass
-        a0[2] -= g
-        Bp[:, 0:3] = R / mass
-    return PointDynamics(p=x[0:3].copy(), v=R @ v1, a0=a0, Bp=Bp)
 
 
 def _directional(fun: Callable[[Array], Array], x: Array, direction: Array, step: float) -> Array:

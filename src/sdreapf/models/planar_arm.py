@@ -58,8 +58,10 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
+from types import MappingProxyType
 from typing import Any, ClassVar, final
 
 import numpy as np
@@ -67,8 +69,12 @@ import numpy as np
 from .. import accel
 from ..errors import InputError
 from . import planar_arm_kernels
-from .base import Array, ModelCapabilities, StateGroup, christoffel_coriolis
+from .base import Array, ModelCapabilities, Plant, SDCModel, StateGroup, christoffel_coriolis
+from .compiled import BoundKernels
+from .geometry import Capsules, Geometry, SphereAtPoint
+from .kind import Drawing, ReferencePoint, RobotKind
 from .mechanical import accelerations, second_order_sdc
+from .params import dataclass_params, split_options
 
 STATE_NAMES = ("theta1", "theta2", "dtheta1", "dtheta2")
 INPUT_NAMES = ("tau1", "tau2")
@@ -238,7 +244,7 @@ class PlanarArm(ModelCapabilities):
     goal: Array | None = None
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
-    input_units: ClassVar[tuple[str, ...]] = ("N m", "N m")  # joint torques (base.input_units_of)
+    input_units: ClassVar[tuple[str, ...]] = ("N m", "N m")  # joint torques (kind.input_units_of)
     state_groups: tuple[StateGroup, ...] = STATE_GROUPS
     compiled: bool = True
     """Use the compiled kernels of :mod:`.planar_arm_kernels` when numba is available (same
@@ -261,29 +267,33 @@ class PlanarArm(ModelCapabilities):
         object.__setattr__(self, "_k", (I1 + I2 + m1 * l1**2 + m2 * (a1**2 + l2**2), m2 * a1 * l2, I2 + m2 * l2**2))
         object.__setattr__(self, "_w", ((m1 * l1 + m2 * a1) * p.gravity_m_s2, m2 * l2 * p.gravity_m_s2))
         q_goal = (0.0, 0.0) if self.goal is None else (float(self.goal[0]), float(self.goal[1]))
-        sdc_flag = 1.0 if self.gravity is GravityTreatment.SDC else 0.0
-        kernel_params = np.array([*self._k, *self._w, sdc_flag, float(eps), *q_goal], dtype=np.float64)  # type: ignore[attr-defined]
-        object.__setattr__(self, "_kernel_params", kernel_params)
-        object.__setattr__(self, "_kernels", planar_arm_kernels if (self.compiled and accel.AVAILABLE) else None)
+        (k0, k1, k2), (w1, w2) = self._k, self._w  # type: ignore[attr-defined]
+        kernel_params = planar_arm_kernels.PARAMETERS.vector(
+            inertia_sum_kg_m2=k0,
+            coupling_kg_m2=k1,
+            inertia_outer_kg_m2=k2,
+            gravity_inner_N_m=w1,
+            gravity_outer_N_m=w2,
+            sdc_gravity=1.0 if self.gravity is GravityTreatment.SDC else 0.0,
+            sdc_guard_rad=float(eps),
+            goal_theta1_rad=q_goal[0],
+            goal_theta2_rad=q_goal[1],
+        )
+        object.__setattr__(self, "_kernels", planar_arm_kernels.ARM.bind(kernel_params) if (self.compiled and accel.AVAILABLE) else None)
 
     @property
     def uses_compiled_kernels(self) -> bool:
         """Whether sdc, f, feedforward and compiled_rk4 run the compiled kernels."""
         return self._kernels is not None  # type: ignore[attr-defined]
 
-    @property
-    def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
-        """``(x, u, dt, substeps) -> x_next``: one control period of classical RK4 with u held, compiled; None without numba."""
-        if self._kernels is None:  # type: ignore[attr-defined]
-            return None
-        return accel.guarded_rk4(self._kernels.arm_rk4_entry, self._kernel_params)  # type: ignore[attr-defined]
+    def with_compiled(self, enabled: bool) -> PlanarArm:
+        """The same arm with its compiled kernels switched on (``enabled``, when numba is available) or off."""
+        return dataclasses.replace(self, compiled=enabled)
 
     @property
-    def compiled_sdre_step(self) -> tuple[Callable[..., Any], Array] | None:
-        """The compiled SDRE control step and its parameters (:func:`sdreapf.control.sdre.compiled_step_of`), or None."""
-        if self._kernels is None:  # type: ignore[attr-defined]
-            return None
-        return self._kernels.sdre_step_entry, self._kernel_params  # type: ignore[attr-defined]
+    def compiled_kernels(self) -> BoundKernels | None:
+        """The compiled kernels (:data:`.planar_arm_kernels.ARM`) with this arm's parameters; None without numba or with ``compiled=False``."""
+        return self._kernels  # type: ignore[attr-defined]
 
     def regulated_to(self, goal: Array) -> PlanarArm:
         """The same arm whose SDC design regulates to ``goal`` (4,)."""
@@ -335,7 +345,7 @@ class PlanarArm(ModelCapabilities):
     def f(self, x: Array, u: Array) -> Array:
         """State derivative [qdot; qddot], (4,)."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            return self._kernels.arm_f(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64), self._kernel_params)  # type: ignore[attr-defined]
+            return self._kernels.f(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64))  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         qdd = accelerations(self.mass_matrix(q), self.coriolis_matrix(q, qd), qd, self.gravity_vector(q), u)
         return np.concatenate([qd, qdd])
@@ -348,8 +358,7 @@ class PlanarArm(ModelCapabilities):
     def sdc(self, x: Array) -> tuple[Array, Array]:
         """Return (A(x), B(x)), (4, 4) and (4, 2), from one evaluation of M and C."""
         if self._kernels is not None:  # type: ignore[attr-defined]
-            k = self._kernels  # type: ignore[attr-defined]
-            return accel.by_shape(k.arm_sdc_entry, k.arm_sdc, x, (4,), self._kernel_params)  # type: ignore[attr-defined]
+            return self._kernels.sdc(x)  # type: ignore[attr-defined]
         q, qd = x[:2], x[2:]
         G = self.gravity_factor(q) if self.gravity is GravityTreatment.SDC else None
         return second_order_sdc(self.mass_matrix(q), self.coriolis_matrix(q, qd), G)
@@ -370,3 +379,162 @@ class PlanarArm(ModelCapabilities):
             q_goal = np.zeros(2) if self.goal is None else self.goal[:2]
             u_ff = u_ff - self.gravity_factor(q) @ (q - q_goal)
         return u_ff
+
+
+# --- the robot kind ----------------------------------------------------------------------------
+
+NAME = "planar-arm"
+"""The model name of scenario files."""
+
+ARRIVAL_TOLERANCE_M = 0.02
+"""The arm has arrived when its end-effector stays within 2 cm of the goal point."""
+
+OPTIONS: Mapping[str, Any] = MappingProxyType(
+    {
+        "gravity_treatment": "compensate",
+        "sdc_guard_rad": 0.05,
+        "elbow_sign": None,
+        "theta1_min_rad": -math.pi,
+        "collision_geometry": "links",
+        "link_radius_m": 0.02,
+        "tool_radius_m": 0.025,
+    }
+)
+"""The options of a scenario's ``params`` table beside the :class:`PlanarArmParams` fields, with their defaults."""
+
+COLLISION_GEOMETRIES = ("links", "end-effector")
+
+
+def _chain(params: PlanarArmParams, x: Array) -> Array:
+    """Base, elbow and tip of an arm at state x, (3, 2), m."""
+    return link_points(params, x[:2])
+
+
+@final
+class PlanarArmKind(RobotKind):
+    """The planar 2-link arm: plant and SDC design share the physics; links and tool as capsules, or the tool alone.
+
+    Options (``params`` table beside the :class:`PlanarArmParams` fields):
+
+    * ``gravity_treatment``: ``"compensate"`` (default, exact feed-forward) or ``"sdc"`` (the
+      paper's gravity-in-A form with the guard ``sdc_guard_rad``, default 0.05 rad, near
+      theta_1 = 0);
+    * ``elbow_sign``: +1 or -1, the inverse-kinematics branch (sign of theta_2) used to turn
+      ``initial_point`` / ``goal_point`` into joint angles at rest; required for points;
+    * ``theta1_min_rad``: inverse kinematics returns theta_1 in [theta1_min_rad, theta1_min_rad + 2 pi)
+      (default -pi); choose it so that start and goal lie on the same turn;
+    * ``collision_geometry``: ``"links"`` (default: both links as capsules of ``link_radius_m``,
+      default 0.02 m, plus the end-effector as a sphere of ``tool_radius_m``, default 0.025 m) or
+      ``"end-effector"`` (the tool sphere only: the paper's model, where only end-effectors count).
+
+    The joints' torques are the actuators (no limits declared: idealized).
+    """
+
+    def __init__(self, params: PlanarArmParams, options: Mapping[str, Any] | None = None) -> None:
+        chosen = {**OPTIONS, **(options or {})}
+        treatment = chosen["gravity_treatment"]
+        allowed = [g.value for g in GravityTreatment]
+        if treatment not in allowed:
+            raise InputError("params.gravity_treatment", treatment, f"must be one of {', '.join(allowed)}")
+        try:
+            self._design = PlanarArm(params, GravityTreatment(treatment), chosen["sdc_guard_rad"])
+        except InputError as err:
+            raise InputError(f"params.{err.field}", err.value, err.reason) from None
+        kind = chosen["collision_geometry"]
+        if kind not in COLLISION_GEOMETRIES:
+            raise InputError("params.collision_geometry", kind, f"must be one of {', '.join(COLLISION_GEOMETRIES)}")
+        for key in ("link_radius_m", "tool_radius_m"):
+            value = chosen[key]
+            if not (isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value >= 0):
+                raise InputError(f"params.{key}", value, "must be a finite number >= 0 (m)")
+        self.params = params
+        self.options = MappingProxyType(chosen)
+        self._plant = PlanarArm(params)
+        if kind == "links":
+            chain = partial(_chain, params)
+            self._geometry: Geometry = Capsules(chain, float(chosen["link_radius_m"]), float(chosen["tool_radius_m"]), ("base-elbow", "elbow-tip"))
+        else:
+            self._geometry = SphereAtPoint(float(chosen["tool_radius_m"]))
+
+    @staticmethod
+    def from_table(params: Mapping[str, Any], plant: str | None) -> PlanarArmKind:
+        """The kind of a scenario's ``params`` table; the plant is ``rigid-body`` (the only one)."""
+        physical, options = split_options(params, OPTIONS)
+        arm: PlanarArmParams = dataclass_params(PlanarArmParams, physical)
+        if (plant or "rigid-body") != "rigid-body":
+            raise InputError("plant", plant, "planar-arm plants are rigid-body")
+        return PlanarArmKind(arm, options)
+
+    @property
+    def label(self) -> str:
+        """``"planar-arm"``."""
+        return NAME
+
+    @property
+    def plant(self) -> Plant:
+        """The rigid two-link arm."""
+        return self._plant
+
+    @property
+    def design(self) -> SDCModel:
+        """The arm with the chosen gravity treatment."""
+        return self._design
+
+    @property
+    def geometry(self) -> Geometry:
+        """Links as capsules plus the tool sphere, or the tool sphere alone."""
+        return self._geometry
+
+    @property
+    def layout(self) -> Mapping[str, StateGroup]:
+        """The slices: joints (theta1, theta2) and joint_rates."""
+        return MappingProxyType({"joints": StateGroup("joints", (0, 1), "rad"), "joint_rates": StateGroup("joint_rates", (2, 3), "rad/s")})
+
+    @property
+    def points(self) -> tuple[ReferencePoint, ...]:
+        """The end-effector (numerical point dynamics, checked)."""
+        return (ReferencePoint("tool", self._plant.collision_point),)
+
+    @property
+    def input_units(self) -> tuple[str | None, ...]:
+        """N m for both joint torques."""
+        return PlanarArm.input_units
+
+    @property
+    def arrival_tolerance_m(self) -> float:
+        """:data:`ARRIVAL_TOLERANCE_M`."""
+        return ARRIVAL_TOLERANCE_M
+
+    @property
+    def drawing(self) -> Drawing:
+        """A planar chain of two links from the base, with the link and tool radii."""
+        p, o = self.params, self.options
+        radius = float(o["link_radius_m"]) if o["collision_geometry"] == "links" else 0.0
+        parameters = {
+            "base_m": tuple(float(b) for b in p.base_m),
+            "link_lengths_m": tuple(float(a) for a in p.link_lengths_m),
+            "joints": STATE_NAMES[0:2],
+            "link_radius_m": radius,
+            "tool_radius_m": float(o["tool_radius_m"]),
+        }
+        return Drawing("planar-chain", MappingProxyType(parameters))
+
+    def design_regulating_to(self, goal: Array) -> SDCModel:
+        """The design whose SDC error form is exact at ``goal`` (gravity inside the SDC)."""
+        return self._design.regulated_to(goal)
+
+    def state_at_point(self, point: Array) -> Array:
+        """Joint angles at rest with the end-effector at ``point`` (inverse kinematics, the ``elbow_sign`` branch)."""
+        elbow = self.options["elbow_sign"]
+        if elbow is None:
+            raise InputError("params.elbow_sign", None, "required to turn a point into joint angles: +1 (theta2 >= 0) or -1 (theta2 <= 0)")
+        try:
+            q = inverse_kinematics(self.params, point, elbow, self.options["theta1_min_rad"])
+        except InputError as err:
+            raise InputError(f"params.{err.field}" if err.field != "point" else err.field, err.value, err.reason) from None
+        return np.concatenate([q, np.zeros(2)])
+
+    @property
+    def has_state_at_point(self) -> bool:
+        """Yes (needs ``elbow_sign``)."""
+        return True

@@ -1,11 +1,17 @@
-r"""Compiled kernels of the planar two-link arm: SDC matrices, dynamics, one RK4 period, the SDRE step.
+r"""Compiled kernels of the planar two-link arm: SDC matrices, feed-forward and dynamics (:data:`ARM`).
 
 The same formulas as :class:`sdreapf.models.planar_arm.PlanarArm` (the reference, written with the
 shared mechanical blocks), as scalar code that numba compiles (:mod:`sdreapf.accel`); tests compare
-the two. Parameter vector ``p`` (9,): ``[k0, k1, k2, w1, w2, sdc, eps, q_goal_1, q_goal_2]`` with
-:math:`M = [[k_0 + 2 k_1 c_2, k_2 + k_1 c_2], [k_2 + k_1 c_2, k_2]]`,
-:math:`g = [w_1 c_1 + w_2 c_{12}, w_2 c_{12}]`, ``sdc`` 1.0 for the ``sdc`` gravity treatment
-(guard :math:`\varepsilon` = ``eps``, goal angles for its feed-forward) and 0.0 for ``compensate``.
+the two. The parameter vector ``p`` (9,) has the entries :data:`PARAMETERS`: with
+:math:`k_0` = ``inertia_sum_kg_m2``, :math:`k_1` = ``coupling_kg_m2``, :math:`k_2` = ``inertia_outer_kg_m2``,
+:math:`w_1` = ``gravity_inner_N_m`` and :math:`w_2` = ``gravity_outer_N_m``,
+:math:`M = [[k_0 + 2 k_1 c_2, k_2 + k_1 c_2], [k_2 + k_1 c_2, k_2]]` and
+:math:`g = [w_1 c_1 + w_2 c_{12}, w_2 c_{12}]`; ``sdc_gravity`` is 1.0 for the ``sdc`` gravity
+treatment (guard :math:`\varepsilon` = ``sdc_guard_rad``, goal angles ``goal_theta1_rad``,
+``goal_theta2_rad`` for its feed-forward) and 0.0 for ``compensate``. The RK4 control period
+(``arm_rk4``) is derived from :func:`arm_f` (:func:`sdreapf.rk4.compiled_rk4`) and the SDRE control
+step (``arm_sdre_step``) from :func:`arm_sdc` and :func:`arm_feedforward` by the controller
+(:mod:`sdreapf.control.compiled_step`).
 
 The Christoffel Coriolis matrix of this M (only :math:`\partial M/\partial\theta_2 = h [[2, 1], [1, 0]]`,
 :math:`h = -k_1 s_2`, is non-zero) is :math:`C = h [[\dot\theta_2, \dot\theta_1 + \dot\theta_2], [-\dot\theta_1, 0]]`;
@@ -18,29 +24,56 @@ import math
 
 import numpy as np
 
-from ..accel import ahead_of_time, njit
-from ..riccati.compiled import control_step
+from ..accel import njit
 from .base import Array
+from .compiled import ModelKernels, ParameterLayout
+
+PARAMETERS = ParameterLayout(
+    (
+        "inertia_sum_kg_m2",
+        "coupling_kg_m2",
+        "inertia_outer_kg_m2",
+        "gravity_inner_N_m",
+        "gravity_outer_N_m",
+        "sdc_gravity",
+        "sdc_guard_rad",
+        "goal_theta1_rad",
+        "goal_theta2_rad",
+    )
+)
+r"""The entries of ``p``, from :class:`~sdreapf.models.planar_arm.PlanarArmParams` (link i: length :math:`a_i`, mass
+:math:`m_i`, centre of mass :math:`l_i`, inertia :math:`I_i`): :math:`k_0 = I_1 + I_2 + m_1 l_1^2 + m_2(a_1^2 + l_2^2)`,
+:math:`k_1 = m_2 a_1 l_2`, :math:`k_2 = I_2 + m_2 l_2^2` (kg m^2), :math:`w_1 = (m_1 l_1 + m_2 a_1) g`,
+:math:`w_2 = m_2 l_2 g` (N m), then the gravity treatment's flag, guard (rad) and goal angles (rad)."""
+
+_K0 = PARAMETERS.index("inertia_sum_kg_m2")
+_K1 = PARAMETERS.index("coupling_kg_m2")
+_K2 = PARAMETERS.index("inertia_outer_kg_m2")
+_W1 = PARAMETERS.index("gravity_inner_N_m")
+_W2 = PARAMETERS.index("gravity_outer_N_m")
+_SDC = PARAMETERS.index("sdc_gravity")
+_GUARD = PARAMETERS.index("sdc_guard_rad")
+_GOAL_THETA1 = PARAMETERS.index("goal_theta1_rad")
 
 
 @njit
 def _mechanics(x: Array, p: Array) -> tuple[float, float, float, float, float, float, float, float, float, float]:
     """M^-1 (m00, m01, m11), C (c00, c01, c10) and g (g0, g1) at x, and the guard factor G_eps's scale."""
     c2, s2 = math.cos(x[1]), math.sin(x[1])
-    M00 = p[0] + 2.0 * p[1] * c2
-    M01 = p[2] + p[1] * c2
-    M11 = p[2]
+    M00 = p[_K0] + 2.0 * p[_K1] * c2
+    M01 = p[_K2] + p[_K1] * c2
+    M11 = p[_K2]
     det = M00 * M11 - M01 * M01
     i00, i01, i11 = M11 / det, -M01 / det, M00 / det
-    h = -p[1] * s2
+    h = -p[_K1] * s2
     C00, C01, C10 = h * x[3], h * (x[2] + x[3]), -h * x[2]
     c12 = math.cos(x[0] + x[1])
-    g0 = p[3] * math.cos(x[0]) + p[4] * c12
-    g1 = p[4] * c12
+    g0 = p[_W1] * math.cos(x[0]) + p[_W2] * c12
+    g1 = p[_W2] * c12
     scale = 0.0
-    if p[5] > 0.0:  # sdc treatment: G_eps = t1 / (t1^2 + eps^2) g e1^T
+    if p[_SDC] > 0.0:  # sdc treatment: G_eps = t1 / (t1^2 + eps^2) g e1^T
         t1 = x[0]
-        denom = t1 * t1 + p[6] * p[6]
+        denom = t1 * t1 + p[_GUARD] * p[_GUARD]
         scale = t1 / denom if denom > 0.0 else math.inf
     return i00, i01, i11, C00, C01, C10, g0, g1, scale, det
 
@@ -58,7 +91,7 @@ def arm_sdc(x: Array, p: Array) -> tuple[Array, Array]:
     A[2, 3] = -(i00 * C01)
     A[3, 2] = -(i01 * C00 + i11 * C10)
     A[3, 3] = -(i01 * C01)
-    if p[5] > 0.0:  # -M^-1 G_eps, G_eps = scale g e1^T (first column only)
+    if p[_SDC] > 0.0:  # -M^-1 G_eps, G_eps = scale g e1^T (first column only)
         A[2, 0] = -(i00 * g0 + i01 * g1) * scale
         A[3, 0] = -(i01 * g0 + i11 * g1) * scale
     B[2, 0], B[2, 1], B[3, 0], B[3, 1] = i00, i01, i01, i11
@@ -69,8 +102,8 @@ def arm_sdc(x: Array, p: Array) -> tuple[Array, Array]:
 def arm_feedforward(x: Array, p: Array, u_ff: Array) -> None:
     """u_ff = g(q) - G_eps(q)(q - q_g) into ``u_ff`` (2,) (= g(q) for ``compensate``)."""
     _, _, _, _, _, _, g0, g1, scale, _ = _mechanics(x, p)
-    if p[5] > 0.0:
-        e1 = x[0] - p[7]
+    if p[_SDC] > 0.0:
+        e1 = x[0] - p[_GOAL_THETA1]
         u_ff[0] = g0 - g0 * scale * e1
         u_ff[1] = g1 - g1 * scale * e1
     else:
@@ -90,57 +123,5 @@ def arm_f(x: Array, u: Array, p: Array) -> Array:
     return xdot
 
 
-@njit
-def arm_rk4(x: Array, u: Array, dt: float, substeps: int, p: Array) -> Array:
-    """Advance x over dt (s) with u held: ``substeps`` classical RK4 steps (as :func:`sdreapf.sim.integrators.rk4_step`)."""
-    h = dt / substeps
-    stage = np.empty(4)
-    x = x.copy()
-    for _ in range(substeps):
-        k1 = arm_f(x, u, p)
-        for i in range(4):
-            stage[i] = x[i] + 0.5 * h * k1[i]
-        k2 = arm_f(stage, u, p)
-        for i in range(4):
-            stage[i] = x[i] + 0.5 * h * k2[i]
-        k3 = arm_f(stage, u, p)
-        for i in range(4):
-            stage[i] = x[i] + h * k3[i]
-        k4 = arm_f(stage, u, p)
-        for i in range(4):
-            x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return x
-
-
-@njit
-def sdre_step(
-    x: Array,
-    p: Array,
-    goal: Array,
-    Q0: Array,
-    weights: Array,
-    coefs: Array,
-    dt: float,
-    ix: np.ndarray,
-    Rinv: Array,
-    Kst: Array,
-    Cst: np.ndarray,
-    states: Array,
-    settings: Array,
-    out: Array,
-    K_out: Array,
-    gain_out: Array,
-    u: Array,
-    u_ff: Array,
-    info: Array,
-) -> int:
-    """One SDRE control step of the arm in one compiled call (:func:`sdreapf.riccati.compiled.control_step`)."""
-    A, B = arm_sdc(x, p)
-    arm_feedforward(x, p, u_ff)
-    return control_step(A, B, x, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info)
-
-
-# Called from Python at every step: the ahead-of-time export when installed (sdreapf.aot_build).
-sdre_step_entry = ahead_of_time("models.planar_arm_kernels", "sdre_step", sdre_step)
-arm_rk4_entry = ahead_of_time("models.planar_arm_kernels", "arm_rk4", arm_rk4)
-arm_sdc_entry = ahead_of_time("models.planar_arm_kernels", "arm_sdc", arm_sdc)
+ARM = ModelKernels(__name__, "arm", 4, 2, PARAMETERS, sdc=arm_sdc, feedforward=arm_feedforward, f=arm_f)
+"""The arm's kernels, as :class:`~sdreapf.models.planar_arm.PlanarArm` declares them."""

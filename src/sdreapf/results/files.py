@@ -55,12 +55,10 @@ import tomli_w
 
 from .._version import __version__
 from ..errors import InputError, SdreapfError
-from ..sim.simulate import SimulationResult
+from ..folders import MARKER, folder_kind, is_results_folder
+from ..sim.trajectory import AgentTrace, SimulationResult
 from . import metrics
 from .summary import RunSummary, summarize
-
-MARKER = ".sdreapf-run"
-"""Name of the ownership marker file of a results folder."""
 
 RESULT_FILES = ("summary.json", "timeseries.csv", "scenario.toml", "geometry.json", "overrides.json")
 """Files a run writes (removed before a rerun writes the folder again)."""
@@ -145,14 +143,6 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 # --- folder ownership ----------------------------------------------------------------------------
-
-
-def folder_kind(folder: Path) -> str | None:
-    """The kind recorded in ``folder``'s marker (``"run"``, ``"sweep"``), or None without one."""
-    try:
-        return str(json.loads((folder / MARKER).read_text(encoding="utf-8"))["kind"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
 
 
 def check_writable(folder: Path, option: str = "--out", value: object = None) -> None:
@@ -286,11 +276,18 @@ def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]
     return names, data
 
 
+def _agent_geometry(trace: AgentTrace, models: Mapping[str, str]) -> dict[str, Any]:
+    entry: dict[str, Any] = {"model": metrics.trace_model(trace, models.get(trace.name, "unknown")), "shapes": list(metrics.trace_shapes(trace))}
+    if trace.drawing is not None:
+        entry["drawing"] = dict(trace.drawing)
+    return entry
+
+
 def geometry_document(result: SimulationResult, scenario_document: Mapping[str, Any] | None, models: Mapping[str, str]) -> dict[str, Any] | None:
-    """``geometry.json`` content: per agent model and shapes; obstacles. None when there is none."""
-    agents = {tr.name: {"model": metrics.trace_model(tr, models.get(tr.name, "unknown")), "shapes": list(metrics.trace_shapes(tr))} for tr in result.agents}
+    """``geometry.json`` content: per agent model, shapes and drawing (:class:`~sdreapf.models.kind.Drawing`); obstacles. None when there is none."""
+    agents = {tr.name: _agent_geometry(tr, models) for tr in result.agents}
     obstacles = list(metrics.obstacle_descriptions(result)) or list((scenario_document or {}).get("obstacles", []))
-    if not obstacles and not any(a["shapes"] for a in agents.values()):
+    if not obstacles and not any(a["shapes"] or "drawing" in a for a in agents.values()):
         return None
     return {"agents": agents, "obstacles": obstacles}
 
@@ -300,7 +297,7 @@ def geometry_document(result: SimulationResult, scenario_document: Mapping[str, 
 
 def _models_from(scenario_document: Mapping[str, Any] | None) -> dict[str, str]:
     specs = (scenario_document or {}).get("agents", [])
-    return {str(a["name"]): str(a.get("model", "hexarotor")) for a in specs if isinstance(a, Mapping) and "name" in a}
+    return {str(a["name"]): str(a["model"]) for a in specs if isinstance(a, Mapping) and "name" in a and "model" in a}
 
 
 def write_results(
@@ -483,11 +480,6 @@ class LoadedRun:
     def obstacle_distances(self, agent: str) -> dict[str, np.ndarray]:
         """Obstacle name -> (N,) surface distance of ``agent`` to it (m)."""
         return {o: self.columns[f"do.{agent}.{o}"] for o in self.obstacle_names() if f"do.{agent}.{o}" in self.columns}
-
-
-def is_results_folder(folder: Path) -> list[str]:
-    """The missing files that keep ``folder`` from being a results folder (empty: it is one)."""
-    return [name for name in ("summary.json", "timeseries.csv") if not (folder / name).is_file()]
 
 
 def _foreign(folder: Path, why: str) -> ResultsFolderError:

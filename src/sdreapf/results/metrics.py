@@ -12,8 +12,9 @@ Definitions (units in the names):
 * ``arrived`` / ``arrival_time_s`` (:func:`arrival_time`): the first sample time from which the
   collision point stays within the arrival tolerance of its goal point for the rest of the
   recorded run; not arrived (None) when the last sample is outside. The tolerance is
-  ``arrival_tolerance_m`` when given, else :data:`ARRIVAL_TOLERANCE_M` of the agent's model,
-  else :data:`DEFAULT_ARRIVAL_TOLERANCE_M`.
+  ``arrival_tolerance_m`` when given, else the one the robot's kind declares
+  (:attr:`sdreapf.models.kind.RobotKind.arrival_tolerance_m`, recorded with the trace), else
+  :data:`~sdreapf.models.kind.DEFAULT_ARRIVAL_TOLERANCE_M`.
 * ``final_position_error_m``: ``||p(t_end) - p_goal||`` of the collision point (m);
   ``final_attitude_error_rad``: ``||wrap(x_att(t_end) - x_att_goal)||`` over the state group
   named ``"attitude"`` (each angle difference wrapped to (-pi, pi]; None without that group).
@@ -23,8 +24,8 @@ Definitions (units in the names):
 * ``control_effort``: ``integral ||u - u_ff||^2 dt``, the feedback part (hover thrust excluded),
   with ``control_effort_unit``; ``control_effort_by_input`` splits it per input
   and ``control_effort_by_unit`` per unit, e.g. ``{"N^2 s": ..., "(N m)^2 s": ...}``. The units
-  are the model's own declaration (its optional ``input_units``, read by
-  :func:`sdreapf.models.base.input_units_of` and recorded with the trace); ``(u)^2 s`` stands
+  are the kind's declaration (:attr:`sdreapf.models.kind.RobotKind.input_units`, recorded with
+  the trace); ``(u)^2 s`` stands
   for the square of an input of undeclared unit. An effort beyond the float range is ``inf``.
 
 * what the robot did, so that a result can be judged against its actuators:
@@ -42,27 +43,21 @@ summary's JSON for the final errors), without a floating-point warning.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
 from ..errors import InputError
-from ..sim.simulate import AgentTrace, SimulationResult
-
-ARRIVAL_TOLERANCE_M: Mapping[str, float] = MappingProxyType({"hexarotor": 0.05, "planar-arm": 0.02})
-"""Arrival tolerance of the collision point (m) per model name (the scenario's ``model``)."""
-
-DEFAULT_ARRIVAL_TOLERANCE_M = 0.05
-"""Arrival tolerance (m) of a model not in :data:`ARRIVAL_TOLERANCE_M` (e.g. a ``module:callable``)."""
+from ..models.kind import DEFAULT_ARRIVAL_TOLERANCE_M
+from ..sim.trajectory import AgentTrace, SimulationResult
 
 
-def arrival_tolerance_m(model: str, override: float | None = None) -> float:
-    """The arrival tolerance (m) of an agent of ``model``: ``override`` if given, else the model default."""
+def arrival_tolerance_m(trace: AgentTrace, override: float | None = None) -> float:
+    """The arrival tolerance (m) of one robot: ``override`` if given, else its kind's (recorded with the trace)."""
     if override is not None:
-        return float(override)
-    return ARRIVAL_TOLERANCE_M.get(model, DEFAULT_ARRIVAL_TOLERANCE_M)
+        return override
+    return trace.arrival_tolerance_m if trace.arrival_tolerance_m is not None else DEFAULT_ARRIVAL_TOLERANCE_M
 
 
 # --- views of a result (kept in one place: results and summaries never reach into fields) -----
@@ -117,7 +112,7 @@ def trace_model(trace: AgentTrace, default: str = "unknown") -> str:
 def trace_input_units(trace: AgentTrace) -> tuple[str | None, ...]:
     """The unit of each input of one agent as its model declared it (None: undeclared).
 
-    The recorder stores the plant's :func:`~sdreapf.models.base.input_units_of` with the trace; a
+    The recorder stores the plant's :attr:`~sdreapf.models.kind.RobotKind.input_units` with the trace; a
     trace without them (recorded before units were recorded, or built by hand) has none declared.
     """
     recorded = trace.input_units
@@ -242,6 +237,7 @@ class AgentSummary:
     peak_speed_m_s: float | None
     peak_abs_input: dict[str, float]
     input_units: tuple[str | None, ...]
+    actuators_idealized: bool | None  # the kind declares no actuator limits (None: not recorded)
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -295,12 +291,12 @@ def agent_summary(
 ) -> AgentSummary:
     """Compute one agent's figures of merit from its trace.
 
-    ``arrival_tolerance`` (m) overrides the model's default (:func:`arrival_tolerance_m`);
+    ``arrival_tolerance`` (m) overrides the kind's (:func:`arrival_tolerance_m`);
     ``model`` is the model name when the trace has none; ``input_units`` (one per input, None
     for an undeclared unit) replaces the units recorded with the trace (:func:`trace_input_units`).
     """
     model = trace_model(trace, model or "unknown")
-    tol = arrival_tolerance_m(model, arrival_tolerance)
+    tol = arrival_tolerance_m(trace, arrival_tolerance)
     units = tuple(input_units) if input_units is not None else trace_input_units(trace)
     if len(units) != len(trace.input_names):
         raise InputError("input_units", list(units), f"must be one unit (or None) per input {list(trace.input_names)}")
@@ -363,4 +359,5 @@ def agent_summary(
         peak_speed_m_s=peak_speed,
         peak_abs_input=peak_input,
         input_units=units,
+        actuators_idealized=trace.actuators_idealized,
     )

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..sim.simulate import AgentTrace, SimulationResult
+from ..sim.trajectory import AgentTrace, SimulationResult
 from . import metrics
 
 FAILED_STATUSES = frozenset({"diverged", "riccati_failure", "numerical_failure", "control_failure"})
@@ -163,6 +163,7 @@ class AgentResult(metrics.AgentSummary):
             peak_speed_m_s=d.get("peak_speed_m_s"),
             peak_abs_input=dict(d.get("peak_abs_input", {})),
             input_units=tuple(d.get("input_units", (None,) * len(d["input_names"]))),
+            actuators_idealized=d.get("actuators_idealized"),  # absent in folders written before kinds declared actuators
             goal_point=tuple(d["goal_point"]),
             goal_state=dict(d["goal_state"]),
             state_groups=tuple(dict(g) for g in d["state_groups"]),
@@ -599,8 +600,10 @@ def console_lines(s: RunSummary) -> list[str]:
     if len(s.agents) > 1 and arrived:
         order = ", ".join(f"{n} ({t:.3f} s)" for t, n in sorted(arrived))
         lines.append(f"  arrival order: {order}")
-    if s.agents:
-        lines.append("  idealized actuators: the inputs are the models' generalized forces, applied as commanded (bounded only by controller.limits)")
+    idealized = [n for n, a in s.agents.items() if a.actuators_idealized is not False]
+    if idealized:
+        who = "every robot" if len(idealized) == len(s.agents) else ", ".join(idealized)
+        lines.append(f"  idealized actuators ({who}): the inputs are the models' generalized forces, applied as commanded (bounded only by controller.limits)")
     r = s.riccati
     lines.append(f"  Riccati: {r.solves} solves, {r.failures} failures, max residual {_f(r.max_residual, '.2g')}")
     if s.sampling.get("undersampled_samples"):

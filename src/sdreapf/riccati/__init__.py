@@ -18,7 +18,6 @@ from .core import (
     checked_problem,
     diagnose,
     normalized_residual,
-    single_blas_thread,
     solve_care,
 )
 from .fast import FastCareSolver
@@ -38,6 +37,5 @@ __all__ = [
     "diagnose",
     "make_solver",
     "normalized_residual",
-    "single_blas_thread",
     "solve_care",
 ]

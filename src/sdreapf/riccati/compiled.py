@@ -704,7 +704,7 @@ STEP_INFO = 5
 forward-error estimate, sampling ratio ||G_K B||_F dt]."""
 
 
-@njit_inline  # into the models' sdre_step
+@njit_inline  # into each model's generated SDRE step (sdreapf.control.compiled_step)
 def control_step(
     A: Array,
     B: Array,

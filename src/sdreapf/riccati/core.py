@@ -50,14 +50,12 @@ This module is pure numerics: it imports nothing else from sdreapf but its error
 from __future__ import annotations
 
 import abc
-import contextlib
-from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
 from ..errors import InputError, RiccatiError, RiccatiFailure
 
@@ -405,12 +403,35 @@ def accept(A: Array, B: Array, Q: Array, R: Array, K: Array, checks: RiccatiChec
     return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations, forward_error=estimate)
 
 
+class CompiledWarmState(Protocol):
+    """The warm-start arrays a solver lends to a caller's compiled solve (:func:`sdreapf.riccati.compiled.control_step`)."""
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """``(ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out)``, in the order of the compiled kernels' arguments.
+
+        A new tuple whenever the solver allocates new arrays (a caller may keep the tuple while it is the same object).
+        """
+        ...
+
+    @property
+    def gain_out(self) -> Array:
+        """The gain :math:`G_K` (m, n) of the last accepted compiled solve, rewritten only by the next one."""
+        ...
+
+
 class CareSolver(abc.ABC):
     """A CARE solver that may keep state (e.g. a warm start) between calls.
 
     One instance serves one agent: consecutive calls come from consecutive control steps. Every
     returned :class:`RiccatiResult` has passed :func:`accept`; a failure raises
     :class:`RiccatiError` and leaves the solver usable.
+
+    A solver with a compiled warm solve may lend it to a caller that runs it inside a larger compiled
+    step (the SDRE controller's, :mod:`sdreapf.control.compiled_step`): it then declares
+    :attr:`supports_compiled_step` and implements the handshake :meth:`compiled_warm_state`,
+    :meth:`compiled_step_done`, :meth:`continue_after_compiled_failure`. The defaults here are those
+    of a solver without one (no warm state, nothing to record, a plain :meth:`solve`).
     """
 
     name: str = "abstract"
@@ -424,6 +445,26 @@ class CareSolver(abc.ABC):
 
     def reset(self) -> None:  # noqa: B027 - a stateless solver has nothing to forget
         """Forget any state kept between calls."""
+
+    @property
+    def supports_compiled_step(self) -> bool:
+        """Whether :meth:`compiled_warm_state` can ever offer a warm state (False: never, the caller need not ask)."""
+        return False
+
+    def compiled_warm_state(self) -> CompiledWarmState | None:
+        """The warm-start arrays when a caller's compiled warm solve can run now, else None (always None here).
+
+        After that solve returns OK the caller calls :meth:`compiled_step_done`; after any other
+        code, :meth:`continue_after_compiled_failure` with the same problem.
+        """
+        return None
+
+    def compiled_step_done(self) -> None:  # noqa: B027 - a solver without a compiled path has nothing to record
+        """Record that a caller's compiled warm solve succeeded (its ``K_out`` is the last accepted K)."""
+
+    def continue_after_compiled_failure(self, A: Array, B: Array, Q: Array, R: Array) -> RiccatiResult:
+        """Solve (A, B, Q, R) after a caller's compiled warm solve declined it (here: :meth:`solve`)."""
+        return self.solve(A, B, Q, R)
 
 
 class ScipyCareSolver(CareSolver):
@@ -453,15 +494,3 @@ def solve_care(A: object, B: object, Q: object, R: object, *, checks: RiccatiChe
     (2.0, 2.0)
     """
     return ScipyCareSolver(checks).solve(A, B, Q, R)  # type: ignore[arg-type]
-
-
-@contextlib.contextmanager
-def single_blas_thread() -> Iterator[None]:
-    """Limit BLAS to one thread inside the block, restoring the caller's setting after.
-
-    Multithreaded OpenBLAS makes SciPy's CARE 20-40x slower on these small matrices (see
-    docs/performance.md). The limit is scoped so that code outside the control loop keeps its own
-    setting.
-    """
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield

@@ -352,7 +352,12 @@ class FastCareSolver(CareSolver):
         self._K_full = K
         return RiccatiResult(K=K, gain=gain, residual=residual, spectral_abscissa=abscissa, method=method, iterations=iterations, forward_error=estimate)
 
-    # ---- the controller's compiled step (sdreapf.control.sdre) ----------------------------
+    # ---- the controller's compiled step (sdreapf.control.compiled_step) -------------------
+    @property
+    def supports_compiled_step(self) -> bool:
+        """True with the compiled path (``compiled`` and numba available)."""
+        return self.use_compiled
+
     def compiled_warm_state(self) -> _CompiledState | None:
         """The compiled path's warm-start arrays when a compiled warm solve can run now, else None.
 

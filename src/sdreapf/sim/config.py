@@ -5,15 +5,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from ..avoidance.responsibility import ResponsibilityRule
 from ..avoidance.scene import DistanceKind
 from ..control.base import Controller
+from ..control.group import Policy
 from ..errors import InputError
-from ..models.base import Array, OutputMap, Plant, dimensions, input_units_of
+from ..models.base import Array, OutputMap, Plant, dimensions
 from ..models.geometry import Geometry, Obstacle, SphereAtPoint
+from ..models.kind import PlantKind, RobotKind
 from .integrators import Integrator
 
 MAX_STEPS = 10_000_000
@@ -26,8 +29,12 @@ class Agent:
     """One robot of the team: what is simulated, what controls it, its shapes, where it starts.
 
     ``controller`` is any :class:`~sdreapf.control.base.Controller` (the SDRE regulator, a
-    baseline); ``geometry`` defaults to a point at the plant's collision point; ``model`` is a
-    label recorded with the results (e.g. ``"hexarotor"``).
+    baseline), or a :class:`~sdreapf.control.group.GroupMember` of a group ``policy`` (CBF-QP,
+    ORCA) that steps several robots at once; ``policy`` None steps the robot by its controller
+    alone. ``geometry`` defaults to a point at the plant's collision point; ``model`` is a label
+    recorded with the results (e.g. ``"hexarotor"``). ``kind`` is what the package knows of the
+    robot (:class:`~sdreapf.models.kind.RobotKind`: drawing, arrival tolerance, actuators, ...);
+    None: the defaults of a bare plant (:class:`~sdreapf.models.kind.PlantKind`).
     """
 
     name: str
@@ -37,20 +44,25 @@ class Agent:
     outputs: OutputMap | None = None
     geometry: Geometry = field(default_factory=SphereAtPoint)
     model: str = ""
+    kind: RobotKind | None = None
+    policy: Policy | None = None
 
     def __post_init__(self) -> None:
-        n, m = dimensions(self.plant)
-        input_units_of(self.plant)  # a malformed unit declaration is refused before the run, not after it
-        # a controller's design model (SDRE, LQR, APF-force, wrappers: its ``model``) must fit the plant
-        design = getattr(self.controller, "model", None)
-        if isinstance(design, Plant) and dimensions(design) != (n, m):
-            raise InputError(f"{self.name}.plant", (n, m), f"plant and design model dimensions differ: {dimensions(design)}")
+        n, _ = dimensions(self.plant)
+        kind = self.kind if self.kind is not None else PlantKind(self.plant, self.geometry, self.outputs, self.model)
+        object.__setattr__(self, "kind", kind)
+        _ = kind.input_units  # a malformed unit declaration is refused before the run, not after it
         x0 = np.asarray(self.x0, dtype=np.float64)
         if x0.shape != (n,) or not np.all(np.isfinite(x0)):
             raise InputError(f"{self.name}.x0", np.asarray(self.x0).tolist(), f"must be {n} finite numbers")
         if np.asarray(self.controller.goal).shape != (n,):
             raise InputError(f"{self.name}.controller.goal", np.asarray(self.controller.goal).tolist(), f"must be {n} numbers")
         object.__setattr__(self, "x0", x0)
+
+    @property
+    def robot(self) -> RobotKind:
+        """The robot's kind (the one given, or the defaults of its plant)."""
+        return cast(RobotKind, self.kind)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """Integrators for the sampled-data loop: the input is held constant over each control period.
 
-``rk4`` (classical fourth order, fixed step, optional substeps) is the default;
+``rk4`` (classical fourth order, fixed step, optional substeps: :mod:`sdreapf.rk4`, which also
+builds a model's compiled RK4 period) is the default;
 ``solve_ivp`` restarts :func:`scipy.integrate.solve_ivp` (DOP853) at every sample and serves as an
 accuracy reference. The control never enters an adaptive integrator's right-hand side: with a
 zero-order hold the input over a period is a constant.
@@ -14,8 +15,9 @@ from collections.abc import Callable
 import numpy as np
 
 from ..models.base import Array, compiled_rk4_of
+from ..rk4 import Dynamics, rk4_period, rk4_step
 
-Dynamics = Callable[[Array, Array], Array]
+__all__ = ["RK4_ORDER", "Dynamics", "Integrator", "PeriodStepper", "advance", "period_stepper", "rk4_step"]
 
 
 class Integrator(enum.Enum):
@@ -28,22 +30,10 @@ class Integrator(enum.Enum):
 RK4_ORDER = 4
 
 
-def rk4_step(f: Dynamics, x: Array, u: Array, h: float) -> Array:
-    """One classical Runge-Kutta step of length h (s) with u held constant."""
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def advance(f: Dynamics, x: Array, u: Array, dt: float, *, integrator: Integrator, substeps: int = 1, rtol: float = 1e-10, atol: float = 1e-12) -> Array:
     """Advance x over one control period dt (s) with u held constant."""
     if integrator is Integrator.RK4:
-        h = dt / substeps
-        for _ in range(substeps):
-            x = rk4_step(f, x, u, h)
-        return x
+        return rk4_period(f, x, u, dt, substeps)
     from scipy.integrate import solve_ivp  # a third of a second to import, and RK4 runs need none of it
 
     sol = solve_ivp(lambda _t, y: f(y, u), (0.0, dt), x, method="DOP853", rtol=rtol, atol=atol)

@@ -1,10 +1,10 @@
-r"""The team loop: N robots, each with its own plant and controller, sampled at dt.
+r"""The team loop: N robots, each with its own plant, stepped by policies at each sample dt.
 
 At sample k (time t_k = k dt) the loop
 
 1. **measures** the scene (:class:`~sdreapf.avoidance.scene.Scene`): every robot's reference point,
    shapes, robot-robot and robot-obstacle distances, closing speeds, and who yields to whom;
-2. **controls**: each controller computes u_k from its own state and the scene;
+2. **controls**: each policy computes u_k of its robots from their states and the scene;
 3. **records** the sample (states, inputs, channels, distances, responsibility; at the rate and in
    the form :class:`~.trajectory.Recording` says);
 4. **terminates** if a predicate of :mod:`.termination` fires (divergence, a collision when asked
@@ -13,18 +13,23 @@ At sample k (time t_k = k dt) the loop
 
 Whatever ends the run, the samples computed so far are returned with a status and a message.
 
-Culling (``cull``): when every controller says how far it looks (the SDRE regulator reads only
-the nearest robot it yields to, so the rule's range; another controller by an
-``interaction_range_m`` attribute, m of avoidance distance) and the responsibility rule has a
-finite range (:attr:`~sdreapf.avoidance.responsibility.ResponsibilityRule.range_m`), the scene
-measures only the pairs within the largest of these ranges (and every pair that can collide):
-:math:`O(N)` pairs per sample instead of :math:`N^2`, the same trajectories (see
-:mod:`sdreapf.avoidance.scene`). The APF law itself has no range: the switched law is
-:math:`(d/d_{ref})^p \ge 1` beyond :math:`d_{ref}` and the unswitched one positive everywhere,
-but a robot's term only measures robots it yields to. By default (``cull=None``) a run culls
-when it can and does not record every pair's series (teams above
-:data:`~.trajectory.PAIR_SERIES_MAX_AGENTS`); ``cull=True`` culls whenever it can (the
-pair series are then computed for the record alone), ``cull=False`` never.
+Culling (``cull``): every policy declares how far it reads other robots
+(:attr:`~sdreapf.control.group.Policy.range_m`: the SDRE regulator reads only the nearest robot it
+yields to, so the rule's range; APF-force its interaction range; a policy that declares nothing,
+every pair). When the responsibility rule has a finite range
+(:attr:`~sdreapf.avoidance.responsibility.ResponsibilityRule.range_m`), the scene measures only the
+pairs within the largest of these ranges (and every pair that can collide): :math:`O(N)` pairs per
+sample instead of :math:`N^2`, the same trajectories (see :mod:`sdreapf.avoidance.measure`). The
+APF law itself has no range: the switched law is :math:`(d/d_{ref})^p \ge 1` beyond
+:math:`d_{ref}` and the unswitched one positive everywhere, but a robot's term only measures robots
+it yields to. By default (``cull=None``) a run culls when it can and does not record every pair's
+series (teams above :data:`~.trajectory.PAIR_SERIES_MAX_AGENTS`); ``cull=True`` culls whenever it
+can (the pair series are then computed for the record alone), ``cull=False`` never.
+
+Policies (:mod:`sdreapf.control.group`): each robot is stepped by its ``Agent.policy``, or, when
+it has none, by its controller alone (:class:`~sdreapf.control.group.PerRobot`). A group policy
+(CBF-QP, ORCA) steps all its robots in one call; every policy gets the run's
+:class:`~sdreapf.control.group.RunContext` (dt, duration, names, kinds, goals) at its reset.
 The loop knows nothing of Riccati equations: a controller that cannot produce an input raises
 :class:`~sdreapf.errors.ControlFailure`.
 """
@@ -42,35 +47,22 @@ import numpy as np
 from ..avoidance.measure import SceneBuilder
 from ..avoidance.responsibility import ResponsibilityRule, StaticRule
 from ..avoidance.scene import Scene, pair_centre
+from ..blas import single_blas_thread
 from ..control.base import ControlOutput
-from ..control.sdre import SAMPLING_RATIO_LIMIT, SDREController
+from ..control.group import PerRobot, Policy, RunContext
 from ..errors import ControlFailure, InputError, RiccatiError
 from ..models.base import OutputMap
-from ..riccati.core import single_blas_thread
 from . import termination as term
-from .config import MAX_STEPS, Agent, SimulationConfig, World, check_agents
+from .config import Agent, SimulationConfig, World, check_agents
 from .integrators import period_stepper
-from .trajectory import AgentTrace, ClosestApproach, Recorder, Recording, RiccatiStats, RunStatus, SimulationResult, recorded_samples
+from .trajectory import ClosestApproach, Recorder, Recording, RunStatus, SimulationResult, recorded_samples
 
-__all__ = [
-    "MAX_STEPS",
-    "SAMPLING_RATIO_LIMIT",
-    "Agent",
-    "AgentTrace",
-    "OutputMap",
-    "ProgressCallback",
-    "Recording",
-    "RiccatiStats",
-    "RunStatus",
-    "SimulationConfig",
-    "SimulationResult",
-    "World",
-    "check_world",
-    "cull_range",
-    "simulate",
-]
+__all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "simulate", "team_policies"]
 
 ProgressCallback = Callable[[float], None]
+
+_NO_OUTPUT = ControlOutput(np.zeros(0), np.zeros(0))
+"""The placeholder of a robot whose policy has not stepped yet in a sample."""
 
 NUMERICAL_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 """What a numerical defect raises in NumPy/SciPy/Python code (overflow, domain errors, LAPACK)."""
@@ -109,23 +101,39 @@ def check_world(agents: Sequence[Agent], world: World) -> None:
                 raise InputError(f"{a.name}.x0", a.x0[:3].tolist(), f"starts inside obstacle {ob.name} (surface distance {d:.3g} m)")
 
 
-def cull_range(agents: Sequence[Agent], rule: ResponsibilityRule) -> float:
-    """Avoidance distance (m) beyond which no controller of the team needs a pair measured; inf: every pair.
+def team_policies(agents: Sequence[Agent]) -> list[tuple[Policy, tuple[int, ...]]]:
+    """Every policy of a team with the scene rows of its robots, in the order of first appearance.
 
-    The SDRE regulator reads ``nearest`` (the rule's range); any other controller declares its
-    range by an ``interaction_range_m`` attribute or is given every pair.
+    A robot without ``Agent.policy`` is stepped by its controller alone (:class:`PerRobot`, which
+    measures every pair: a controller that reads less is given a policy with its ``range_m``).
+
+    Raises
+    ------
+    InputError
+        A group policy whose robots are not exactly its members, in its order.
+    """
+    found: dict[int, tuple[Policy, list[int]]] = {}
+    for i, a in enumerate(agents):
+        policy = a.policy if a.policy is not None else PerRobot(a.controller)
+        found.setdefault(id(policy), (policy, []))[1].append(i)
+    out = []
+    for policy, rows in found.values():
+        mine = policy.controllers
+        if len(rows) != len(mine) or any(agents[i].controller is not c for i, c in zip(rows, mine, strict=False)):
+            names = [agents[i].name for i in rows]
+            raise InputError("agents.policy", names, f"the {policy.kind} policy steps {len(mine)} robots; they must be its controllers' agents, in its order")
+        out.append((policy, tuple(rows)))
+    return out
+
+
+def cull_range(agents: Sequence[Agent], rule: ResponsibilityRule) -> float:
+    """Avoidance distance (m) beyond which no policy of the team needs a pair measured; inf: every pair.
+
+    The largest of the rule's range and every policy's declared :attr:`~sdreapf.control.group.Policy.range_m`.
     """
     if not rule.supports_pairs:
         return math.inf
-    reach = rule.range_m
-    for a in agents:
-        c = a.controller
-        if isinstance(c, SDREController):
-            continue
-        declared = getattr(c, "interaction_range_m", None)
-        if not isinstance(declared, int | float) or not declared >= 0:
-            return math.inf
-        reach = max(reach, float(declared))
+    reach = max([rule.range_m, *(policy.range_m for policy, _ in team_policies(agents))])
     return reach if math.isfinite(reach) else math.inf
 
 
@@ -143,8 +151,15 @@ def _row_minima(n: int, i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np
     return best, other
 
 
-class _Loop:
-    """One run's state and its five per-sample steps; each step returns a verdict or None."""
+_STATUSES = {s.value: s for s in RunStatus}
+"""A :class:`~sdreapf.errors.ControlFailure` status string -> the run's status."""
+
+
+class TeamLoop:
+    """One run's state and its per-sample steps ``measure, control, record, track, terminate, advance``; each returns a verdict or None.
+
+    :func:`simulate` drives it; a benchmark or a profiler may drive the same steps itself.
+    """
 
     def __init__(self, agents: Sequence[Agent], config: SimulationConfig, world: World, recording: Recording, cull: bool | None) -> None:
         dim = check_agents(agents)
@@ -157,6 +172,7 @@ class _Loop:
         plants, geometries = [a.plant for a in agents], [a.geometry for a in agents]
         channel_counts = [len(a.controller.channel_names) for a in agents]
         self.every, self.pair_series, self.record_bytes, full_bytes = recording.resolve(agents, channel_counts, config.n_steps + 1, dim, len(world.obstacles))
+        self.policies = team_policies(agents)
         reach = math.inf if cull is False or (cull is None and self.pair_series) else cull_range(agents, self.rule)
         self.builder = SceneBuilder(
             self.names,
@@ -195,12 +211,15 @@ class _Loop:
         self.has_obstacles = bool(world.obstacles)
         self.events: list[str] = []
         self.first_collision: float | None = None
-        self.controls: list[ControlOutput] = []
-        for a in agents:
-            a.controller.reset()
+        self.controls: list[ControlOutput] = [_NO_OUTPUT] * n
+        goals = tuple(np.asarray(a.controller.goal, dtype=np.float64) for a in agents)
+        context = RunContext(config.dt_s, config.t_final_s, tuple(self.names), tuple(a.robot for a in agents), goals)
+        for policy, members in self.policies:
+            policy.reset(context, members)
         self.builder.reset()
 
     def measure(self, k: int, t_k: float) -> term.Verdict:
+        """Measure the scene of sample k from the robots' states."""
         try:
             self.scene = self.builder.measure(k, t_k, self.states)
         except NUMERICAL_ERRORS as exc:  # a model's collision point or geometry failed
@@ -210,22 +229,21 @@ class _Loop:
         return term.points_not_finite(self.scene) or term.distances_not_finite(self.scene)
 
     def control(self, t_k: float) -> term.Verdict:
-        controls: list[ControlOutput] = []
-        self.controls = controls
-        states, scene, rows = self.states, self.scene, self.rows
-        try:
-            for i, agent in enumerate(self.agents):
-                controls.append(agent.controller.step(i, states[i], scene, rows[i]))
-        except ControlFailure as err:
-            return (RunStatus(err.status) if err.status in RunStatus._value2member_map_ else RunStatus.CONTROL_FAILURE), str(err)
-        except RiccatiError as err:  # a user's controller that let a solver error through
-            return RunStatus.RICCATI_FAILURE, f"Riccati failure at t = {t_k:.6g} s: {err}"
-        except NUMERICAL_ERRORS as exc:
-            who = self.names[len(controls)]
-            return RunStatus.NUMERICAL_FAILURE, f"numerical failure in the controller of {who} at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
+        """Step every policy: the inputs of sample k (``controls``) and the channels (``rows``)."""
+        controls, states, scene, rows = self.controls, self.states, self.scene, self.rows
+        for policy, _ in self.policies:
+            try:
+                policy.step(scene, states, rows, controls)
+            except ControlFailure as err:
+                return _STATUSES.get(err.status, RunStatus.CONTROL_FAILURE), str(err)
+            except RiccatiError as err:  # a user's controller that let a solver error through
+                return RunStatus.RICCATI_FAILURE, f"Riccati failure at t = {t_k:.6g} s: {err}"
+            except NUMERICAL_ERRORS as exc:
+                return RunStatus.NUMERICAL_FAILURE, f"numerical failure in {policy.blame()} at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
         return None
 
     def record(self, t_k: float, states: Sequence[np.ndarray]) -> None:
+        """Write the sample into the record."""
         rec, scene, rows, outputs = self.rec, self.scene, self.rows, self.outputs
         r = rec.filled
         rec.t[r] = t_k
@@ -278,6 +296,7 @@ class _Loop:
             best[4:8] = [d, t_k, i, j]
 
     def terminate(self, t_k: float) -> term.Verdict:
+        """The first collision (an event; a verdict when the run stops on collisions)."""
         if self.first_collision is None:
             event = term.collision_event(self.scene, self.config.safety_margin_m)
             if event is not None:
@@ -288,6 +307,7 @@ class _Loop:
         return None
 
     def advance(self, t_k: float) -> term.Verdict:
+        """Integrate every plant over the control period with its input held."""
         why = "not finite"
         states, controls = self.states, self.controls
         for i, stepper in enumerate(self.steppers):
@@ -299,6 +319,7 @@ class _Loop:
         return term.states_not_finite(states, self.names, t_k, why)
 
     def result(self, status: RunStatus, message: str, wall_s: float, world: World) -> SimulationResult:
+        """The run's result from the record so far."""
         events = self.events
         if status is not RunStatus.COMPLETED and message not in events:
             events.append(message)
@@ -361,12 +382,12 @@ def simulate(
     ``recording`` says what is recorded (:class:`Recording`: full rate where it fits in 1 GB, every
     pair's series up to 32 robots); ``cull`` whether far pairs may go unmeasured (see the module
     docstring; None: when the pair series are not recorded). BLAS is limited to one thread for
-    the duration of the loop (scoped; see :func:`sdreapf.riccati.single_blas_thread`). A
+    the duration of the loop (scoped; see :func:`sdreapf.blas.single_blas_thread`). A
     ``KeyboardInterrupt`` ends the run with status ``interrupted`` and the samples so far. Raises
     :class:`InputError` for an invalid team (before anything runs).
     """
     world = world if world is not None else World()
-    loop = _Loop(agents, config, world, recording if recording is not None else Recording(), cull)
+    loop = TeamLoop(agents, config, world, recording if recording is not None else Recording(), cull)
     n_steps, dt, every, track = config.n_steps, config.dt_s, loop.every, loop.track_closest
     report_every = max(1, n_steps // 100)
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from ..control.base import ControllerReport
 from ..errors import InputError
-from ..models.base import Array, StateGroup, input_units_of
+from ..models.base import Array, StateGroup
 from .config import Agent, SimulationConfig
 
 PAIR_SERIES_MAX_AGENTS = 32
@@ -146,7 +146,10 @@ class AgentTrace:
     shapes: tuple[dict[str, object], ...] = ()
     output_names: tuple[str, ...] = ()
     outputs: Array | None = None  # (N, k)
-    input_units: tuple[str | None, ...] = ()  # the plant's declared unit per input (models.base.input_units_of); None: undeclared
+    input_units: tuple[str | None, ...] = ()  # the kind's declared unit per input (models.kind.RobotKind.input_units); None: undeclared
+    drawing: Mapping[str, object] | None = None  # how the robot is drawn (models.kind.Drawing.record); None: unknown
+    arrival_tolerance_m: float | None = None  # the kind's arrival tolerance of the reference point; None: unknown
+    actuators_idealized: bool = True  # the kind declares no actuator limits (models.kind.Actuation.idealized)
 
     def channel(self, name: str) -> Array:
         """One diagnostic channel, (N,); KeyError naming the known ones."""
@@ -324,7 +327,10 @@ class Recorder:
                 shapes=a.geometry.describe(),
                 output_names=tuple(a.outputs.output_names) if a.outputs is not None else (),
                 outputs=None if (out := self.outputs[i]) is None else out[:n],
-                input_units=input_units_of(a.plant),
+                input_units=a.robot.input_units,
+                drawing=a.robot.drawing.record(),
+                arrival_tolerance_m=a.robot.arrival_tolerance_m,
+                actuators_idealized=a.robot.actuation.idealized,
             )
             for i, a in enumerate(agents)
         )

@@ -1,16 +1,15 @@
-"""Figures and animation of planar-arm runs (the paper's Figs. 2 and 4), drawn from a results folder.
+"""Figures and animation of arm runs (the paper's Figs. 2 and 4), drawn from a results folder.
 
-The arm geometry comes from the resolved ``scenario.toml`` (each agent's ``params``), the motion
-from the run's accessors (``run.states(agent)["theta1"]``, ``run.inputs(agent)["tau1"]``,
-``run.points(agent)``), obstacles from ``run.geometry``. Nothing here runs a simulation.
-:func:`arm_figures` is called by :func:`sdreapf.viz.figures.save_figures` when every agent of
-the run is a planar arm; :func:`animate` backs ``sdreapf animate``.
+An *arm run* is one whose every robot is drawn as a planar chain (:class:`sdreapf.viz.drawings.PlanarChain`,
+the ``"planar-chain"`` drawing recorded in ``geometry.json``): the base, link lengths and joint
+states come from that record, the motion from the run's accessors (the joint states named by the
+drawing, ``run.inputs(agent)``, ``run.points(agent)``), obstacles from ``run.geometry``. Nothing
+here runs a simulation or rebuilds a model. :func:`arm_figures` is called by
+:func:`sdreapf.viz.figures.save_figures` for an arm run; :func:`animate` backs ``sdreapf animate``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -22,57 +21,51 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..errors import InputError
-from ..models.planar_arm import PlanarArmParams, link_points
 from ..results.files import LoadedRun
 from . import scene
-from .common import distance_view, goal_point, with_status
+from .common import agent_info, distance_view, goal_point, with_status
+from .drawings import PlanarChain, agent_shapes, chains
 from .style import STYLE, agent_colors, legend_below, plt
-
-ARM_MODEL = "planar-arm"
 
 
 def is_arm_run(run: LoadedRun) -> bool:
-    """Whether every agent of the run is a planar arm."""
-    names = run.agent_names()
-    return bool(names) and all(scene.agent_model(run, a) == ARM_MODEL for a in names)
+    """Whether every agent of the run is drawn as a planar chain (its recorded drawing)."""
+    return chains(run) is not None
 
 
-_ARM_FIELDS = {f.name for f in fields(PlanarArmParams)}
+def _arms(run: LoadedRun) -> list[tuple[str, PlanarChain]]:
+    """(name, recorded chain) of every agent, in scenario order; InputError for a run that is not an arm run."""
+    found = chains(run)
+    if found is None:
+        why = "the arm figures and animation are for runs whose agents are all planar arms (drawn as planar chains)"
+        raise InputError("folder", run.summary.get("scenario"), why)
+    return list(found.items())
 
 
-def _arm_params(spec: Mapping[str, Any]) -> PlanarArmParams:
-    """The arm's physical parameters from its scenario ``params`` (the other keys are control options)."""
-    raw = spec.get("params") or {}
-    kept: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in _ARM_FIELDS}
-    return PlanarArmParams(**kept)
-
-
-def _arms(run: LoadedRun) -> list[tuple[str, PlanarArmParams]]:
-    specs = {spec["name"]: spec for spec in run.scenario.get("agents", [])}
-    return [(name, _arm_params(specs.get(name, {}))) for name in run.agent_names()]
-
-
-def _joints(run: LoadedRun, name: str) -> np.ndarray:
-    states = run.states(name)
-    return np.column_stack([states["theta1"], states["theta2"]])
+def _joints(run: LoadedRun, name: str, chain: PlanarChain) -> np.ndarray:
+    """(N, L) joint angles of the states the drawing names (rad)."""
+    q = chain.joint_angles(run.states(name))
+    if q is None:
+        raise InputError("folder", run.summary.get("scenario"), f"{name}: the joint states {', '.join(chain.joints)} of its drawing are not recorded")
+    return q
 
 
 def _tip_radius(run: LoadedRun, name: str) -> float | None:
     """Radius of the end-effector's collision shape (the last shape), None when unknown."""
-    shapes = scene.agent_shapes(run, name)
+    shapes = agent_shapes(run, name)
     r = shapes[-1].get("radius_m") if shapes else None
     return float(r) if r is not None and float(r) > 0 else None
 
 
-def _workspace_axes(ax: Axes, run: LoadedRun, arms: list[tuple[str, PlanarArmParams]]) -> None:
+def _workspace_axes(ax: Axes, run: LoadedRun, arms: list[tuple[str, PlanarChain]]) -> None:
     colors = agent_colors(len(arms))
-    for ai, (name, params) in enumerate(arms):
+    for ai, (name, chain) in enumerate(arms):
         c = colors[ai]
         tip = run.points(name)[:, :2]
         goal = goal_point(run, name)
         ax.plot(*tip.T, color=c, lw=1.2, label=f"{name} end-effector path")
         ax.plot(*tip[0], "o", color=c, ms=5)
-        ax.plot(*params.base_m, "s", color="k", ms=6)
+        ax.plot(*chain.base_m, "s", color="k", ms=6)
         if goal is not None:
             ax.plot(*goal[:2], "x", color=c, ms=7, mew=2)
             radius = _tip_radius(run, name)
@@ -92,7 +85,7 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
     arms = _arms(run)
     t = run.t
     instants = np.unique(np.linspace(0, len(t) - 1, n_snapshots).round().astype(int))
-    poses = {name: [link_points(params, q) for q in _joints(run, name)[instants]] for name, params in arms}
+    poses = {name: [chain.points(q) for q in _joints(run, name, chain)[instants]] for name, chain in arms}
     extent = np.vstack([pts for pose in poses.values() for pts in pose])
     width, height = np.ptp(extent, axis=0) + 0.1
     with plt.rc_context(STYLE):
@@ -114,8 +107,8 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
         best = view.closest(t) if view is not None else None
         if best is not None and best[0] not in instants:
             # the closest approach is what an avoidance run is about; evenly spaced snapshots can miss it
-            for ai, (name, params) in enumerate(arms):
-                pts = link_points(params, _joints(run, name)[best[0]])
+            for ai, (name, chain) in enumerate(arms):
+                pts = chain.points(_joints(run, name, chain)[best[0]])
                 label = f"arms at the closest approach (t = {t[best[0]]:.3f} s)" if ai == 0 else None
                 ax.plot(pts[:, 0], pts[:, 1], "--o", color=colors[ai], lw=1.6, ms=3, label=label)
         title += "\n(o start, x goal)" + (f"; min {view.kind} distance {best[2]:.3g} m at {t[best[0]]:.3f} s" if view is not None and best is not None else "")
@@ -127,23 +120,33 @@ def workspace_figure(run: LoadedRun, n_snapshots: int = 6) -> Figure:
 
 
 def joints_figure(run: LoadedRun) -> Figure:
-    """Joint angles (goals dotted) and joint torques vs time, one colour per arm."""
+    """Joint angles (the drawing's joint states; goals dotted) and the inputs (joint torques) vs time, one colour per arm.
+
+    One row per joint, then one row per input, each labelled with its recorded name and unit.
+    """
     t = run.t
     arms = _arms(run)
     colors = agent_colors(len(arms))
+    n_joints = max(len(chain.joints) for _, chain in arms)
+    n_inputs = max(len(run.inputs(name)) for name, _ in arms)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(4, 1, figsize=(6.0, 7.4), sharex=True)
-        for ai, (name, _) in enumerate(arms):
+        fig, axes = plt.subplots(n_joints + n_inputs, 1, figsize=(6.0, 1.85 * (n_joints + n_inputs)), sharex=True, squeeze=False)
+        axes = axes[:, 0]
+        for ai, (name, chain) in enumerate(arms):
             c = colors[ai]
-            goal = run.summary.get("agents", {}).get(name, {}).get("goal_state", {})
-            states, inputs = run.states(name), run.inputs(name)
-            for row, joint in enumerate(("theta1", "theta2")):
-                axes[row].plot(t, states[joint], color=c, label=name)
+            info = agent_info(run, name)
+            goal = info.get("goal_state", {})
+            units = list(info.get("input_units") or [])
+            joints = _joints(run, name, chain)
+            for row, joint in enumerate(chain.joints):
+                axes[row].plot(t, joints[:, row], color=c, label=name)
                 if goal.get(joint) is not None:
                     axes[row].axhline(goal[joint], color=c, ls=":", lw=0.8)
                 axes[row].set_ylabel(f"{joint} [rad]")
-                axes[row + 2].plot(t, inputs[f"tau{row + 1}"], color=c, label=name)
-                axes[row + 2].set_ylabel(f"tau{row + 1} [N m]")
+            for row, (input_name, u) in enumerate(run.inputs(name).items()):
+                unit = units[row] if row < len(units) else None
+                axes[n_joints + row].plot(t, u, color=c, label=name)
+                axes[n_joints + row].set_ylabel(f"{input_name} [{unit}]" if unit else input_name)
         axes[0].set_title(with_status("Joint angles (goals dotted) and torques (feed-forward included)", run))
         axes[-1].set_xlabel("time [s]")
         handles, labels = axes[0].get_legend_handles_labels()
@@ -196,8 +199,7 @@ def animate(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | No
 
 
 def _check(run: LoadedRun) -> None:
-    if not is_arm_run(run):
-        raise InputError("folder", run.summary.get("scenario"), "animation is available for runs whose agents are all planar arms")
+    _arms(run)
 
 
 def _scene(run: LoadedRun, first: int) -> tuple[Figure, Any]:
@@ -208,10 +210,8 @@ def _scene(run: LoadedRun, first: int) -> tuple[Figure, Any]:
     """
     arms = _arms(run)
     t = run.t
-    joints = {name: _joints(run, name) for name, _ in arms}
-    extent = np.vstack(
-        [link_points(params, q) for name, params in arms for q in joints[name][:: max(1, len(t) // 50)]] + [run.points(n)[:, :2] for n, _ in arms]
-    )
+    joints = {name: _joints(run, name, chain) for name, chain in arms}
+    extent = np.vstack([chain.points(q) for name, chain in arms for q in joints[name][:: max(1, len(t) // 50)]] + [run.points(n)[:, :2] for n, _ in arms])
     width, height = np.ptp(extent, axis=0) + 0.1
     inches = round(float(np.clip(4.6 * height / width + 1.9, 3.4, 7.0)) * 50) / 50  # an even number of pixels at 100 dpi, as video encoders want
     fig, ax = plt.subplots(figsize=(5.6, inches), dpi=100)
@@ -235,8 +235,8 @@ def _scene(run: LoadedRun, first: int) -> tuple[Figure, Any]:
     kind = f"{view.kind} distance" if view is not None else ""
 
     def draw(k: int) -> list[Artist]:
-        for line, (name, params) in zip(lines, arms, strict=True):
-            pts = link_points(params, joints[name][k])
+        for line, (name, chain) in zip(lines, arms, strict=True):
+            pts = chain.points(joints[name][k])
             line.set_data(pts[:, 0], pts[:, 1])
         label.set_text(f"t = {t[k]:.2f} s" + (f"\nclosest: {kind} {low[k]:.3f} m" if low is not None and np.isfinite(low[k]) else ""))
         return [*lines, label]

@@ -1,8 +1,8 @@
 """Shared reading of a run for the figures: goals, coinciding curves, which distance to show.
 
-Distances: a team of hexarotors with equal protective spheres is shown with the centre distance
-(the paper's d) and the contact line at the sum of the sphere radii (0.65 m for the paper's
-vehicles); any other team with the surface distance, contact at 0.
+Distances: a team drawn as rotorcraft (:mod:`sdreapf.viz.drawings`) with equal protective spheres
+is shown with the centre distance (the paper's d) and the contact line at the sum of the sphere
+radii (0.65 m for the paper's vehicles); any other team with the surface distance, contact at 0.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..results.files import LoadedRun
-from . import scene
+from .drawings import Rotorcraft, drawing, protective_radius
 
 #: More pairs than this: the distance figure shows the minimum over pairs and the closest pair.
 MAX_PAIRS_SHOWN = 4
@@ -117,16 +117,16 @@ def _safety_margin(run: LoadedRun) -> float:
 
 
 def distance_view(run: LoadedRun) -> DistanceView | None:
-    """Centre distance for hexarotor teams with equal protective spheres, surface distance otherwise."""
+    """Centre distance for teams drawn as rotorcraft with equal protective spheres, surface distance otherwise."""
     agents = run.agent_names()
     if len(agents) < 2:
         return None
     surface = {k: np.asarray(v, float) for k, v in run.pair_distances().items()}
     centre = {k: np.asarray(v, float) for k, v in run.centre_distances().items()}
     margin = _safety_margin(run)
-    radii = [scene.protective_radius(run, a) for a in agents]
-    hexa = all(scene.agent_model(run, a) == scene.HEXAROTOR for a in agents)
-    if hexa and centre and all(r is not None for r in radii) and max(radii) - min(radii) < 1e-12:  # type: ignore[type-var, operator]
+    radii = [protective_radius(run, a) for a in agents]
+    rotorcraft = all(isinstance(drawing(run, a), Rotorcraft) for a in agents)
+    if rotorcraft and centre and all(r is not None for r in radii) and max(radii) - min(radii) < 1e-12:  # type: ignore[type-var, operator]
         r = float(radii[0])  # type: ignore[arg-type]
         view = DistanceView("centre", centre, 2 * r, f"contact: protective spheres touch, d = 2 x {r:.3g} m", margin)
     elif surface:

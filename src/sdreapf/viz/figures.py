@@ -7,9 +7,10 @@ through the run's accessors only (``run.states(agent)``, ``run.channels(agent)``
 ``run.points(agent)``, ``run.pair_distances()``, ``run.centre_distances()``, ``run.geometry``).
 :func:`save_figures` writes PNG (for viewing) and PDF (vector, for papers) of each.
 
-Distances: a team of hexarotors with equal protective spheres is shown with the centre distance
-(the paper's d, Figs. 8 and 9) and the contact line at the sum of the sphere radii (0.65 m for
-the paper's vehicles); any other team with the surface distance, contact at 0.
+Bodies are drawn as each robot's recorded drawing says (:mod:`sdreapf.viz.drawings`). Distances:
+a team drawn as rotorcraft with equal protective spheres is shown with the centre distance (the
+paper's d, Figs. 8 and 9) and the contact line at the sum of the sphere radii (0.65 m for the
+paper's vehicles); any other team with the surface distance, contact at 0.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ..results.summary import FAILED_STATUSES as SUMMARY_FAILED
 from . import scene
 from .arm import arm_figures, is_arm_run
 from .common import MAX_PAIRS_SHOWN, agent_info, coincide_note, coinciding, distance_view, finite_any, goal_point, split_pair, status_line, with_status
+from .drawings import PlanarChain, Rotorcraft, drawing, protective_radius
 from .style import STYLE, agent_colors, agent_key, legend_below, line_width
 
 
@@ -100,9 +102,7 @@ def obstacle_distance_figure(run: LoadedRun) -> Figure | None:
 
     The label names the obstacle of each robot's closest approach.
     """
-    reader = getattr(run, "obstacle_distances", None)
-    if reader is None:
-        return None
+    reader = run.obstacle_distances
     agents = run.agent_names()
     t = run.t
     curves: dict[str, tuple[np.ndarray, str, int]] = {}
@@ -221,15 +221,21 @@ def labelled_times(run: LoadedRun) -> list[tuple[int, str]]:
 
 
 def _body(run: LoadedRun, agent: str, k: int, dim: int) -> list[np.ndarray] | None:
-    """Polylines of one agent's body at sample k: a hexarotor, else its protective sphere."""
-    states = run.states(agent)
-    if dim == 3 and scene.agent_model(run, agent) == scene.HEXAROTOR and all(s in states for s in ("x", "y", "z", "phi", "theta", "psi")):
-        pos = np.array([states[s][k] for s in ("x", "y", "z")])
-        att = [float(states[s][k]) for s in ("phi", "theta", "psi")]
-        if np.all(np.isfinite(pos)) and np.all(np.isfinite(att)):
-            return scene.hexarotor_body(pos, att, scene.hexarotor_dims(run, agent))
-        return None
-    radius = scene.protective_radius(run, agent)
+    """Polylines of one agent's body at sample k, as its recorded drawing says.
+
+    A rotorcraft (3-D runs): its arms and rotor discs turned by the recorded attitude; a planar
+    chain: its links and tool ball; anything else: its protective sphere (None without one).
+    """
+    body = drawing(run, agent)
+    if isinstance(body, Rotorcraft) and dim == 3 and (pose := body.pose(run.states(agent), k)) is not None:
+        return body.lines(pose[:3], list(pose[3:])) if np.all(np.isfinite(pose)) else None
+    if isinstance(body, PlanarChain) and (q := body.joint_angles(run.states(agent), np.array([k]))) is not None:
+        if not np.all(np.isfinite(q)):
+            return None
+        links = body.points(q[0])
+        tool = scene.sphere_outline(np.pad(links[-1], (0, 1)), body.tool_radius_m)[0]
+        return [np.pad(links, ((0, 0), (0, dim - 2))), tool[:, :dim]]
+    radius = protective_radius(run, agent)
     p = run.points(agent)[k]
     if radius is None or not np.all(np.isfinite(p)):
         return None
@@ -256,8 +262,9 @@ def paths_figure(run: LoadedRun) -> Figure | None:
 
     3-D runs: an orthographic 3-D view with equal scale on all axes, from the direction chosen by
     :func:`sdreapf.viz.scene.view_angles` (across the paths, so that no path's horizontal motion
-    is hidden along the line of sight), plus top (x-y) and side (x-z) views; hexarotors are drawn
-    as six arms with rotor discs, turned by the recorded attitude.
+    is hidden along the line of sight), plus top (x-y) and side (x-z) views; rotorcraft are drawn
+    as their arms with rotor discs, turned by the recorded attitude, other robots as their
+    protective spheres (:func:`_body`).
     The dashed segment joins the closest pair at the closest approach. Obstacles are shaded.
     """
     agents = run.agent_names()
@@ -559,7 +566,7 @@ def sweep_figure(
 
     ``distance``: ``"surface"`` (the rows' ``min_distance_m``; contact at 0, ``threshold_m`` the
     safety margin) or ``"centre"`` (``min_centre_distance_m``, the paper's d; ``contact_m`` where
-    the protective spheres touch, e.g. 0.65 m for the paper's hexarotors). Failed
+    the protective spheres touch, e.g. 0.65 m for the paper's vehicles). Failed
     (:data:`FAILED_STATUSES`: diverged, numerical, Riccati or control failure), interrupted and unfinished runs get their own
     markers (:data:`SWEEP_MARKERS`), drawn at their partial minimum distance when they have one,
     else at the bottom of the axes; the grey line joins finished runs only. A run without a
@@ -618,7 +625,7 @@ FIGURES = {
 def save_figures(run: LoadedRun, out_dir: Path, *, formats: tuple[str, ...] = ("png", "pdf"), parallel: bool = True) -> list[Path]:
     """Draw every applicable figure and save it as ``fig_<name>.<fmt>``; return the paths.
 
-    Figures with nothing to show are not written. Runs whose agents are all planar arms get
+    Figures with nothing to show are not written. Runs whose agents are all drawn as planar chains get
     :func:`sdreapf.viz.arm.arm_figures` instead of the paths figure. ``parallel``: on Linux with
     two or more cores, a forked process draws every second figure while this one draws the
     others (the same files; drawing is most of what ``sdreapf run`` waits for after the loop).

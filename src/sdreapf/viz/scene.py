@@ -1,12 +1,9 @@
 """What the path and workspace figures draw besides curves: robot bodies and obstacles.
 
-Geometry comes from the run's ``geometry.json`` (``run.geometry``: per agent the model and its
-collision shapes, and the ``obstacles`` list), then from the resolved scenario (the agent's
-``params``), then from the model defaults (:class:`sdreapf.models.hexarotor.HexarotorParams`).
+How a robot is drawn comes from the run's ``geometry.json`` alone (its recorded ``drawing`` and
+shapes, read by :mod:`sdreapf.viz.drawings`); the bodies' polylines are
+:meth:`sdreapf.viz.drawings.Rotorcraft.lines` and :func:`sphere_outline`.
 
-* A hexarotor body: six arms at 60 deg from the body +x axis, a rotor disc of the propeller
-  radius at each arm tip, placed at the position ``(x, y, z)`` and turned by
-  ``R = Rz(psi) Ry(theta) Rx(phi)`` (body to world), as in the model.
 * Obstacles: ``sphere`` (``centre_m``, ``radius_m``), vertical ``cylinder`` (``centre_m = [x, y]``,
   ``radius_m``, ``z_min_m``, ``z_max_m``), ``box`` (``min_m``, ``max_m``), ``ground`` (``z_m``).
 """
@@ -15,104 +12,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from matplotlib import patches
 from matplotlib.axes import Axes
 
-from ..models.hexarotor import HexarotorParams
 from ..results.files import LoadedRun
+from .drawings import agent_entries
 
-HEXAROTOR = "hexarotor"
 OBSTACLE_COLOR = "0.45"
 
 
-def _agent_entries(run: LoadedRun) -> dict[str, dict[str, Any]]:
-    """``geometry.json``'s per-agent entries keyed by name (a mapping or a list with ``name``)."""
-    agents = (getattr(run, "geometry", None) or {}).get("agents", {})
-    if isinstance(agents, Mapping):
-        return {str(k): dict(v) for k, v in agents.items()}
-    return {str(a.get("name")): dict(a) for a in agents if isinstance(a, Mapping)}
-
-
-def _scenario_spec(run: LoadedRun, agent: str) -> dict[str, Any]:
-    for spec in (getattr(run, "scenario", None) or {}).get("agents", []):
-        if spec.get("name") == agent:
-            return dict(spec)
-    return {}
-
-
 def agent_model(run: LoadedRun, agent: str) -> str | None:
-    """The agent's model name (geometry.json, the summary, then the scenario)."""
-    entry = _agent_entries(run).get(agent, {})
-    found = entry.get("model") or (run.summary or {}).get("agents", {}).get(agent, {}).get("model")
-    return found or _scenario_spec(run, agent).get("model")
-
-
-def agent_shapes(run: LoadedRun, agent: str) -> list[dict[str, Any]]:
-    """The agent's collision shapes from geometry.json (empty when unknown)."""
-    return [dict(s) for s in _agent_entries(run).get(agent, {}).get("shapes", []) if isinstance(s, Mapping)]
-
-
-def protective_radius(run: LoadedRun, agent: str) -> float | None:
-    """Radius of the agent's single protective sphere, or None when it has another shape.
-
-    A hexarotor without recorded shapes gets arm length + propeller radius (0.325 m by default).
-    """
-    shapes = agent_shapes(run, agent)
-    if shapes:
-        if len(shapes) == 1 and shapes[0].get("kind") == "sphere" and "radius_m" in shapes[0]:
-            return float(shapes[0]["radius_m"])
-        return None
-    if agent_model(run, agent) == HEXAROTOR:
-        dims = hexarotor_dims(run, agent)
-        return dims.arm_length_m + dims.propeller_radius_m
-    return None
-
-
-@dataclass(frozen=True, slots=True)
-class HexarotorDims:
-    """What the body drawing needs (m)."""
-
-    arm_length_m: float
-    propeller_radius_m: float
-
-
-def hexarotor_dims(run: LoadedRun, agent: str) -> HexarotorDims:
-    """Arm length and propeller radius: geometry.json, else the scenario params, else the defaults."""
-    default = HexarotorParams()
-    entry = _agent_entries(run).get(agent, {})
-    sources = [entry, entry.get("params") or {}, _scenario_spec(run, agent).get("params") or {}]
-    out = {}
-    for key in ("arm_length_m", "propeller_radius_m"):
-        value = next((s[key] for s in sources if isinstance(s, Mapping) and key in s), getattr(default, key))
-        out[key] = float(value)
-    return HexarotorDims(**out)
-
-
-def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Body-to-world rotation ``R = Rz(psi) Ry(theta) Rx(phi)``."""
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-    rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[ct, 0.0, st], [0.0, 1.0, 0.0], [-st, 0.0, ct]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cf, -sf], [0.0, sf, cf]])
-    return rz @ ry @ rx
-
-
-def hexarotor_body(position: np.ndarray, attitude: Sequence[float], dims: HexarotorDims, *, n_circle: int = 28) -> list[np.ndarray]:
-    """Polylines (world frame, each (M, 3)) of a hexarotor: 6 arms, then 6 rotor discs."""
-    R = rotation(*attitude)
-    c = np.asarray(position, dtype=float)
-    a, r = dims.arm_length_m, dims.propeller_radius_m
-    angles = np.arange(6) * math.pi / 3
-    tips = np.column_stack([a * np.cos(angles), a * np.sin(angles), np.zeros(6)])
-    s = np.linspace(0.0, 2 * math.pi, n_circle + 1)
-    ring = np.column_stack([r * np.cos(s), r * np.sin(s), np.zeros_like(s)])
-    lines = [np.vstack([c, c + R @ tip]) for tip in tips]
-    lines += [c + (tip + ring) @ R.T for tip in tips]
-    return lines
+    """The agent's recorded model name, a label only (geometry.json, the summary, then the scenario)."""
+    found = agent_entries(run).get(agent, {}).get("model") or (run.summary or {}).get("agents", {}).get(agent, {}).get("model")
+    if found:
+        return str(found)
+    spec = next((s for s in (run.scenario or {}).get("agents", []) if isinstance(s, Mapping) and s.get("name") == agent), {})
+    return spec.get("model")
 
 
 def sphere_outline(centre: np.ndarray, radius: float, *, n: int = 40) -> list[np.ndarray]:
@@ -128,9 +46,9 @@ def sphere_outline(centre: np.ndarray, radius: float, *, n: int = 40) -> list[np
 
 def obstacles(run: LoadedRun) -> list[dict[str, Any]]:
     """The run's obstacles (geometry.json, else the scenario's ``[[obstacles]]``)."""
-    found = (getattr(run, "geometry", None) or {}).get("obstacles")
+    found = (run.geometry or {}).get("obstacles")
     if found is None:
-        found = (getattr(run, "scenario", None) or {}).get("obstacles", [])
+        found = (run.scenario or {}).get("obstacles", [])
     return [dict(o) for o in found or [] if isinstance(o, Mapping)]
 
 

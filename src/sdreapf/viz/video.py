@@ -1,9 +1,10 @@
 """Video of any run: GIF (Pillow) or MP4 (imageio-ffmpeg, H.264, ``-pix_fmt yuv420p``), from a results folder.
 
-Planar-arm runs are animated by :func:`sdreapf.viz.arm.animate` (links in the workspace). Every
-other run is drawn like the 3-D paths figure (:func:`sdreapf.viz.figures.paths_figure`): a
-hexarotor as six arms with a rotor disc at each tip, turned by its recorded attitude
-(:func:`sdreapf.viz.scene.hexarotor_body`), any other robot as its protective sphere; the
+Runs whose robots are all drawn as planar chains (arms) are animated by :func:`sdreapf.viz.arm.animate`
+(links in the workspace). Every other run is drawn like the 3-D paths figure
+(:func:`sdreapf.viz.figures.paths_figure`), each robot as its recorded drawing says
+(:mod:`sdreapf.viz.drawings`): a rotorcraft as its arms with a rotor disc at each tip, turned by its
+recorded attitude (:meth:`sdreapf.viz.drawings.Rotorcraft.lines`), any other robot as its protective sphere; the
 paths so far, starts (o), goals (x) and obstacles; an orthographic 3-D view from the direction
 of :func:`sdreapf.viz.scene.view_angles` with a top view beside it (2-D runs: the plane only),
 and a legend naming the robots in their colours (as in the figures). A robot in collision (its
@@ -36,6 +37,7 @@ from .arm import animate as animate_arms
 from .arm import frame_figure as arm_frame_figure
 from .arm import is_arm_run
 from .common import distance_view, goal_point, split_pair, with_status
+from .drawings import Rotorcraft, drawing, protective_radius
 from .style import STYLE, agent_colors, agent_key, plt
 
 MAX_DEFAULT_CLIP_S = 20.0
@@ -70,16 +72,15 @@ def frame_samples(t: np.ndarray, fps: int, duration_s: float | None) -> tuple[np
 
 
 def _outline(run: LoadedRun, agent: str, k: int, dim: int) -> list[np.ndarray]:
-    """Polylines of one body at sample k (empty when the state is not finite)."""
-    states = run.states(agent)
-    names = ("x", "y", "z", "phi", "theta", "psi")
-    if dim == 3 and scene.agent_model(run, agent) == scene.HEXAROTOR and all(s in states for s in names):
-        pose = np.array([states[s][k] for s in names], dtype=float)
-        if not np.all(np.isfinite(pose)):
-            return []
-        return scene.hexarotor_body(pose[:3], list(pose[3:]), scene.hexarotor_dims(run, agent), n_circle=16)
+    """Polylines of one body at sample k, as its recorded drawing says (empty when the state is not finite).
+
+    A rotorcraft (3-D runs): its arms and rotor discs; anything else: its protective sphere (0.05 m without one).
+    """
+    body = drawing(run, agent)
+    if isinstance(body, Rotorcraft) and dim == 3 and (pose := body.pose(run.states(agent), k)) is not None:
+        return body.lines(pose[:3], list(pose[3:]), n_circle=16) if np.all(np.isfinite(pose)) else []
     p = np.asarray(run.points(agent)[k], dtype=float)
-    radius = scene.protective_radius(run, agent) or 0.05
+    radius = protective_radius(run, agent) or 0.05
     if not np.all(np.isfinite(p)):
         return []
     circles = scene.sphere_outline(np.pad(p, (0, 3 - p.size)), radius, n=24)
@@ -88,7 +89,7 @@ def _outline(run: LoadedRun, agent: str, k: int, dim: int) -> list[np.ndarray]:
 
 def _limits(run: LoadedRun, agents: list[str], dim: int) -> np.ndarray:
     """Equal-scale limits (2, dim) around the paths, goals, bodies and bounded obstacles."""
-    pad = max((scene.protective_radius(run, a) or 0.05) for a in agents)
+    pad = max((protective_radius(run, a) or 0.05) for a in agents)
     chunks = [np.asarray(run.points(a), float)[:, :dim] for a in agents]
     chunks += [g[None, :dim] for a in agents if (g := goal_point(run, a)) is not None]
     data = np.vstack(chunks)
@@ -288,7 +289,7 @@ def _check(run: LoadedRun) -> None:
 def frame_figure(run: LoadedRun, k: int = -1, *, speed: float = 1.0) -> Figure:
     """One frame of the run's clip (:func:`write_video`) as a Figure, at sample ``k`` (default: the last); the caller closes it.
 
-    For a still of the clip (e.g. a preview PNG) and for checking its layout. Planar-arm runs get
+    For a still of the clip (e.g. a preview PNG) and for checking its layout. Runs drawn as planar chains (arms) get
     :func:`sdreapf.viz.arm.frame_figure`.
 
     Raises
@@ -305,7 +306,7 @@ def frame_figure(run: LoadedRun, k: int = -1, *, speed: float = 1.0) -> Figure:
 
 
 def animate_run(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | None = None) -> Path:
-    """Write a GIF or MP4 of a run that is not (only) planar arms; see the module docstring.
+    """Write a GIF or MP4 of a run that is not drawn as planar chains (arms) only; see the module docstring.
 
     Raises
     ------
@@ -335,12 +336,12 @@ def animate_run(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float 
 
 
 def write_video(run: LoadedRun, path: Path, *, fps: int = 25, duration_s: float | None = None) -> Path:
-    """GIF or MP4 of any run: the arms' animation for planar-arm runs, :func:`animate_run` otherwise."""
+    """GIF or MP4 of any run: the arms' animation for runs drawn as planar chains, :func:`animate_run` otherwise."""
     if is_arm_run(run):
         return animate_arms(run, path, fps=fps, duration_s=duration_s)
     return animate_run(run, path, fps=fps, duration_s=duration_s)
 
 
 def default_name(run: LoadedRun, suffix: str = ".gif") -> str:
-    """``arms.gif`` for an arm run (as before), ``run.gif`` otherwise."""
+    """``arms.gif`` for an arm run (every robot drawn as a planar chain), ``run.gif`` otherwise."""
     return ("arms" if is_arm_run(run) else "run") + suffix

@@ -12,20 +12,24 @@ Encoding: each array is little-endian float32, base64-encoded, with its shape
 distances to 0.1 mm before the conversion (non-finite values stay NaN). Channels (``apf.q``,
 ``cbf.h_min`` ...) keep float32 precision, since they may span decades.
 
-Bodies (``kind`` of each agent):
+Bodies (``kind`` of each agent), from the drawing recorded in ``geometry.json``
+(:mod:`sdreapf.viz.drawings`; never from the model name):
 
-* ``hexarotor``: ``position`` (F, 3) = ``x, y, z`` (None: the same as ``path``) and
-  ``attitude`` (F, 3) = ``phi, theta, psi``, drawn as six arms of
-  ``arm_length_m`` with a rotor ring of ``propeller_radius_m`` at each tip, turned by
-  ``R = Rz(psi) Ry(theta) Rx(phi)`` (as :func:`sdreapf.viz.scene.hexarotor_body`), inside the
-  protective sphere of ``radius_m``;
-* ``arm`` (planar arm): ``links`` (F, 3, 3) = base, elbow and end-effector in the x-y plane
-  (z = 0), links as cylinders of ``link_radius_m``, the end-effector a sphere of ``tip_radius_m``;
-* ``point`` (any other model): a sphere of ``radius_m`` at ``path``.
+* ``rotorcraft``: ``position`` (F, 3) = the drawing's position states (None: the same as
+  ``path``) and ``attitude`` (F, 3) = its roll, pitch and yaw states, drawn as ``rotors`` arms of
+  ``arm_length_m`` (arm k at ``2 pi k / rotors`` from the body +x axis) with a rotor ring of
+  ``rotor_radius_m`` at each tip, turned by ``R = Rz(psi) Ry(theta) Rx(phi)`` (as
+  :meth:`sdreapf.viz.drawings.Rotorcraft.lines`), inside the protective sphere of ``radius_m``;
+* ``planar-chain``: ``links`` (F, L + 1, 3) = base, joints and tool in the x-y plane (z = 0, as
+  :meth:`sdreapf.viz.drawings.PlanarChain.points`), links as cylinders of ``link_radius_m``, the
+  tool a sphere of ``tool_radius_m`` (the drawing's radii; where it records 0, 1.5 % and 2 % of the
+  reach, so that the body stays visible); ``link_collision``: the links are collision shapes;
+* ``point`` (anything else, e.g. a ball drawing or a folder without drawings): a sphere of
+  ``radius_m`` at ``path``.
 
 Every agent has ``path`` (F, 3), its collision point (2-D runs get z = 0). Distances: the same
-choice as the figures (:func:`sdreapf.viz.common.distance_view`: centre distance for hexarotor
-teams with equal spheres, surface distance otherwise), per agent the distance to its nearest
+choice as the figures (:func:`sdreapf.viz.common.distance_view`: centre distance for teams drawn
+as rotorcraft with equal spheres, surface distance otherwise), per agent the distance to its nearest
 neighbour (``nearest``) and to the nearest obstacle (``nearest_obstacle``, surface distance),
 per frame the minimum over pairs and the pair attaining it, and the series of every pair up to
 :data:`MAX_PAIR_CURVES` pairs (beyond: the closest pair's series only).
@@ -41,20 +45,19 @@ from __future__ import annotations
 import base64
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
 from matplotlib.colors import to_hex
 
 from ..._version import __version__
-from ...models.planar_arm import PlanarArmParams, link_points
 from ...results.files import LoadedRun
 from .. import scene
 from ..common import agent_info, distance_view, goal_point, split_pair
+from ..drawings import Drawing, PlanarChain, Rotorcraft, agent_shapes, drawing, protective_radius
 from ..style import agent_colors
 
-FORMAT = "sdreapf-view/1"
+FORMAT = "sdreapf-view/2"
 """Version tag of the data document (the page's script checks it)."""
 
 MAX_FRAMES = 800
@@ -72,10 +75,6 @@ MAX_PAIR_CURVES = 6
 POSITION_STEP_M = 1e-3
 ANGLE_STEP_RAD = 1e-4
 DISTANCE_STEP_M = 1e-4
-
-HEXAROTOR_STATES = ("x", "y", "z", "phi", "theta", "psi")
-ARM_STATES = ("theta1", "theta2")
-ARM_MODEL = "planar-arm"
 
 
 def encode(values: np.ndarray, step: float | None = None) -> dict[str, Any]:
@@ -108,15 +107,6 @@ def frame_indices(n_samples: int, n_frames: int, keep: Sequence[int] = ()) -> np
     return np.unique(np.concatenate([even, extra]))
 
 
-def _arm_params(run: LoadedRun, agent: str) -> PlanarArmParams:
-    """The arm's physical parameters from its scenario ``params`` (the other keys are control options)."""
-    names = {f.name for f in fields(PlanarArmParams)}
-    spec: dict[str, Any] = next((dict(s) for s in (run.scenario or {}).get("agents", []) if s.get("name") == agent), {})
-    raw = spec.get("params") or {}
-    kept: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in names}
-    return PlanarArmParams(**kept)
-
-
 def _pad3(points: np.ndarray) -> np.ndarray:
     """(N, dim) points as (N, 3), z = 0 for planar runs."""
     points = np.asarray(points, dtype=np.float64)
@@ -126,7 +116,7 @@ def _pad3(points: np.ndarray) -> np.ndarray:
 
 
 def _radii(run: LoadedRun, agent: str) -> list[float]:
-    return [float(s["radius_m"]) for s in scene.agent_shapes(run, agent) if isinstance(s.get("radius_m"), int | float)]
+    return [float(s["radius_m"]) for s in agent_shapes(run, agent) if isinstance(s.get("radius_m"), int | float)]
 
 
 def near_miss_m(run: LoadedRun) -> float:
@@ -137,7 +127,7 @@ def near_miss_m(run: LoadedRun) -> float:
     smallest = []
     for a in run.agent_names():
         radii = _radii(run, a)
-        r = min(radii) if radii else scene.protective_radius(run, a)
+        r = min(radii) if radii else protective_radius(run, a)
         if r is not None and r > 0:
             smallest.append(r)
     smallest.sort()
@@ -146,48 +136,56 @@ def near_miss_m(run: LoadedRun) -> float:
     return 0.25 * 2 * smallest[0] if smallest else 0.05
 
 
+def _body_values_per_frame(body: Drawing) -> int:
+    """Numbers per frame a body sends beyond its path: a rotorcraft's attitude (3), a chain's points (3 (L + 1))."""
+    if isinstance(body, Rotorcraft):
+        return 3
+    if isinstance(body, PlanarChain):
+        return 3 * (len(body.link_lengths_m) + 1)
+    return 0
+
+
 def _agent_entry(run: LoadedRun, agent: str, color: str, frames: np.ndarray) -> dict[str, Any]:
-    """Body description and per-frame arrays of one agent."""
+    """Body description (from the recorded drawing) and per-frame arrays of one agent."""
     states = run.states(agent)
-    model = scene.agent_model(run, agent) or "unknown"
+    body = drawing(run, agent)
     path = _pad3(run.points(agent))[frames] if run.points(agent).size else np.full((frames.size, 3), np.nan)
     goal = goal_point(run, agent)
     entry: dict[str, Any] = {
         "name": agent,
-        "model": model,
+        "model": scene.agent_model(run, agent) or "unknown",
         "color": color,
         "goal": None if goal is None else [float(v) for v in np.pad(goal[:3], (0, max(0, 3 - goal.size)))],
         "path": encode(path, POSITION_STEP_M),
     }
     radii = _radii(run, agent)
-    if model == scene.HEXAROTOR and all(s in states for s in HEXAROTOR_STATES):
-        dims = scene.hexarotor_dims(run, agent)
-        pose = np.column_stack([states[s][frames] for s in HEXAROTOR_STATES])
-        # the reference point of the built-in hexarotor is its position: not sent twice
+    pose = body.poses(states, frames) if isinstance(body, Rotorcraft) else None
+    joints = body.joint_angles(states, frames) if isinstance(body, PlanarChain) else None
+    if isinstance(body, Rotorcraft) and pose is not None:
+        # a reference point at the body centre (as for the built-in rotorcraft) is not sent twice
         same = bool(np.allclose(pose[:, :3], path, atol=POSITION_STEP_M / 2, equal_nan=True))
         entry |= {
-            "kind": "hexarotor",
-            "arm_length_m": dims.arm_length_m,
-            "propeller_radius_m": dims.propeller_radius_m,
-            "radius_m": scene.protective_radius(run, agent) or dims.arm_length_m + dims.propeller_radius_m,
+            "kind": "rotorcraft",
+            "rotors": body.rotors,
+            "arm_length_m": body.arm_length_m,
+            "rotor_radius_m": body.rotor_radius_m,
+            "radius_m": protective_radius(run, agent) or body.radius_m,
             "position": None if same else encode(pose[:, :3], POSITION_STEP_M),
             "attitude": encode(pose[:, 3:], ANGLE_STEP_RAD),
         }
-    elif model == ARM_MODEL and all(s in states for s in ARM_STATES):
-        params = _arm_params(run, agent)
-        joints = np.column_stack([states[s][frames] for s in ARM_STATES])
-        links = np.array([_pad3(link_points(params, q)) if np.all(np.isfinite(q)) else np.full((3, 3), np.nan) for q in joints]).reshape(-1, 3, 3)
-        capsules = [float(s["radius_m"]) for s in scene.agent_shapes(run, agent) if s.get("kind") == "capsule"]
-        reach = float(sum(params.link_lengths_m))
+    elif isinstance(body, PlanarChain) and joints is not None:
+        n_points = len(body.link_lengths_m) + 1
+        links = np.array([_pad3(body.points(q)) if np.all(np.isfinite(q)) else np.full((n_points, 3), np.nan) for q in joints]).reshape(-1, n_points, 3)
         entry |= {
-            "kind": "arm",
-            "link_radius_m": capsules[0] if capsules and capsules[0] > 0 else 0.015 * reach,
-            "link_collision": bool(capsules),
-            "tip_radius_m": radii[-1] if radii else 0.02 * reach,
+            "kind": "planar-chain",
+            # a radius of 0 records links that are no collision shapes: they are drawn thin, not invisible
+            "link_radius_m": body.link_radius_m if body.link_radius_m > 0 else 0.015 * body.reach_m,
+            "link_collision": any(s.get("kind") == "capsule" for s in agent_shapes(run, agent)),
+            "tool_radius_m": body.tool_radius_m if body.tool_radius_m > 0 else 0.02 * body.reach_m,
             "links": encode(links, POSITION_STEP_M),
         }
     else:
-        r = scene.protective_radius(run, agent)
+        r = protective_radius(run, agent)
         entry |= {"kind": "point", "radius_m": r if r else (max(radii) if radii else 0.05)}
     return entry
 
@@ -216,8 +214,8 @@ def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[st
     chunks = []
     for e in entries:
         p = decode(e["path"]).reshape(-1, 3).astype(np.float64)
-        pad = float(e.get("radius_m") or e.get("tip_radius_m") or 0.0)
-        if e["kind"] == "arm":
+        pad = float(e.get("radius_m") or e.get("tool_radius_m") or 0.0)
+        if e["kind"] == "planar-chain":
             p = decode(e["links"]).reshape(-1, 3).astype(np.float64)
         chunks += [p - pad, p + pad]
         if e["goal"] is not None:
@@ -250,10 +248,11 @@ def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str
     for e in entries:
         p = decode(e["path"]).reshape(-1, 3).astype(np.float64)
         p = p[np.all(np.isfinite(p), axis=1)][:1]
-        if e["kind"] == "arm":
-            links = decode(e["links"]).reshape(-1, 3).astype(np.float64)
-            p = np.vstack([p, links[np.all(np.isfinite(links), axis=1)][:3]])
-        pad = float(e.get("radius_m") or e.get("tip_radius_m") or 0.0)
+        if e["kind"] == "planar-chain":
+            links = decode(e["links"]).astype(np.float64)
+            first = links.reshape(-1, 3)
+            p = np.vstack([p, first[np.all(np.isfinite(first), axis=1)][: links.shape[1]]])
+        pad = float(e.get("radius_m") or e.get("tool_radius_m") or 0.0)
         chunks += [p - pad, p + pad]
         if e["goal"] is not None:
             g = np.asarray(e["goal"], dtype=np.float64)[None, :]
@@ -281,7 +280,7 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
     channel_names = list(dict.fromkeys(c for a in agents for c in agent_info(run, a).get("channel_names", [])))
     obstacles = scene.obstacles(run)
     # numbers per frame: body (attitude or link points) beyond the path, path, nearest, channels ...
-    per_frame = sum(3 if scene.agent_model(run, a) == scene.HEXAROTOR else 9 if scene.agent_model(run, a) == ARM_MODEL else 0 for a in agents)
+    per_frame = sum(_body_values_per_frame(drawing(run, a)) for a in agents)
     per_frame += (
         len(agents) * (4 + len(channel_names) + (1 if obstacles else 0)) + 3 + (len(view.series) if view and len(view.series) <= MAX_PAIR_CURVES else 1)
     )

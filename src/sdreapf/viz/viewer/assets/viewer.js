@@ -1,4 +1,4 @@
-/* sdreapf viewer: draws the data document of sdreapf.viz.viewer.data (format "sdreapf-view/1")
+/* sdreapf viewer: draws the data document of sdreapf.viz.viewer.data (format "sdreapf-view/2")
    with the global THREE (three-viewer.min.js). Plain ES2020, no network access. World frame: z up. */
 (function () {
   "use strict";
@@ -35,9 +35,10 @@
   const agents = doc.agents.map((a) => ({
     ...a,
     pathArr: decode(a.path),
-    posArr: a.kind === "hexarotor" ? (a.position ? decode(a.position) : decode(a.path)) : null,
-    attArr: a.kind === "hexarotor" ? decode(a.attitude) : null,
-    linkArr: a.kind === "arm" ? decode(a.links) : null,
+    posArr: a.kind === "rotorcraft" ? (a.position ? decode(a.position) : decode(a.path)) : null,
+    attArr: a.kind === "rotorcraft" ? decode(a.attitude) : null,
+    linkArr: a.kind === "planar-chain" ? decode(a.links) : null,
+    nPoints: a.kind === "planar-chain" ? a.links.shape[1] : 0,
     nearArr: decode(a.nearest),
     obstArr: decode(a.nearest_obstacle),
     chan: Object.fromEntries(Object.entries(a.channels || {}).map(([k, v]) => [k, decode(v)])),
@@ -130,15 +131,17 @@
     const color = new T.Color(a.color);
     const mat = new T.MeshStandardMaterial({ color, roughness: 0.55, metalness: 0.1 });
     const body = { a, mat, group: new T.Group(), base: color.clone() };
-    if (a.kind === "hexarotor") {
-      const arm = a.arm_length_m, prop = a.propeller_radius_m;
+    if (a.kind === "rotorcraft") {
+      // the recorded drawing: a.rotors arms of a.arm_length_m, arm i at i 2 pi / rotors from body +x, a rotor of a.rotor_radius_m at each tip
+      const arm = a.arm_length_m, prop = a.rotor_radius_m;
       const rod = new T.CylinderGeometry(0.06 * prop, 0.06 * prop, arm, 8);
       const ring = new T.TorusGeometry(prop, 0.05 * prop, 6, 28);
       const disc = new T.CircleGeometry(prop, 28);
       const discMat = new T.MeshBasicMaterial({ color, transparent: true, opacity: 0.18, side: T.DoubleSide, depthWrite: false });
       body.discMat = discMat;
-      for (let i = 0; i < 6; i++) {
-        const ang = (i * Math.PI) / 3;
+      body.rotors = a.rotors;
+      for (let i = 0; i < a.rotors; i++) {
+        const ang = (i * 2 * Math.PI) / a.rotors;
         const m = new T.Mesh(rod, mat);
         m.position.set((arm / 2) * Math.cos(ang), (arm / 2) * Math.sin(ang), 0);
         m.rotation.z = ang - Math.PI / 2;
@@ -152,19 +155,21 @@
       }
       body.group.add(new T.Mesh(new T.CylinderGeometry(0.3 * arm, 0.3 * arm, 0.15 * arm, 16).rotateX(Math.PI / 2), mat));
       scene.add(body.group);
-    } else if (a.kind === "arm") {
+    } else if (a.kind === "planar-chain") {
+      // the recorded drawing: a.nPoints - 1 links of a.link_radius_m from the base, the tool a ball of a.tool_radius_m
       const rl = a.link_radius_m;
-      body.links = [0, 1].map(() => {
+      const linkIndex = Array.from({ length: a.nPoints - 1 }, (_, i) => i);
+      body.links = linkIndex.map(() => {
         const m = new T.Mesh(new T.CylinderGeometry(rl, rl, 1, 16), mat);
         scene.add(m);
         return m;
       });
-      body.joints = [0, 1].map((i) => {
+      body.joints = linkIndex.map((i) => {
         const m = new T.Mesh(new T.SphereGeometry(rl * (i === 0 ? 1.8 : 1.3), 16, 10), i === 0 ? new T.MeshStandardMaterial({ color: 0x333333 }) : mat);
         scene.add(m);
         return m;
       });
-      body.tip = new T.Mesh(new T.SphereGeometry(a.tip_radius_m, 20, 12), mat);
+      body.tip = new T.Mesh(new T.SphereGeometry(a.tool_radius_m, 20, 12), mat);
       scene.add(body.tip);
     } else {
       body.group.add(new T.Mesh(new T.SphereGeometry(Math.max(a.radius_m * 0.35, markSize * 0.5), 20, 12), mat));
@@ -219,15 +224,15 @@
       const c = cue(a, k);
       b.mat.color.copy(c ? cueColor[c] : b.base);
       b.mat.emissive.setHex(c === 2 ? 0x550000 : 0x000000);
-      if (a.kind === "hexarotor") {
+      if (a.kind === "rotorcraft") {
         const p = a.posArr, q = a.attArr;
         b.group.position.set(p[3 * k], p[3 * k + 1], p[3 * k + 2]);
         b.group.rotation.set(q[3 * k], q[3 * k + 1], q[3 * k + 2], "ZYX"); // R = Rz(psi) Ry(theta) Rx(phi)
         b.group.visible = isFinite(p[3 * k]);
-      } else if (a.kind === "arm") {
-        const L = a.linkArr, o = 9 * k;
-        const pts = [0, 1, 2].map((j) => new T.Vector3(L[o + 3 * j], L[o + 3 * j + 1], L[o + 3 * j + 2]));
-        for (let j = 0; j < 2; j++) {
+      } else if (a.kind === "planar-chain") {
+        const L = a.linkArr, n = a.nPoints, o = 3 * n * k;
+        const pts = Array.from({ length: n }, (_, j) => new T.Vector3(L[o + 3 * j], L[o + 3 * j + 1], L[o + 3 * j + 2]));
+        for (let j = 0; j < n - 1; j++) {
           const m = b.links[j], dir = tmpA.subVectors(pts[j + 1], pts[j]);
           const len = dir.length();
           m.position.addVectors(pts[j], pts[j + 1]).multiplyScalar(0.5);
@@ -235,7 +240,7 @@
           if (len > 0) m.quaternion.setFromUnitVectors(Y, dir.normalize());
           b.joints[j].position.copy(pts[j]);
         }
-        b.tip.position.copy(pts[2]);
+        b.tip.position.copy(pts[n - 1]);
       } else {
         refPoint(a, k, b.group.position);
       }
@@ -577,6 +582,8 @@
     nFrames: F,
     get frame() { return frame; },
     get renders() { return renders; },
+    // what each robot is drawn as (from its recorded drawing): for tests and the curious
+    bodies: bodies.map((b) => ({ name: b.a.name, kind: b.a.kind, rotors: b.rotors || 0, links: b.links ? b.links.length : 0 })),
     setFrame,
     setCamera,
     camera,

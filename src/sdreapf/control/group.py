@@ -1,0 +1,205 @@
+r"""Policies: what steps a group of robots at each sample, with the run's context given once.
+
+The team loop holds a list of policies; each owns some robots of the scene (its **rows**, in the
+scene's order) and, at sample k,
+
+    policy.step(scene, states, channels, outputs)
+
+computes the inputs of all its robots at once: ``states[i]`` (n_i,) is robot i's state,
+``channels[i]`` the row of its diagnostic channels for this sample (filled in place), and the
+policy writes :class:`~.base.ControlOutput` ``outputs[i]`` for each of its rows i. A policy that
+cannot produce an input raises :class:`~sdreapf.errors.ControlFailure`.
+
+* :class:`PerRobot` adapts one robot's :class:`~.base.Controller` (the SDRE regulator, LQR,
+  APF-force, the limits wrapper, a user's controller) unchanged: its step is the controller's step.
+* A **group policy** (CBF-QP's centralized filter, ORCA) decides for all its robots in one call.
+  Each of its robots carries a :class:`GroupMember` as its ``Agent.controller`` (goal, channel
+  names, report) and the policy as its ``Agent.policy``.
+
+:class:`RunContext` carries what every policy may need once, at :meth:`Policy.reset`: the control
+period and duration, the robots' names, kinds and goals. ``range_m`` declares how far the policy
+reads other robots (m of avoidance distance): the loop measures only the pairs within the largest
+declared range (and the responsibility rule's), see :mod:`sdreapf.sim.simulate`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ..errors import ControlFailure, InputError
+from ..models.base import Array
+from ..models.kind import RobotKind
+from .base import Controller, ControllerReport, ControlOutput
+
+if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a run gives every policy once: time stepping, and who the robots are.
+
+    Attributes
+    ----------
+    dt_s
+        The control period (s): inputs are held over it.
+    t_final_s
+        The run's duration (s).
+    names
+        Every robot's name, in the scene's order (N,).
+    kinds
+        Every robot's :class:`~sdreapf.models.kind.RobotKind` (N,).
+    goals
+        Every robot's goal state, (n_i,) each.
+    """
+
+    dt_s: float
+    t_final_s: float
+    names: tuple[str, ...]
+    kinds: tuple[RobotKind, ...]
+    goals: tuple[Array, ...]
+
+
+class Policy(ABC):
+    """Steps a group of robots together (module docstring).
+
+    Attributes
+    ----------
+    kind
+        The method's name (``"sdre"``, ``"cbf-qp"``, ...).
+    range_m
+        How far the policy reads other robots, m of avoidance distance: 0 when it reads only what
+        the responsibility rule gives (``scene.nearest``), inf when it needs every pair.
+    """
+
+    kind: str
+    range_m: float = math.inf
+
+    @property
+    @abstractmethod
+    def controllers(self) -> tuple[Controller, ...]:
+        """Each robot's ``Agent.controller``, in the policy's order (goal, channel names, report)."""
+
+    @abstractmethod
+    def reset(self, context: RunContext, rows: tuple[int, ...]) -> None:
+        """Start a run: ``rows`` are the scene indices of the policy's robots, in its own order."""
+
+    @abstractmethod
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """Write ``outputs[i]`` for each of the policy's rows i; fill ``channels[i]`` in place."""
+
+    def blame(self) -> str:
+        """Who a numerical failure inside :meth:`step` is reported against."""
+        return f"the {self.kind} policy"
+
+
+class PerRobot(Policy):
+    """One robot stepped by its own :class:`~.base.Controller` (any of them, unchanged).
+
+    ``range_m`` is the controller's reach (see :class:`Policy`); the default, inf, measures every
+    pair, which is always right.
+    """
+
+    def __init__(self, controller: Controller, range_m: float = math.inf) -> None:
+        if not (range_m >= 0):
+            raise InputError("range_m", range_m, "must be >= 0 (m; inf: every pair)")
+        self.controller = controller
+        self.kind = controller.kind
+        self.range_m = float(range_m)
+        self.row = -1
+        self.name = ""
+
+    @property
+    def controllers(self) -> tuple[Controller, ...]:
+        """The one controller."""
+        return (self.controller,)
+
+    def reset(self, context: RunContext, rows: tuple[int, ...]) -> None:
+        """Reset the controller and remember the robot's row."""
+        if len(rows) != 1:
+            raise InputError("rows", list(rows), "a per-robot policy steps exactly one robot")
+        self.row = rows[0]
+        self.name = context.names[self.row]
+        self.controller.reset()
+
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """The controller's step for its robot."""
+        i = self.row
+        outputs[i] = self.controller.step(i, states[i], scene, channels[i])
+
+    def blame(self) -> str:
+        """The robot's controller."""
+        return f"the controller of {self.name}"
+
+
+class GroupPolicy(Policy):
+    """A policy of several robots; each robot's ``Agent.controller`` is one of :attr:`members`.
+
+    Subclasses implement :meth:`step`, :meth:`start` (the per-run reset) and :meth:`report`; the
+    members give the loop each robot's goal, channel names and report.
+    """
+
+    def __init__(self, kind: str, goals: Sequence[Array], channel_names: Sequence[tuple[str, ...]]) -> None:
+        if len(goals) != len(channel_names) or not goals:
+            raise InputError("goals", len(goals), "need one goal and one channel-name tuple per robot (and at least one robot)")
+        self.kind = kind
+        self.rows: tuple[int, ...] = ()
+        self.names: tuple[str, ...] = ()
+        self.members = tuple(GroupMember(self, k, goal, names) for k, (goal, names) in enumerate(zip(goals, channel_names, strict=True)))
+
+    @property
+    def controllers(self) -> tuple[Controller, ...]:
+        """The members."""
+        return self.members
+
+    def reset(self, context: RunContext, rows: tuple[int, ...]) -> None:
+        """Remember the rows (one per member, in the members' order), then :meth:`start`."""
+        if len(rows) != len(self.members):
+            raise InputError("rows", list(rows), f"the {self.kind} policy has {len(self.members)} robots")
+        self.rows = rows
+        self.names = tuple(context.names[i] for i in rows)
+        self.start(context)
+
+    @abstractmethod
+    def start(self, context: RunContext) -> None:
+        """Forget everything from a previous run; ``context.dt_s`` is the control period."""
+
+    @abstractmethod
+    def report(self, member: int) -> ControllerReport:
+        """What the policy did for member ``member`` over the run."""
+
+    def blame(self) -> str:
+        """The group and its robots."""
+        shown = ", ".join(self.names[:3]) + (", ..." if len(self.names) > 3 else "")
+        return f"the {self.kind} policy of {shown}"
+
+
+class GroupMember:
+    """One robot of a :class:`GroupPolicy`, as the loop and the results see a controller (:class:`~.base.Controller`).
+
+    It has the robot's goal, channel names and report; its inputs come from its policy, which the
+    loop steps (``Agent.policy``), so calling :meth:`step` directly is an error.
+    """
+
+    def __init__(self, policy: GroupPolicy, index: int, goal: Array, channel_names: tuple[str, ...]) -> None:
+        self.policy = policy
+        self.index = index
+        self.kind = policy.kind
+        self.goal = goal
+        self.channel_names = channel_names
+
+    def reset(self) -> None:
+        """Nothing: the policy is reset by the loop."""
+
+    def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
+        """Refused: a member is stepped by its policy."""
+        why = f"robot {i} is a member of a {self.kind} group policy: give its Agent the policy (Agent(..., policy=member.policy))"
+        raise ControlFailure("control_failure", why)
+
+    def report(self) -> ControllerReport:
+        """The policy's report for this robot."""
+        return self.policy.report(self.index)

@@ -1,0 +1,422 @@
+r"""Robot kinds: everything the rest of sdreapf knows about one robot, declared in one place.
+
+A :class:`RobotKind` is what a model name in a scenario stands for. It declares what other parts
+of the package would otherwise find out (by the model's class, a capability probe or its name):
+
+* the **plant** (what is simulated, :math:`\dot x = f(x, u)`) and the **design model** (the SDC
+  form the controller believes, :math:`f(x, u_{ff}(x) + u) = A(x) x + B(x) u`), with their names
+  and dimensions n (states) and m (generalized inputs);
+* a **layout**: named slices of the state (``"position"``, ``"attitude"``, ``"velocity"``,
+  ``"joints"``, ...);
+* one or more named **reference points** :math:`p = h(x)` (shape (dim,), m), each with its point
+  dynamics :math:`\ddot p = a_0(x) + B_p(x) u` (analytic where the kind knows it, the checked
+  numerical default of :mod:`.kinematics` otherwise). The first point is the one the avoidance
+  measures (the plant's ``collision_point``);
+* the **collision shapes** (:class:`~.geometry.Geometry`) on those points or on links;
+* the **actuation** (:class:`Actuation`): the map from the plant's actuator commands a (k,)
+  (rotor thrusts, joint torques) to the generalized inputs :math:`u = M a` (m,) of the SDC model,
+  with the actuators' limits and units. A kind with no declared limits is *idealized*, and the
+  results say so;
+* the units of the inputs, the arrival tolerance of its reference point, how it is drawn
+  (:class:`Drawing`, written with the results so that figures never rebuild a model from the
+  scenario text), an optional state-at-a-point map (inverse kinematics), and optional compiled
+  kernels.
+
+Concrete kinds are final classes in their model's own module (:class:`~.hexarotor.HexarotorKind`,
+:class:`~.planar_arm.PlanarArmKind`); :class:`BundleKind` adapts a user's
+:class:`ModelBundle` of plain :class:`~.base.Plant` / :class:`~.base.SDCModel`
+objects, so that every user model keeps working unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import partial
+from types import MappingProxyType
+from typing import Any, final
+
+import numpy as np
+
+from ..errors import InputError
+from .base import Array, OutputMap, Plant, SDCModel, StateGroup, dimensions
+from .geometry import Geometry, SphereAtPoint
+from .kinematics import PointDynamics, point_dynamics
+
+PointReader = Callable[[Array], PointDynamics]
+"""``x -> PointDynamics``: a reference point's position, velocity and input-affine acceleration at state x."""
+
+TeamPoints = Callable[[Array], tuple[Array, Array]]
+"""``X (N, n) -> (positions (N, dim) m, velocities (N, dim) m/s)``: one reference point of N robots of one kind at once."""
+
+DEFAULT_ARRIVAL_TOLERANCE_M = 0.05
+"""Arrival tolerance of a kind that declares none (m): a robot has arrived when its reference point stays within it of the goal point."""
+
+
+def input_units_of(model: Plant) -> tuple[str | None, ...]:
+    """The model's optional ``input_units``, one per input; None for each input when it declares none.
+
+    Raises
+    ------
+    InputError
+        ``input_units`` is not one non-empty string per input.
+    """
+    m = len(model.input_names)
+    declared = getattr(model, "input_units", None)
+    if declared is None:
+        return (None,) * m
+    # a bare string would otherwise be read one character per input
+    if isinstance(declared, str) or not isinstance(declared, tuple | list) or len(declared) != m or not all(isinstance(u, str) and u.strip() for u in declared):
+        shown = list(declared) if isinstance(declared, tuple | list) else declared
+        raise InputError("input_units", shown, f"must be {m} non-empty unit strings, one per input {list(model.input_names)}")
+    return tuple(u.strip() for u in declared)
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    """A named point of the robot, :math:`p = h(x)` (dim,) m, and how its acceleration depends on u.
+
+    Attributes
+    ----------
+    name
+        ``"body"``, ``"tool"``, ...
+    position
+        ``x -> p`` (dim,), m.
+    dynamics
+        ``design -> (x -> PointDynamics)``: the analytic point dynamics of the design model, or None
+        for the checked numerical default (:func:`~.kinematics.point_dynamics`).
+    team
+        ``design -> TeamPoints``: positions and velocities of many robots of this kind at once (the
+        same numbers as ``dynamics`` row by row), or None.
+    """
+
+    name: str
+    position: Callable[[Array], Array]
+    dynamics: Callable[[SDCModel], PointReader] | None = None
+    team: Callable[[SDCModel], TeamPoints] | None = None
+
+
+@dataclass(frozen=True)
+class Actuation:
+    r"""The plant's actuators and the map to the generalized inputs: :math:`u = M a`.
+
+    Attributes
+    ----------
+    names
+        One name per actuator, (k,) (``"T1"`` ... ``"T6"`` for rotor thrusts, ``"tau1"`` for a joint torque).
+    units
+        One unit per actuator (``"N"``, ``"N m"``).
+    mixer
+        M, (m, k): the generalized inputs of the actuator commands; None when the actuators are the
+        generalized inputs (k = m, M = I).
+    lower, upper
+        The actuators' limits, (k,) each, in their units; -inf / inf where none is declared.
+    source
+        Where the limits come from (a datasheet, the paper); empty when none are declared.
+    """
+
+    names: tuple[str, ...]
+    units: tuple[str | None, ...]
+    mixer: Array | None = None
+    lower: Array | None = None
+    upper: Array | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        k = len(self.names)
+        if len(self.units) != k:
+            raise InputError("actuation.units", list(self.units), f"must have one unit per actuator ({k})")
+        for key in ("lower", "upper"):
+            given = getattr(self, key)
+            bound = np.full(k, -math.inf if key == "lower" else math.inf) if given is None else np.asarray(given, dtype=np.float64)
+            if bound.shape != (k,) or np.any(np.isnan(bound)):
+                raise InputError(f"actuation.{key}", np.asarray(given).tolist(), f"must be {k} numbers (or None)")
+            object.__setattr__(self, key, bound)
+        if self.mixer is not None:
+            mixer = np.asarray(self.mixer, dtype=np.float64)
+            if mixer.ndim != 2 or mixer.shape[1] != k or not np.all(np.isfinite(mixer)):
+                raise InputError("actuation.mixer", mixer.shape, f"must be a finite (m, {k}) matrix")
+            object.__setattr__(self, "mixer", mixer)
+
+    @property
+    def idealized(self) -> bool:
+        """True when no actuator has a finite limit: any input is taken to be possible."""
+        bounds = np.concatenate([np.asarray(self.lower), np.asarray(self.upper)])
+        return not bool(np.any(np.isfinite(bounds)))
+
+    def inputs(self, commands: Array) -> Array:
+        """The generalized inputs u (m,) of actuator commands a (k,)."""
+        a = np.asarray(commands, dtype=np.float64)
+        return a.copy() if self.mixer is None else self.mixer @ a
+
+    def commands(self, inputs: Array) -> Array:
+        """The actuator commands a (k,) that give the generalized inputs u (m,): least squares through M (exact when M is square and regular)."""
+        u = np.asarray(inputs, dtype=np.float64)
+        if self.mixer is None:
+            return u.copy()
+        return np.asarray(np.linalg.lstsq(self.mixer, u, rcond=None)[0], dtype=np.float64)
+
+    @staticmethod
+    def direct(model: Plant) -> Actuation:
+        """Actuators that are the model's inputs, without limits (idealized)."""
+        return Actuation(tuple(model.input_names), input_units_of(model))
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """How a robot is drawn, written into ``geometry.json`` so that figures read what was recorded.
+
+    ``body`` names a drawing, not a model: ``"sphere"`` (a ball of ``radius_m`` at the reference
+    point), ``"rotorcraft"`` (``rotors`` arms of ``arm_length_m`` with rotor discs of
+    ``rotor_radius_m``, posed by the ``position`` and ``attitude`` states, roll-pitch-yaw ZYX),
+    ``"planar-chain"`` (links of ``link_lengths_m`` from ``base_m``, joint angles the ``joints``
+    states, absolute angle = sum of the joint angles; ``link_radius_m``, ``tool_radius_m``).
+    ``parameters`` hold those numbers and state names (JSON values).
+    """
+
+    body: str
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    def record(self) -> dict[str, Any]:
+        """The JSON form: ``{"body": ..., **parameters}``."""
+        return {"body": self.body, **{k: (list(v) if isinstance(v, tuple) else v) for k, v in self.parameters.items()}}
+
+
+def sphere_drawing(geometry: Geometry) -> Drawing:
+    """A ball of the geometry's sphere radius (0 when it is not one sphere)."""
+    radius = geometry.sphere_radius()
+    return Drawing("sphere", MappingProxyType({"radius_m": float(radius) if radius is not None else 0.0}))
+
+
+class RobotKind(ABC):
+    """What sdreapf knows about one robot, declared (see the module docstring).
+
+    Subclasses implement the abstract members; the others have defaults that a kind overrides
+    where it knows better. Concrete kinds are ``@final``.
+    """
+
+    @property
+    @abstractmethod
+    def label(self) -> str:
+        """The model's name as written with the results (``"hexarotor"``, ``"mypkg.mod:make"``)."""
+
+    @property
+    @abstractmethod
+    def plant(self) -> Plant:
+        """What is simulated."""
+
+    @property
+    @abstractmethod
+    def design(self) -> SDCModel:
+        """The controller's SDC model for goals it serves as is (see :meth:`design_regulating_to`)."""
+
+    @property
+    def geometry(self) -> Geometry:
+        """Collision shapes (default: a point at the first reference point)."""
+        return SphereAtPoint()
+
+    @property
+    def outputs(self) -> OutputMap | None:
+        """Extra per-sample outputs (e.g. rotor thrusts), or None."""
+        return None
+
+    @property
+    def layout(self) -> Mapping[str, StateGroup]:
+        """Named slices of the state (default: the plant's state groups by name)."""
+        return MappingProxyType({g.name: g for g in self.plant.state_groups})
+
+    @property
+    def points(self) -> tuple[ReferencePoint, ...]:
+        """The reference points; the first is the one the avoidance measures (default: the plant's collision point, numerical dynamics)."""
+        return (ReferencePoint("reference", self.plant.collision_point),)
+
+    @property
+    def actuation(self) -> Actuation:
+        """The plant's actuators (default: the inputs themselves, no limits)."""
+        return Actuation.direct(self.plant)
+
+    @property
+    def input_units(self) -> tuple[str | None, ...]:
+        """One unit per generalized input (None where undeclared)."""
+        return input_units_of(self.plant)
+
+    @property
+    def arrival_tolerance_m(self) -> float:
+        """Distance of the reference point from the goal point that counts as arrived (m)."""
+        return DEFAULT_ARRIVAL_TOLERANCE_M
+
+    @property
+    def drawing(self) -> Drawing:
+        """How the robot is drawn (default: a ball of the geometry's sphere radius)."""
+        return sphere_drawing(self.geometry)
+
+    @property
+    def velocity_tracker(self) -> str | None:
+        """The name of a velocity tracker written for this design's layout (ORCA), or None for the point tracker."""
+        return None
+
+    @property
+    def dimensions(self) -> tuple[int, int]:
+        """(n, m) of the design model."""
+        return dimensions(self.design)
+
+    def design_regulating_to(self, goal: Array) -> SDCModel:
+        """The design model of a controller that regulates to ``goal`` (default: :attr:`design`)."""
+        return self.design
+
+    def state_at_point(self, point: Array) -> Array:
+        """A full state at rest whose first reference point is ``point``; InputError when the kind has no such map."""
+        raise InputError("initial_point", np.asarray(point).tolist(), f"{self.label} has no map from a point to a state: give initial_state and goal")
+
+    @property
+    def has_state_at_point(self) -> bool:
+        """Whether :meth:`state_at_point` is available."""
+        return False
+
+    def point_reader(self, design: SDCModel, point: int = 0) -> PointReader:
+        """``x -> PointDynamics`` of reference point ``point`` for a controller designed with ``design``."""
+        declared = self.points[point].dynamics
+        return declared(design) if declared is not None else partial(point_dynamics, design)
+
+    def team_points(self, design: SDCModel, point: int = 0) -> TeamPoints | None:
+        """The vectorized positions and velocities of reference point ``point``, or None."""
+        declared = self.points[point].team
+        return declared(design) if declared is not None else None
+
+
+@dataclass(frozen=True)
+class ModelBundle:
+    """What a model name stands for in a scenario.
+
+    Attributes
+    ----------
+    plant
+        The simulated model.
+    design
+        The controller's SDC model (same state and input layout).
+    outputs
+        Extra per-sample outputs, or None.
+    state_from_point
+        Maps a collision-point position (``initial_point`` / ``goal_point`` in a scenario) to a
+        full state at rest, or None if the model has no such map.
+    design_for_goal
+        For models whose exact SDC error form depends on the goal (gravity inside the SDC), maps
+        the goal state to the design model that regulates to it; None if ``design`` serves all.
+    geometry
+        The robot's collision shapes (default: a point at the collision point).
+    velocity_tracker
+        The name of a velocity tracker written for this design model's state layout, which ORCA
+        uses instead of its generic one (``"hexarotor-hover"``: the hover model's LQR, see
+        :mod:`sdreapf.control.orca`); None (the default): ORCA tracks its command through the
+        point dynamics p'' = a0(x) + Bp(x) u, which serves any model whose point has
+        relative degree 2.
+    """
+
+    plant: Plant
+    design: SDCModel
+    outputs: OutputMap | None = None
+    state_from_point: Callable[[Array], Array] | None = None
+    design_for_goal: Callable[[Array], SDCModel] | None = None
+    geometry: Geometry = field(default_factory=SphereAtPoint)
+    velocity_tracker: str | None = None
+
+    def design_regulating_to(self, goal: Array) -> SDCModel:
+        """Return the design model for a controller that regulates to ``goal``."""
+        return self.design if self.design_for_goal is None else self.design_for_goal(goal)
+
+
+@final
+class BundleKind(RobotKind):
+    """The kind of a user's :class:`ModelBundle` (plain Plant / SDCModel objects): the defaults, plus what the bundle states.
+
+    This adapter is the one place where a model's optional attributes (``input_units``) are read.
+    """
+
+    def __init__(self, label: str, bundle: ModelBundle) -> None:
+        self._label = label
+        self._bundle = bundle
+
+    @property
+    def label(self) -> str:
+        """The model name of the scenario."""
+        return self._label
+
+    @property
+    def plant(self) -> Plant:
+        """The bundle's plant."""
+        return self._bundle.plant
+
+    @property
+    def design(self) -> SDCModel:
+        """The bundle's design model."""
+        return self._bundle.design
+
+    @property
+    def geometry(self) -> Geometry:
+        """The bundle's geometry."""
+        return self._bundle.geometry
+
+    @property
+    def outputs(self) -> OutputMap | None:
+        """The bundle's outputs."""
+        return self._bundle.outputs
+
+    @property
+    def velocity_tracker(self) -> str | None:
+        """The bundle's declared tracker."""
+        return self._bundle.velocity_tracker
+
+    def design_regulating_to(self, goal: Array) -> SDCModel:
+        """The bundle's design for the goal."""
+        return self._bundle.design_regulating_to(goal)
+
+    def state_at_point(self, point: Array) -> Array:
+        """The bundle's ``state_from_point``."""
+        if self._bundle.state_from_point is None:
+            return super().state_at_point(point)
+        return self._bundle.state_from_point(point)
+
+    @property
+    def has_state_at_point(self) -> bool:
+        """Whether the bundle gives ``state_from_point``."""
+        return self._bundle.state_from_point is not None
+
+
+@final
+class PlantKind(RobotKind):
+    """The kind of a bare plant (a library user's :class:`~sdreapf.sim.config.Agent` without one): every default."""
+
+    def __init__(self, plant: Plant, geometry: Geometry | None = None, outputs: OutputMap | None = None, label: str = "") -> None:
+        self._plant = plant
+        self._geometry = geometry if geometry is not None else SphereAtPoint()
+        self._outputs = outputs
+        self._label = label
+
+    @property
+    def label(self) -> str:
+        """The label given (may be empty)."""
+        return self._label
+
+    @property
+    def plant(self) -> Plant:
+        """The plant."""
+        return self._plant
+
+    @property
+    def design(self) -> SDCModel:
+        """The plant itself when it is an SDC model; InputError otherwise."""
+        if not isinstance(self._plant, SDCModel):
+            raise InputError("plant", type(self._plant).__name__, "is not an SDC model: this kind has no design model")
+        return self._plant
+
+    @property
+    def geometry(self) -> Geometry:
+        """The geometry given."""
+        return self._geometry
+
+    @property
+    def outputs(self) -> OutputMap | None:
+        """The outputs given."""
+        return self._outputs
