@@ -17,6 +17,7 @@ from sdreapf.config.scenario import load_scenario
 from sdreapf.control.apf_force import APFForceController, APFForceParams, obstacle_normal
 from sdreapf.control.limits import InputLimits, LimitedController
 from sdreapf.control.lqr import LQRController, goal_linearization
+from sdreapf.control.registry import METHODS
 from sdreapf.control.sdre import SDREController
 from sdreapf.errors import ConfigError, InputError
 from sdreapf.models.geometry import SphereAtPoint, SphereObstacle
@@ -177,7 +178,7 @@ def test_apf_force_direction_is_away_from_the_other_robot_and_from_obstacles():
 
 LOWER = [-4.0, -4.0, 0.0, -0.02, -0.02, -0.02]
 UPPER = [4.0, 4.0, 14.0, 0.02, 0.02, 0.02]
-KINDS = ["sdre", "lqr", "apf-force", "cbf-qp", "orca"]
+KINDS = list(METHODS)  # every registered method: a new one joins these tests by registering
 
 
 def _available(kind):

@@ -27,6 +27,7 @@ from sdreapf.config.build import build
 from sdreapf.config.loading import validate_document
 from sdreapf.control.lqr import LQRController
 from sdreapf.control.orca import ORCAParams, PointVelocityTracker, orca_team
+from sdreapf.control.registry import METHODS
 from sdreapf.errors import ConfigError, InputError
 from sdreapf.models.base import StateGroup
 from sdreapf.models.geometry import SphereAtPoint
@@ -38,7 +39,7 @@ from sdreapf.sim.simulate import simulate
 from .helpers import run_cli
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-KINDS = ["sdre", "lqr", "apf-force", "cbf-qp", "orca"]
+KINDS = list(METHODS)  # every registered method: a new one joins these tests by registering
 HERE = __name__  # this module, importable as 'tests.test_every_method' for the 'module:callable' models below
 
 

@@ -56,7 +56,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from functools import partial
+from functools import cached_property, partial
 from types import MappingProxyType
 from typing import Any, ClassVar, cast, final
 
@@ -425,8 +425,7 @@ class HexarotorKind(RobotKind):
         self.params = params
         self._design = HexarotorHover(params)
         self._plant: Plant = self._design if plant == "hover" else HexarotorRigidBody(params)
-        self._allocation = RotorAllocation(params)
-        self._outputs = self._allocation if rotor_outputs else None
+        self._rotor_outputs = rotor_outputs
 
     @staticmethod
     def from_table(params: Mapping[str, Any], plant: str | None) -> HexarotorKind:
@@ -460,10 +459,15 @@ class HexarotorKind(RobotKind):
         """The protective sphere: arm plus propeller radius (0.325 m with the paper's values)."""
         return SphereAtPoint(self.params.collision_radius_m)
 
+    @cached_property
+    def _allocation(self) -> RotorAllocation:
+        # made when first needed: a scenario's validation makes a kind per robot only to read its point
+        return RotorAllocation(self.params)
+
     @property
     def outputs(self) -> OutputMap | None:
         """The rotor thrusts when asked for (``rotor_allocation``)."""
-        return self._outputs
+        return self._allocation if self._rotor_outputs else None
 
     @property
     def layout(self) -> Mapping[str, StateGroup]:
