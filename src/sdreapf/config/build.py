@@ -44,6 +44,7 @@ from ..sim.integrators import Integrator
 from ..sim.simulate import check_world
 from ..sim.simulate import simulate as _simulate
 from ..sim.trajectory import SimulationResult
+from ..user_code import one_line
 from .schema import AgentSection, ControllerSection, LawSection, ObstacleSection, Scenario, section_table
 
 
@@ -137,14 +138,8 @@ def _state(agent: AgentSection, which: str, bundle_point: Any, n: int, where: st
     try:
         return np.asarray(bundle_point(np.asarray(point, dtype=np.float64)), dtype=np.float64)
     except Exception as err:  # the map is the model's, possibly a user's: whatever it raises is reported
-        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}" if isinstance(err, SdreapfError) else _raised(err)))
+        issues.append(ConfigIssue(f"{where}.{which}_point", f"{err}" if isinstance(err, SdreapfError) else one_line(err)))
         return None
-
-
-def _raised(err: BaseException) -> str:
-    """``TypeName: message`` of an exception, on one line."""
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 def _shape_of(value: object) -> tuple[int, ...] | str:
@@ -178,7 +173,7 @@ def check_model_shapes(plant: Plant, design: SDCModel, x0: Array, dt_s: float, s
         try:
             got = compute()
         except Exception as err:  # the model's code, possibly a user's
-            problems.append(f"{name} at the initial state raised {_raised(err)}")
+            problems.append(f"{name} at the initial state raised {one_line(err)}")
             return None
         shape = _shape_of(got)
         if shape != expected:
@@ -197,7 +192,7 @@ def check_model_shapes(plant: Plant, design: SDCModel, x0: Array, dt_s: float, s
     try:
         A, B = sdc_function(design)(x0.copy())
     except Exception as err:  # the model's code, possibly a user's
-        problems.append(f"A(x), B(x) at the initial state raised {_raised(err)}")
+        problems.append(f"A(x), B(x) at the initial state raised {one_line(err)}")
     else:
         A = checked("A(x)", (n, n), lambda: A)
         checked("B(x)", (n, m), lambda: B)
@@ -426,7 +421,7 @@ def _robot(
         issues.append(ConfigIssue(field, str(err)))
         return None
     except Exception as err:  # the goal's design model comes from the model's code, possibly a user's
-        issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the design model for the goal could not be made: {_raised(err)}"))
+        issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the design model for the goal could not be made: {one_line(err)}"))
         return None
     sim = scenario.simulation
     chosen = registry.METHODS.get(section.kind)
@@ -445,14 +440,14 @@ def _robot(
             issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: {why}"))
             return None
         except Exception as err:  # the model's collision point or f, possibly a user's
-            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the point dynamics at the initial state raised {_raised(err)}"))
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: the point dynamics at the initial state raised {one_line(err)}"))
             return None
     A_first = A0  # the matrix of the regulator's first solve: A(x0), or the goal linearization for lqr
     if chosen.regulator == "goal-lqr":
         try:
             A_first = goal_linearization(design, goal)[0]
         except Exception as err:  # the model's f near the goal, possibly a user's
-            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: f(x, u_ff(x)) near the goal raised {_raised(err)}"))
+            issues.append(ConfigIssue(f"{where}.model", f"{spec.model!r}: f(x, u_ff(x)) near the goal raised {one_line(err)}"))
             return None
     weights = check_regulated_weights(spec, scenario, section, section_where, Q0, A_first, design.state_names)  # type: ignore[arg-type]
     if weights is not None:

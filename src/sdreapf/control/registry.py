@@ -17,7 +17,6 @@ at validation time.
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -26,6 +25,7 @@ from typing import Any, Literal
 from ..avoidance.weights import StateWeight
 from ..errors import InputError
 from ..riccati.core import ScipyCareSolver
+from ..user_code import import_attribute
 from .base import Controller
 from .group import PerRobot
 from .limits import InputLimits, LimitedController
@@ -201,15 +201,9 @@ def method(name: str) -> Method:
         return METHODS[name]
     if ":" not in name:
         raise InputError("controller.kind", name, f"unknown method; known: {', '.join(METHODS)}, or 'module:attribute'")
-    module_name, _, attribute = name.partition(":")
-    try:
-        found = vars(importlib.import_module(module_name)).get(attribute)
-    except ImportError as err:
-        raise InputError("controller.kind", name, f"cannot import: {err}") from None
-    except Exception as err:  # the user's module failed while it was imported: its own error, one line
-        raise InputError("controller.kind", name, f"importing {module_name!r} raised {type(err).__name__}: {err}") from None
+    found = import_attribute("controller.kind", name)
     if not isinstance(found, Method):
-        raise InputError("controller.kind", name, f"{attribute!r} of {module_name!r} is not a Method (sdreapf.control.registry.Method)")
+        raise InputError("controller.kind", name, f"is {type(found).__name__}, not a Method (sdreapf.control.registry.Method)")
     return register(replace(found, name=name))
 
 

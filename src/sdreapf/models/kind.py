@@ -41,7 +41,7 @@ from typing import Any, final
 import numpy as np
 
 from ..errors import InputError
-from .base import Array, OutputMap, Plant, SDCModel, StateGroup, dimensions
+from .base import Array, OutputMap, Plant, SDCModel, StateGroup
 from .geometry import Geometry, SphereAtPoint
 from .kinematics import PointDynamics, point_dynamics
 
@@ -151,13 +151,6 @@ class Actuation:
         a = np.asarray(commands, dtype=np.float64)
         return a.copy() if self.mixer is None else self.mixer @ a
 
-    def commands(self, inputs: Array) -> Array:
-        """The actuator commands a (k,) that give the generalized inputs u (m,): least squares through M (exact when M is square and regular)."""
-        u = np.asarray(inputs, dtype=np.float64)
-        if self.mixer is None:
-            return u.copy()
-        return np.asarray(np.linalg.lstsq(self.mixer, u, rcond=None)[0], dtype=np.float64)
-
     @staticmethod
     def direct(model: Plant) -> Actuation:
         """Actuators that are the model's inputs, without limits (idealized)."""
@@ -256,11 +249,6 @@ class RobotKind(ABC):
     def velocity_tracker(self) -> str | None:
         """The name of a velocity tracker written for this design's layout (ORCA), or None for the point tracker."""
         return None
-
-    @property
-    def dimensions(self) -> tuple[int, int]:
-        """(n, m) of the design model."""
-        return dimensions(self.design)
 
     def design_regulating_to(self, goal: Array) -> SDCModel:
         """The design model of a controller that regulates to ``goal`` (default: :attr:`design`)."""

@@ -9,12 +9,12 @@ model, optional outputs, ...) or a robot kind of their own.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 from ..errors import InputError, SdreapfError
+from ..user_code import import_attribute, one_line
 from . import hexarotor, planar_arm
 from .hexarotor import HexarotorKind
 from .kind import BundleKind, ModelBundle, RobotKind
@@ -36,27 +36,10 @@ def resolve_factory(name: str) -> BundleFactory:
         return BUILTIN_MODELS[name]
     if ":" not in name:
         raise InputError("model", name, f"unknown model; built-in: {', '.join(BUILTIN_MODELS)}, or 'module:callable'")
-    module_name, _, attr = name.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-        factory = getattr(module, attr)
-    except (ImportError, AttributeError) as err:
-        raise InputError(
-            "model",
-            name,
-            f"cannot import: {err} ('module:callable' imports the module as Python does: from the working directory, PYTHONPATH or the installed packages)",
-        ) from None
-    except Exception as err:  # the user's module failed while it was imported: its own error, one line
-        raise InputError("model", name, f"importing {module_name!r} raised {_one_line(err)}") from None
+    factory = import_attribute("model", name)
     if not callable(factory):
         raise InputError("model", name, "is not callable")
     return factory
-
-
-def _one_line(err: BaseException) -> str:
-    """``TypeName: message`` of an exception on one line."""
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 def build_kind(name: str, params: Mapping[str, Any], plant: str | None) -> RobotKind:
@@ -75,7 +58,7 @@ def build_kind(name: str, params: Mapping[str, Any], plant: str | None) -> Robot
     except SdreapfError:
         raise
     except Exception as err:  # the user's code: whatever it raises is reported, not a traceback
-        raise InputError("model", name, f"the factory raised {_one_line(err)}") from None
+        raise InputError("model", name, f"the factory raised {one_line(err)}") from None
     if isinstance(made, RobotKind):
         return made
     if isinstance(made, ModelBundle):

@@ -131,9 +131,14 @@ def cull_range(agents: Sequence[Agent], rule: ResponsibilityRule) -> float:
 
     The largest of the rule's range and every policy's declared :attr:`~sdreapf.control.group.Policy.range_m`.
     """
+    return _reach(rule, team_policies(agents))
+
+
+def _reach(rule: ResponsibilityRule, policies: Sequence[tuple[Policy, tuple[int, ...]]]) -> float:
+    """:func:`cull_range` of the team's policies."""
     if not rule.supports_pairs:
         return math.inf
-    reach = max([rule.range_m, *(policy.range_m for policy, _ in team_policies(agents))])
+    reach = max([rule.range_m, *(policy.range_m for policy, _ in policies)])
     return reach if math.isfinite(reach) else math.inf
 
 
@@ -173,7 +178,7 @@ class TeamLoop:
         channel_counts = [len(a.controller.channel_names) for a in agents]
         self.every, self.pair_series, self.record_bytes, full_bytes = recording.resolve(agents, channel_counts, config.n_steps + 1, dim, len(world.obstacles))
         self.policies = team_policies(agents)
-        reach = math.inf if cull is False or (cull is None and self.pair_series) else cull_range(agents, self.rule)
+        reach = math.inf if cull is False or (cull is None and self.pair_series) else _reach(self.rule, self.policies)
         self.builder = SceneBuilder(
             self.names,
             plants,
