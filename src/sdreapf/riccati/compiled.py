@@ -49,7 +49,13 @@ OK, UNCERTIFIED, FAILED = 0, 1, 2
 def _is_positive_definite(M: Array) -> bool:
     """Cholesky factorization succeeds (every pivot positive); no exception, no factor kept."""
     n = M.shape[0]
-    L = np.zeros((n, n))
+    return _is_positive_definite_in(M, np.empty((n, n)))
+
+
+@njit
+def _is_positive_definite_in(M: Array, L: Array) -> bool:
+    """:func:`_is_positive_definite` with the factor written into the workspace ``L`` (n, n); each entry is written before it is read."""
+    n = M.shape[0]
     for j in range(n):
         d = M[j, j]
         for k in range(j):
@@ -188,18 +194,29 @@ def _residual(A: Array, S: Array, Q: Array, X: Array, res: Array, SK: Array, KSK
 
 @njit
 def _pattern(A: Array, S: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Where A and S are exactly non-zero, for :func:`_residual_sparse` (constant along a solve).
-
-    Returns ``(a_ptr, a_row, s_ptr, s_col, support)``: the rows of A's non-zero entries column by
-    column (``a_row[a_ptr[j]:a_ptr[j + 1]]``), the columns of S's row by row, and the rows of S
-    with any non-zero entry. Second-order SDC forms have half of A's columns and most of S zero.
-    """
+    """Where A and S are exactly non-zero (:func:`_pattern_into` into new arrays): ``(a_ptr, a_row, s_ptr, s_col, support)``."""
     n = A.shape[0]
-    a_ptr = np.zeros(n + 1, dtype=np.int64)
+    a_ptr = np.empty(n + 1, dtype=np.int64)
     a_row = np.empty(n * n, dtype=np.int64)
-    s_ptr = np.zeros(n + 1, dtype=np.int64)
+    s_ptr = np.empty(n + 1, dtype=np.int64)
     s_col = np.empty(n * n, dtype=np.int64)
     support = np.empty(n, dtype=np.int64)
+    nsup = _pattern_into(A, S, a_ptr, a_row, s_ptr, s_col, support)
+    return a_ptr, a_row, s_ptr, s_col, support[:nsup]
+
+
+@njit
+def _pattern_into(A: Array, S: Array, a_ptr: np.ndarray, a_row: np.ndarray, s_ptr: np.ndarray, s_col: np.ndarray, support: np.ndarray) -> int:
+    """Where A and S are exactly non-zero, for :func:`_residual_sparse` (constant along a solve), written into the given arrays.
+
+    Writes ``a_ptr`` (n + 1), ``a_row`` (n^2), ``s_ptr`` (n + 1), ``s_col`` (n^2), ``support`` (n):
+    the rows of A's non-zero entries column by column (``a_row[a_ptr[j]:a_ptr[j + 1]]``), the
+    columns of S's row by row, and the rows of S with any non-zero entry, whose count it returns
+    (``support[:count]``). Second-order SDC forms have half of A's columns and most of S zero.
+    """
+    n = A.shape[0]
+    a_ptr[0] = 0
+    s_ptr[0] = 0
     na = ns = nsup = 0
     for j in range(n):
         for i in range(n):
@@ -216,7 +233,7 @@ def _pattern(A: Array, S: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
         if s_ptr[i + 1] > s_ptr[i]:
             support[nsup] = i
             nsup += 1
-    return a_ptr, a_row, s_ptr, s_col, support[:nsup]
+    return nsup
 
 
 @njit
@@ -242,25 +259,32 @@ def _residual_sparse(
     for i in range(n):
         for j in range(n):
             SK[i, j] = 0.0
+    # Each sum accumulates in its output entry, from 0.0 and term by term in the order of the
+    # plain triple loop (the same roundings), with the independent entries innermost: the additions
+    # of different entries overlap instead of waiting for each other.
     for i in support:  # S X: rows of S outside the support are zero
-        for j in range(n):
-            acc = 0.0
-            for p in range(s_ptr[i], s_ptr[i + 1]):
-                acc += S[i, s_col[p]] * X[s_col[p], j]
-            SK[i, j] = acc
+        for p in range(s_ptr[i], s_ptr[i + 1]):
+            c = s_col[p]
+            s_ic = S[i, c]
+            for j in range(n):
+                SK[i, j] += s_ic * X[c, j]
     for i in range(n):  # X (S X): only the support rows of S X are non-zero; symmetric
         for j in range(i, n):
-            acc = 0.0
-            for r in support:
-                acc += X[i, r] * SK[r, j]
-            KSK[i, j] = acc
-            KSK[j, i] = acc
+            KSK[i, j] = 0.0
+        for r in support:
+            x_ir = X[i, r]
+            for j in range(i, n):
+                KSK[i, j] += x_ir * SK[r, j]
+        for j in range(i + 1, n):
+            KSK[j, i] = KSK[i, j]
     for j in range(n):  # X A over A's non-zero entries, column by column
         for i in range(n):
-            acc = 0.0
-            for p in range(a_ptr[j], a_ptr[j + 1]):
-                acc += X[i, a_row[p]] * A[a_row[p], j]
-            res[i, j] = acc
+            res[i, j] = 0.0
+        for p in range(a_ptr[j], a_ptr[j + 1]):
+            r = a_row[p]
+            a_rj = A[r, j]
+            for i in range(n):
+                res[i, j] += X[i, r] * a_rj
     for i in range(n):
         for j in range(i, n):
             s = res[i, j] + res[j, i]
@@ -271,11 +295,19 @@ def _residual_sparse(
 
 @njit
 def _lyapunov_eigen(res: Array, V: Array, Vinv: Array, D: Array, delta: Array) -> None:
+    """:func:`_lyapunov_eigen_in` with new complex workspaces."""
+    n = res.shape[0]
+    _lyapunov_eigen_in(res, V, Vinv, D, delta, np.empty((n, n), dtype=np.complex128), np.empty((n, n), dtype=np.complex128))
+
+
+@njit
+def _lyapunov_eigen_in(res: Array, V: Array, Vinv: Array, D: Array, delta: Array, P: np.ndarray, M: np.ndarray) -> None:
     r"""Solve :math:`A_{ref}^\top \Delta + \Delta A_{ref} = -\mathcal{R}` from :math:`A_{ref} = V \Lambda V^{-1}`.
 
     :math:`\Delta = \mathrm{Re}(V^{-\top} (D \circ V^\top \mathcal{R} V) V^{-1})`, symmetrized, with
     :math:`D_{ij} = -1/(\lambda_i + \lambda_j)` stored at the factorization. About :math:`24 n^3`
-    real flops (four complex products of size n).
+    real flops (four complex products of size n). ``P`` and ``M`` (n, n) complex are workspaces
+    (every entry written before it is read).
     """
     n = res.shape[0]
     if n > SMALL:
@@ -285,14 +317,13 @@ def _lyapunov_eigen(res: Array, V: Array, Vinv: Array, D: Array, delta: Array) -
             for j in range(n):
                 delta[i, j] = 0.5 * (full[i, j] + full[j, i])
         return
-    P = np.empty((n, n), dtype=np.complex128)
     for k in range(n):
         for j in range(n):
             acc = 0j
             for r in range(n):
                 acc += res[k, r] * V[r, j]
             P[k, j] = acc
-    M = np.empty((n, n), dtype=np.complex128)  # D o (V^T R V); V^T R V is symmetric
+    # M = D o (V^T R V); V^T R V is symmetric
     for i in range(n):
         for j in range(i, n):
             acc = 0j
@@ -336,6 +367,7 @@ def _block(
     state: Array,
     settings: Array,
     out: Array,
+    work: Array,
 ) -> None:
     """Warm Newton-Kleinman on one block; K, K1..K3, A_ref, V, Vinv, D, state updated in place.
 
@@ -346,14 +378,27 @@ def _block(
     calibration of :func:`~sdreapf.riccati.kernels.predicted_contraction`). ``settings`` as in
     :func:`warm_core`. ``out`` receives [status, iterations, factorizations, ||R||^2, ||A||^2,
     ||S||^2, ||Q||^2, ||K||^2, abscissa bound, ||last correction||^2, forward-error estimate].
+    ``work`` (at least :func:`_block_work_size` entries) holds every matrix of the solve: no
+    allocation on the way of a warm solve (a factorization and the eigenvalue certificates allocate).
     """
     n = A.shape[0]
+    nn = n * n
+    # work: complex P, M of the Lyapunov solve (first: aligned as the buffer), the sparsity pattern, the real matrices
+    # a few reshapes into stacks rather than one per matrix: a reshape is a call into numba's helper library
+    complex_stack = work[0 : 4 * nn].view(np.complex128).reshape((2, n, n))
+    P, M = complex_stack[0], complex_stack[1]
+    pattern = work[4 * nn : 6 * nn + 3 * n + 2].view(np.int64)
+    a_ptr, s_ptr, support_all = pattern[0 : n + 1], pattern[n + 1 : 2 * n + 2], pattern[2 * n + 2 : 3 * n + 2]
+    a_row, s_col = pattern[3 * n + 2 : 3 * n + 2 + nn], pattern[3 * n + 2 + nn : 3 * n + 2 + 2 * nn]
+    o = 6 * nn + 3 * n + 2
+    real_stack = work[o : o + 9 * nn].reshape((9, n, n))
+    X, res, SK, KSK, A_cl = real_stack[0], real_stack[1], real_stack[2], real_stack[3], real_stack[4]
+    delta, W, shifted, L = real_stack[5], real_stack[6], real_stack[7], real_stack[8]
     tol, max_iter, contraction, margin = settings[0], int(settings[1]), settings[2], settings[3]
     accuracy_tol, psd_tol, residual_only = settings[5], settings[6], settings[7] > 0.0
     norm_A, norm_S, norm_Q = _fro(A), _fro(S), _fro(Q)
     # K(t) is smooth along a trajectory: extrapolate from the previous solutions (third order once
     # three are known: on paper-uav the starting residual drops from 1e-7 to about 4e-13).
-    X = np.empty((n, n))
     known = state[1]
     for i in range(n):
         for j in range(n):
@@ -365,12 +410,7 @@ def _block(
                 X[i, j] = 2.0 * K[i, j] - K1[i, j]
             else:
                 X[i, j] = K[i, j]
-    res = np.empty((n, n))
-    SK = np.empty((n, n))
-    KSK = np.empty((n, n))
-    A_cl = np.empty((n, n))
-    delta = np.empty((n, n))
-    a_ptr, a_row, s_ptr, s_col, support = _pattern(A, S)
+    support = support_all[: _pattern_into(A, S, a_ptr, a_row, s_ptr, s_col, support_all)]
     _residual_sparse(A, S, Q, X, res, SK, KSK, a_ptr, a_row, s_ptr, s_col, support)
     previous = np.inf
     previous_estimate = np.inf
@@ -419,7 +459,7 @@ def _block(
             state[3] = np.nan
             state[4] = np.nan
             factorizations += 1
-        _lyapunov_eigen(res, V, Vinv, D, delta)
+        _lyapunov_eigen_in(res, V, Vinv, D, delta, P, M)
         norm_delta = _fro(delta)
         single = 1.0
         if exact:
@@ -470,13 +510,15 @@ def _block(
         # Lyapunov bound (kernels.lyapunov_bound): with K > 0, Re(lambda) <= -lambda_min(W) / (2 lambda_max(K)).
         # Cheap form first: Cholesky proves K > 0 and lambda_min(W) > tau for tau = half the last exact
         # lambda_min(W); with lambda_max(K) <= ||K||_F that bounds the abscissa by -tau / (2 ||K||_F).
-        W = Q + KSK - res
+        for i in range(n):  # W = Q + KSK - res
+            for j in range(n):
+                W[i, j] = (Q[i, j] + KSK[i, j]) - res[i, j]
         tau = 0.5 * state[2]
-        if tau > 0.0 and _is_positive_definite(X):
-            shifted = W.copy()
+        if tau > 0.0 and _is_positive_definite_in(X, L):
             for i in range(n):
-                shifted[i, i] -= tau
-            if _is_positive_definite(shifted):
+                for j in range(n):
+                    shifted[i, j] = W[i, j] - tau if i == j else W[i, j]
+            if _is_positive_definite_in(shifted, L):
                 bound = -tau / (2.0 * norm_X)
                 if bound < -margin:
                     status = OK
@@ -500,7 +542,11 @@ def _block(
         _copy(K, X)
         state[1] = min(state[1] + 1.0, 3.0)
     out[0], out[1], out[2] = status, iterations, factorizations
-    out[3], out[4], out[5], out[6] = np.sum(res * res), norm_A * norm_A, norm_S * norm_S, norm_Q * norm_Q
+    squares = 0.0  # np.sum(res * res): the same additions in the same (row-major) order
+    for i in range(n):
+        for j in range(n):
+            squares += res[i, j] * res[i, j]
+    out[3], out[4], out[5], out[6] = squares, norm_A * norm_A, norm_S * norm_S, norm_Q * norm_Q
     out[7], out[8], out[9], out[10] = norm_X * norm_X, bound, norm_delta * norm_delta, estimate
 
 
@@ -536,12 +582,20 @@ def layout_index(perm: np.ndarray, perm_u: np.ndarray, offsets: np.ndarray, inpu
 
 @njit
 def _gather(A: Array, B: Array, Q: Array, ix: np.ndarray, s0: int, s1: int, u0: int, u1: int) -> tuple[Array, Array, Array]:
-    """Block (s0:s1 states, u0:u1 inputs in block order) of A, B, Q as contiguous arrays."""
-    n = A.shape[0]
+    """Block (s0:s1 states, u0:u1 inputs in block order) of A, B, Q as new contiguous arrays (:func:`_gather_into`)."""
     ns, nu = s1 - s0, u1 - u0
     A_b = np.empty((ns, ns))
     Q_b = np.empty((ns, ns))
     B_b = np.empty((ns, nu))
+    _gather_into(A, B, Q, ix, s0, s1, u0, u1, A_b, B_b, Q_b)
+    return A_b, B_b, Q_b
+
+
+@njit
+def _gather_into(A: Array, B: Array, Q: Array, ix: np.ndarray, s0: int, s1: int, u0: int, u1: int, A_b: Array, B_b: Array, Q_b: Array) -> None:
+    """Block (s0:s1 states, u0:u1 inputs in block order) of A, B, Q written into ``A_b``, ``B_b``, ``Q_b``."""
+    n = A.shape[0]
+    ns, nu = s1 - s0, u1 - u0
     for i in range(ns):
         pi = ix[1 + s0 + i]
         for j in range(ns):
@@ -550,7 +604,31 @@ def _gather(A: Array, B: Array, Q: Array, ix: np.ndarray, s0: int, s1: int, u0: 
             Q_b[i, j] = Q[pi, pj]
         for j in range(nu):
             B_b[i, j] = B[pi, ix[1 + n + u0 + j]]
-    return A_b, B_b, Q_b
+
+
+@njit
+def _block_work_size(n: int) -> int:
+    """Entries of :func:`_block`'s ``work`` for a block of n states: complex P, M (4 n^2), the pattern (2 n^2 + 3 n + 2), nine real n x n."""
+    return 15 * n * n + 3 * n + 2
+
+
+@njit
+def _largest_block(ix: np.ndarray, n: int, m: int) -> tuple[int, int]:
+    """The most states and the most inputs of a block of the layout ``ix`` (:func:`layout_index`)."""
+    nb = ix[0]
+    base = 1 + 2 * n + 2 * m
+    largest_s = largest_u = 0
+    for b in range(nb):
+        largest_s = max(largest_s, ix[base + b + 1] - ix[base + b])
+        largest_u = max(largest_u, ix[base + nb + 2 + b] - ix[base + nb + 1 + b])
+    return largest_s, largest_u
+
+
+@njit
+def _core_work_size(ix: np.ndarray, n: int, m: int, n_out: int) -> int:
+    """Entries of :func:`_warm_core_in`'s ``work``: :func:`_block`'s, the block's A, Q, S, B, R^-1 B^T, gain, and K, the gain, the column sums of ``out``."""
+    ns, nu = _largest_block(ix, n, m)
+    return _block_work_size(ns) + 3 * ns * ns + 3 * ns * nu + n * n + m * n + n_out
 
 
 @njit_inline  # into warm_solve and control_step: one library fewer over the whole tree for each
@@ -582,6 +660,28 @@ def warm_core(
     accepted solution.
     """
     n, m = B.shape
+    work = np.empty(_core_work_size(ix, n, m, out.shape[1]))  # one allocation for every workspace of the call
+    return _warm_core_in(A, B, Q, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, work)
+
+
+@njit_inline  # into warm_core and control_step
+def _warm_core_in(
+    A: Array,
+    B: Array,
+    Q: Array,
+    ix: np.ndarray,
+    Rinv: Array,
+    Kst: Array,
+    Cst: np.ndarray,
+    states: Array,
+    settings: Array,
+    out: Array,
+    K_out: Array,
+    gain_out: Array,
+    work: Array,
+) -> tuple[int, float, float, int, float]:
+    """:func:`warm_core` with its workspaces in ``work`` (at least :func:`_core_work_size` entries; their values do not matter)."""
+    n, m = B.shape
     nb = ix[0]
     bos, boi = 1 + n + m, 1 + 2 * n + m
     base = 1 + 2 * n + 2 * m
@@ -602,24 +702,39 @@ def warm_core(
                 return PARTITION_BROKEN, np.inf, np.nan, 0, np.inf
     cold = settings[4] > 0.0
     iterations = 0
-    K_full = np.zeros((n, n))
-    G_full = np.zeros((m, n))
+    largest_s, largest_u = _largest_block(ix, n, m)
+    block_work = work[0 : _block_work_size(largest_s)]
+    o = _block_work_size(largest_s)
+    ss, su = largest_s * largest_s, largest_s * largest_u
+    a_o, b_o, r_o = o, o + 3 * ss, o + 3 * ss + su  # A, Q, S of a block; its B; R^-1 B^T and the gain
+    o += 3 * ss + 3 * su
+    K_full = work[o : o + n * n].reshape((n, n))
+    G_full = work[o + n * n : o + n * n + m * n].reshape((m, n))
+    sums = work[o + n * n + m * n : o + n * n + m * n + out.shape[1]]
+    for i in range(n):
+        for j in range(n):
+            K_full[i, j] = 0.0
+        for j in range(m):
+            G_full[j, i] = 0.0
     for b in range(nb):
         s0, s1 = ix[base + b], ix[base + b + 1]
         u0, u1 = ix[base + nb + 1 + b], ix[base + nb + 2 + b]
         k0, k1 = ix[base + 2 * nb + 2 + b], ix[base + 2 * nb + 3 + b]
         r0, r1 = ix[base + 3 * nb + 3 + b], ix[base + 3 * nb + 4 + b]
         ns, nu = s1 - s0, u1 - u0
-        A_b, B_b, Q_b = _gather(A, B, Q, ix, s0, s1, u0, u1)
+        square_stack = work[a_o : a_o + 3 * ns * ns].reshape((3, ns, ns))
+        A_b, Q_b, S_b = square_stack[0], square_stack[1], square_stack[2]
+        B_b = work[b_o : b_o + ns * nu].reshape((ns, nu))
+        wide_stack = work[r_o : r_o + 2 * nu * ns].reshape((2, nu, ns))
+        RBt, G_b = wide_stack[0], wide_stack[1]
+        _gather_into(A, B, Q, ix, s0, s1, u0, u1, A_b, B_b, Q_b)
         Rinv_b = Rinv[r0:r1].reshape((nu, nu))
-        RBt = np.empty((nu, ns))
         for i in range(nu):
             for j in range(ns):
                 acc = 0.0
                 for r in range(nu):
                     acc += Rinv_b[i, r] * B_b[j, r]
                 RBt[i, j] = acc
-        S_b = np.empty((ns, ns))
         _mm(B_b, RBt, S_b)
         K_b = Kst[0, k0:k1].reshape((ns, ns))
         if cold:
@@ -644,11 +759,11 @@ def warm_core(
             states[b],
             settings,
             out[b],
+            block_work,
         )
         if out[b, 0] != OK:
             return FAILED, np.inf, np.nan, iterations, out[b, 10]
         iterations += int(out[b, 1])
-        G_b = np.empty((nu, ns))
         _mm(RBt, K_b, G_b)
         for i in range(ns):
             pi = ix[1 + s0 + i]
@@ -657,7 +772,8 @@ def warm_core(
             for j in range(nu):
                 G_full[ix[1 + n + u0 + j], pi] = G_b[j, i]
     # Frobenius norms of a block-diagonal matrix are root sums of the blocks' squares.
-    sums = np.zeros(out.shape[1])  # out.sum(axis=0), same order of additions (row by row) without its axis check's string code
+    for k in range(out.shape[1]):  # out.sum(axis=0), same order of additions (row by row) without its axis check's string code
+        sums[k] = 0.0
     for b in range(out.shape[0]):
         for k in range(out.shape[1]):
             sums[k] += out[b, k]
@@ -736,21 +852,23 @@ def control_step(
     ``info`` are meaningful only with OK.
     """
     n, m = B.shape
-    Q = Q0.copy()
+    core = _core_work_size(ix, n, m, out.shape[1])
+    work = np.empty(core + n * n)  # the warm solve's workspaces, then Q: one allocation per step
+    Q = work[core : core + n * n].reshape((n, n))
+    _copy(Q, Q0)
     for t in range(weights.shape[0]):
         c = coefs[t]
         for i in range(n):
             w = weights[t, i]
             if w != 0.0:
                 Q[i, i] += c * w
-    code, residual, abscissa, iterations, estimate = warm_core(A, B, Q, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out)
+    code, residual, abscissa, iterations, estimate = _warm_core_in(A, B, Q, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, work)
     if code != OK:
         return code
-    e = x - goal
     for i in range(m):
         acc = 0.0
         for j in range(n):
-            acc += gain_out[i, j] * e[j]
+            acc += gain_out[i, j] * (x[j] - goal[j])  # e = x - goal, entry by entry
         u[i] = u_ff[i] - acc
     ratio = 0.0
     if dt > 0.0:
