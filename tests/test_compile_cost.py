@@ -42,7 +42,9 @@ def test_paper_uav_compiles_each_kernel_once() -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     counts = json.loads(done.stdout.strip().splitlines()[-1])
     assert counts["compiled.warm_solve"] == 1
-    assert counts["hexarotor_kernels.hover_sdre_step"] == 1 and counts["hexarotor_kernels.hover_rk4"] == 1
+    # paper-uav's two hexarotors are stepped by one group step and one team RK4, each calling the per-robot kernel inlined
+    assert counts["hexarotor_kernels.hover_sdre_group_step"] == 1 and counts["hexarotor_kernels.hover_team_rk4"] == 1
+    assert counts["hexarotor_kernels.hover_sdre_step"] <= 1 and counts["hexarotor_kernels.hover_rk4"] <= 1
     # Inlined into their compiled callers: no library of their own over the solver's call tree.
     assert counts["compiled.warm_core"] == 0
     assert counts["compiled.control_step"] == 0

@@ -8,6 +8,7 @@ kernels must match its numpy reference.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,6 +18,7 @@ from sdreapf import accel
 from sdreapf.avoidance.potentials import AvoidanceLaw
 from sdreapf.avoidance.weights import StateWeight
 from sdreapf.config.scenario import build, load_scenario
+from sdreapf.control.group import PerRobot
 from sdreapf.control.sdre import SDREController, compiled_step_of
 from sdreapf.models.hexarotor import HexarotorHover
 from sdreapf.models.planar_arm import GravityTreatment, PlanarArm, PlanarArmParams, forward_kinematics, link_points
@@ -27,11 +29,17 @@ from sdreapf.sim.integrators import rk4_step
 needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
 
 
+def _per_robot(built):
+    """The built scenario with every robot stepped by its own controller (the per-robot compiled step these tests examine, not the SDRE group's)."""
+    agents = [dataclasses.replace(a, policy=PerRobot(a.controller, a.policy.range_m)) for a in built.agents]
+    return dataclasses.replace(built, agents=type(built.agents)(agents))
+
+
 def _runs(name: str, overrides: list[str], wrap=None):
     """The scenario with the compiled step and with the general path (kernel switched off)."""
     out = []
     for use_kernel in (True, False):
-        built = build(load_scenario(name, overrides))
+        built = _per_robot(build(load_scenario(name, overrides)))
         for a in built.agents:
             c = a.controller
             assert isinstance(c, SDREController)
@@ -108,7 +116,7 @@ def test_the_compiled_step_follows_reallocated_warm_state_arrays():
     """The controller keeps the kernel's arguments between steps; when the solver allocates new
     warm-state arrays (here forced at every declined step), the next call must use the new ones."""
     general = _runs("paper-uav", ["simulation.t_final_s=0.3"])[1][0]
-    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.3"]))
+    built = _per_robot(build(load_scenario("paper-uav", ["simulation.t_final_s=0.3"])))
     seen = {"stale": 0, "calls": 0, "reallocated": 0}
     for a in built.agents:
         controller = a.controller

@@ -117,7 +117,9 @@ def test_cull_range_comes_from_the_rule_and_the_controllers():
     first = built.agents[0]
 
     def team(policy):
-        return [dataclasses.replace(first, policy=policy), *built.agents[1:]]
+        # the others on their own per-robot policies of the rule's reach (built, they share one group policy)
+        others = [dataclasses.replace(a, policy=PerRobot(a.controller, 0.0)) for a in built.agents[1:]]
+        return [dataclasses.replace(first, policy=policy), *others]
 
     assert cull_range(team(PerRobot(first.controller, range_m=4.0)), built.world.rule) == 4.0
     assert math.isinf(cull_range(team(PerRobot(first.controller)), built.world.rule))  # a policy that does not say how far it looks sees every pair

@@ -141,8 +141,10 @@ def test_simulate_runs_with_one_blas_thread_and_restores():
 
     from sdreapf.sim.config import Agent
 
+    import dataclasses
+
     spy_agent = Agent("uav1", Spy(), built.agents[0].controller, built.agents[0].x0)
-    simulate([spy_agent, built.agents[1]], built.config)
+    simulate([spy_agent, dataclasses.replace(built.agents[1], policy=None)], built.config)  # each on its own (built, they share a group policy)
     if before:
         assert seen and all(s == {1} for s in seen)
         assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before

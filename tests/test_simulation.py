@@ -190,3 +190,171 @@ def test_q_never_overflows(d, power):
         for closing in (0.0, 1.0, 1e300):
             q, _, cap = law.q(d, closing)
             assert math.isfinite(q) and 0.0 <= q <= law.q_max
+
+
+# --- the team's RK4 and the record's blocks -------------------------------------------------------
+
+
+def _same_run(a, b):
+    """Every recorded series of two runs, bit for bit."""
+    assert (a.status, a.message, a.events) == (b.status, b.message, b.events)
+    np.testing.assert_array_equal(a.t, b.t)
+    for p, q in zip(a.agents, b.agents, strict=True):
+        for series in ("states", "inputs", "feedforward", "points", "channels"):
+            np.testing.assert_array_equal(getattr(p, series), getattr(q, series))
+    for series in ("distances", "centre_distances", "yields", "obstacle_distances"):
+        np.testing.assert_array_equal(getattr(a, series), getattr(b, series))
+    assert a.closest == b.closest
+
+
+def _both_ways(agents, config, world, realism=None):
+    """The run with every robot advanced by its own stepper, then with the team RK4 (and the loops, for what they did)."""
+    from sdreapf.sim.simulate import TeamLoop, run_loop
+    from sdreapf.sim.trajectory import Recording as Record
+
+    runs, loops = [], []
+    for per_robot in (True, False):  # a loop resets the controllers when it is made: each one just before its run
+        loops.append(TeamLoop(agents, config, world, Record(), None, realism, per_robot_rk4=per_robot))
+        runs.append(run_loop(loops[-1]))
+    return runs, loops
+
+
+@pytest.mark.parametrize(
+    ("scenario", "sets"),
+    [
+        ("paper-uav", ["simulation.t_final_s=0.6"]),
+        ("paper-arms-2", ["simulation.t_final_s=0.3"]),
+        ("circle-swap", ["generator.agents=8", "simulation.t_final_s=0.3", "realism.profile=ideal"]),
+        ("circle-swap", ["generator.agents=4", "simulation.t_final_s=0.05"]),  # realistic: actuators, wind, noise, delay
+    ],
+)
+def test_the_team_rk4_flies_exactly_as_every_robot_alone(scenario, sets):
+    from sdreapf import accel
+
+    built = build(load_scenario(scenario, sets))
+    (alone, team), (alone_loop, team_loop) = _both_ways(built.agents, built.config, built.world, built.realism)
+    assert alone_loop.stepper.teams == []
+    if accel.AVAILABLE and built.realism.profile == "ideal":
+        assert [t.rows for t in team_loop.stepper.teams] == [list(range(len(built.agents)))] and team_loop.stepper.single == []
+    _same_run(alone, team)
+
+
+def test_a_robot_without_compiled_kernels_keeps_its_own_stepper():
+    import dataclasses
+
+    from sdreapf import accel
+
+    built = build(load_scenario("paper-uav", ["simulation.t_final_s=0.3"]))
+    agents = (dataclasses.replace(built.agents[0], plant=built.agents[0].plant.with_compiled(False)), built.agents[1])
+    (alone, team), (_, loop) = _both_ways(agents, built.config, built.world)
+    if accel.AVAILABLE:
+        assert [t.rows for t in loop.stepper.teams] == [[1]] and loop.stepper.single == [0]
+    _same_run(alone, team)
+
+
+def _hover_team():
+    from sdreapf.sim.integrators import Integrator, TeamStepper
+
+    built = build(load_scenario("paper-uav"))
+    plants, x0 = [a.plant for a in built.agents], [a.x0.copy() for a in built.agents]
+    u = [np.array([0.5, -0.2, 11.8, 0.01, 0.0, -0.02]), np.array([0.0, 0.3, 11.7, 0.0, 0.02, 0.0])]
+    return [TeamStepper(plants, x0, 0.001, integrator=Integrator.RK4, team=team) for team in (False, True)], x0, u
+
+
+def test_a_team_call_that_raises_is_redone_robot_by_robot():
+    from sdreapf.sim.simulate import NUMERICAL_ERRORS
+
+    (alone, team), x0, u = _hover_team()
+    if not team.teams:
+        pytest.skip("compiled kernels (numba) not available")
+
+    def raising(*args):
+        raise ZeroDivisionError("float division by zero")
+
+    team.teams[0].kernel = raising
+    mine, theirs = list(x0), list(x0)
+    assert team.advance(mine, u, NUMERICAL_ERRORS) == (False, "not finite")  # redone alone: the caller checks the states
+    alone.advance(theirs, u, NUMERICAL_ERRORS)
+    for a, b in zip(mine, theirs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert all(a is not b for a, b in zip(mine, x0, strict=True))  # new arrays, the old ones untouched
+    np.testing.assert_array_equal(x0[0], build(load_scenario("paper-uav")).agents[0].x0)
+
+
+def test_the_team_call_tells_a_diverged_state_as_the_check_does():
+    from sdreapf.sim import termination as term
+    from sdreapf.sim.simulate import NUMERICAL_ERRORS
+
+    (alone, team), x0, u = _hover_team()
+    if not team.teams:
+        pytest.skip("compiled kernels (numba) not available")
+    for x in (x0, [x0[0], np.full(12, 1e307)], [x0[0], np.r_[x0[1][:11], np.inf]]):  # finite; entries finite, their sum not; an inf
+        mine, theirs = list(x), list(x)
+        finite, _ = team.advance(mine, u, NUMERICAL_ERRORS)
+        assert alone.advance(theirs, u, NUMERICAL_ERRORS)[0] is False  # the per-robot path leaves the check to the caller
+        for a, b in zip(mine, theirs, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert finite == (term.states_not_finite(theirs, ["a", "b"], 0.0, "not finite") is None)
+    assert finite is False
+
+
+def test_the_team_is_stacked_only_while_its_states_are_the_ones_it_made():
+    from sdreapf.sim.simulate import NUMERICAL_ERRORS
+
+    (_, team), x0, u = _hover_team()
+    if not team.teams:
+        pytest.skip("compiled kernels (numba) not available")
+    states = list(x0)
+    assert team.stacked(states) is None  # the initial states were not made by the team
+    team.advance(states, u, NUMERICAL_ERRORS)
+    stacked = team.stacked(states)
+    assert stacked is not None and stacked.shape == (2, 12)
+    np.testing.assert_array_equal(stacked, np.stack(states))
+    previous = list(states)
+    team.advance(states, u, NUMERICAL_ERRORS)
+    assert team.stacked(previous) is None and team.stacked(states) is not None
+    assert not np.shares_memory(previous[0], states[0])  # sample k's arrays stay sample k's
+    states[1] = states[1].copy()
+    assert team.stacked(states) is None
+    after = list(states)
+    team.advance(states, u, NUMERICAL_ERRORS)  # a state it did not make is stacked again
+    np.testing.assert_array_equal(states[1], _own_period(after[1], u[1]))
+
+
+def _own_period(x, u):
+    """The reference: the plant's own compiled period."""
+    built = build(load_scenario("paper-uav"))
+    return built.agents[1].plant.compiled_rk4(x, u, 0.001, 1)
+
+
+class Wide(Recording):
+    """The PD law with one channel more (a team of two shapes of record)."""
+
+    channel_names = ("pd.nearest", "pd.closing", "pd.calls")
+
+    def step(self, i, x, scene, channels):
+        out = super().step(i, x, scene, channels)
+        channels[2] = self.calls
+        return out
+
+
+@pytest.mark.parametrize("n", [2, 9])  # one write per robot; the stacked writes of larger teams
+@pytest.mark.parametrize("wide", [False, True])  # one shape: the record's blocks; two shapes: per robot
+def test_the_record_holds_what_each_robot_did(n, wide):
+    goals = [np.array([2.0 * (i % 3), 2.0 * (i // 3), 0.0, 0.0]) for i in range(n)]
+    agents = [
+        Agent(f"r{i}", M, (Wide if wide and i == 1 else Recording)(g), g + np.array([0.5, -0.3, 0.1 * i, 0.0]), geometry=SphereAtPoint(0.1))
+        for i, g in enumerate(goals)
+    ]
+    result = simulate(agents, SimulationConfig(t_final_s=0.2, dt_s=0.01))
+    assert result.status is RunStatus.COMPLETED and result.n_samples == 21
+    for i, (trace, goal) in enumerate(zip(result.agents, goals, strict=True)):
+        x = trace.states
+        np.testing.assert_array_equal(trace.inputs, -4.0 * (x[:, :2] - goal[:2]) - 4.0 * x[:, 2:])
+        np.testing.assert_array_equal(trace.feedforward, np.zeros((21, 2)))
+        mine = [p for p, pair in enumerate(result.pairs) if i in pair]
+        np.testing.assert_array_equal(trace.channel("pd.nearest"), result.centre_distances[:, mine].min(axis=1))  # the default world: centre distances
+        assert trace.states.flags.c_contiguous and trace.inputs.flags.c_contiguous and trace.channels.flags.c_contiguous
+        if wide and i == 1:
+            np.testing.assert_array_equal(trace.channel("pd.calls"), np.arange(1, 22))
+    np.testing.assert_array_equal(result.agents[0].states[0], agents[0].x0)

@@ -53,7 +53,7 @@ from ..sim.integrators import Integrator
 from ..sim.realism import Realism, WindSettings, low_altitude_length_scales
 from ..sim.simulate import check_world
 from ..sim.simulate import simulate as _simulate
-from ..sim.trajectory import SimulationResult
+from ..sim.trajectory import Recording, SimulationResult
 from ..user_code import one_line
 from .schema import (
     REALISTIC_CONTROL_PERIOD_S,
@@ -76,7 +76,7 @@ class BuiltScenario:
     to :func:`~sdreapf.sim.simulate.simulate` (``realism=built.realism``), as :meth:`simulate`
     does. The robots' actuators are already in ``agents`` (each agent's kind is wrapped with its
     actuators under a profile that simulates them); wind, noise, delay and the control period
-    travel in ``realism``.
+    travel in ``realism``. ``recording`` is the scenario's ``[recording]`` (what the loop keeps).
     """
 
     scenario: Scenario
@@ -84,10 +84,12 @@ class BuiltScenario:
     config: SimulationConfig
     world: World
     realism: Realism = Realism()
+    recording: Recording = Recording()
 
     def simulate(self, **kwargs: Any) -> SimulationResult:
-        """Run it: :func:`sdreapf.sim.simulate.simulate` with this team, config, world and realism (a ``realism`` keyword replaces it)."""
+        """Run it: :func:`sdreapf.sim.simulate.simulate` with this team, config, world, realism and recording (keywords replace them)."""
         kwargs.setdefault("realism", self.realism)
+        kwargs.setdefault("recording", self.recording)
         return _simulate(self.agents, self.config, world=self.world, **kwargs)
 
 
@@ -540,7 +542,8 @@ def build(scenario: Scenario, *, solvers: SolverFactory | None = None, compiled:
             issues.append(ConfigIssue(f"{where}.initial_state", f"{err.value!r}: {err.reason}"))
     if issues or config is None:
         raise ConfigError(issues, scenario.name)
-    return BuiltScenario(scenario, tuple(agents), config, world, realism)
+    recording = scenario.recording.recording() if scenario.recording is not None else Recording()
+    return BuiltScenario(scenario, tuple(agents), config, world, realism, recording)
 
 
 def _robot(
@@ -873,10 +876,14 @@ def _agents(
             if team is not None:
                 made.update(zip(members, team, strict=True))
         else:
+            singles: dict[int, tuple[Controller, Policy]] = {}
             for k, _, params in parts:
                 one = _made(chosen, [robots[k]], params, scenario, context, issues, solver)
                 if one is not None:
-                    made[k] = one[0]
+                    singles[k] = one[0]
+            if chosen.together is not None and len(singles) == len(parts):  # robots the method steps together get one policy
+                singles = dict(zip(singles, chosen.together(tuple(singles.values())), strict=True))
+            made.update(singles)
     if issues:
         return []
     agents = []

@@ -15,6 +15,7 @@ from ..avoidance.potentials import AvoidanceLaw
 from ..riccati.core import RiccatiChecks
 from ..sim.config import SimulationConfig
 from ..sim.realism import PROFILES
+from ..sim.trajectory import Recording
 
 _LAW = AvoidanceLaw()
 _SIM = SimulationConfig(t_final_s=1.0)
@@ -73,6 +74,33 @@ class SimulationSection(_Strict):
             t_final, dt = (written.get(key, getattr(section, key)) for key in ("t_final_s", "dt_s"))
             raise FieldIssue("t_final_s", f"{t_final} is shorter than dt_s = {dt}")
         return section
+
+
+class RecordingSection(_Strict):
+    """``[recording]``: what the run records (:class:`~sdreapf.sim.trajectory.Recording`); omitted: everything at full rate where it fits.
+
+    ``every = k`` keeps every k-th sample (and the last one reached); ``contacts = true`` also logs,
+    at every sample, each pair of robots whose surface distance is below ``contact_distance_m``
+    (default: ``simulation.safety_margin_m``): a thinned record that keeps every collision.
+    """
+
+    every: Annotated[int, Field(ge=1)] | None = None
+    """Record every ``every``-th sample; omitted: every sample when the record fits in 1 GB, else the smallest rate that does."""
+    contacts: bool = False
+    """Log every pair closer than ``contact_distance_m`` at every sample (``contacts.csv``)."""
+    contact_distance_m: float | None = None
+    """The contact log's surface distance (m); omitted: ``simulation.safety_margin_m``. Needs ``contacts = true``."""
+
+    @model_validator(mode="after")
+    def _distance_needs_contacts(self) -> RecordingSection:
+        """``contact_distance_m`` only with ``contacts = true``."""
+        if self.contact_distance_m is not None and not self.contacts:
+            raise FieldIssue("contact_distance_m", f"{self.contact_distance_m} is given but contacts are not logged (set recording.contacts = true)")
+        return self
+
+    def recording(self) -> Recording:
+        """The :class:`~sdreapf.sim.trajectory.Recording` this section asks for."""
+        return Recording(every=self.every, contacts=self.contacts, contact_distance_m=self.contact_distance_m)
 
 
 class LawSection(_Strict):
@@ -387,5 +415,7 @@ class Scenario(_Strict):
     agents: Annotated[list[AgentSection], Field(min_length=1)]
     realism: RealismSection | None = None
     """``[realism]``; omitted: the ideal profile (nothing added)."""
+    recording: RecordingSection | None = None
+    """``[recording]``; omitted: the default record (:class:`~sdreapf.sim.trajectory.Recording`)."""
     generated: dict[str, Any] = {}
     """What a ``[generator]`` expanded into this document (recorded, not read; ``seed`` seeds the realism)."""

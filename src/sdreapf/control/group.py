@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -74,10 +74,15 @@ class Policy(ABC):
     range_m
         How far the policy reads other robots, m of avoidance distance: 0 when it reads only what
         the responsibility rule gives (``scene.nearest``), inf when it needs every pair.
+    group_key
+        Declared by the method that made a per-robot policy: robots whose policies share a key (not
+        None) may be stepped together by one group policy of that method (the SDRE's
+        :class:`~sdreapf.control.sdre_group.SDREGroup`); None: never.
     """
 
     kind: str
     range_m: float = math.inf
+    group_key: Hashable | None = None
 
     @property
     @abstractmethod
@@ -101,15 +106,16 @@ class PerRobot(Policy):
     """One robot stepped by its own :class:`~.base.Controller` (any of them, unchanged).
 
     ``range_m`` is the controller's reach (see :class:`Policy`); the default, inf, measures every
-    pair, which is always right.
+    pair, which is always right. ``group_key`` as in :class:`Policy`.
     """
 
-    def __init__(self, controller: Controller, range_m: float = math.inf) -> None:
+    def __init__(self, controller: Controller, range_m: float = math.inf, group_key: Hashable | None = None) -> None:
         if not (range_m >= 0):
             raise InputError("range_m", range_m, "must be >= 0 (m; inf: every pair)")
         self.controller = controller
         self.kind = controller.kind
         self.range_m = float(range_m)
+        self.group_key = group_key
         self.row = -1
         self.name = ""
 

@@ -31,6 +31,7 @@ from .group import PerRobot
 from .limits import InputLimits, LimitedController
 from .plan import Factory, Made, MethodContext, RobotPlan
 from .sdre import SDREController
+from .sdre_group import grouped
 
 Regulator = Literal["sdre", "goal-lqr", "nominal-sdre", "none"]
 """What a method's regulator runs on, for the build-time weight rule: the SDRE with its APF terms
@@ -62,6 +63,10 @@ class Method:
         Its robots must each be one sphere at their reference point.
     extra
         The pip extra that provides what the method imports, named when the import fails.
+    together
+        For a per-robot method: ``(pairs) -> pairs`` over the (controller, policy) pairs its factory
+        made one robot at a time for a scenario, giving robots that can be stepped together one
+        policy (the SDRE's :func:`~sdreapf.control.sdre_group.grouped`); None: each keeps its own.
     """
 
     name: str
@@ -73,6 +78,7 @@ class Method:
     regulator: Regulator = "sdre"
     sphere: bool = False
     extra: str | None = None
+    together: Callable[[Made], Made] | None = None
 
     @property
     def nominal(self) -> bool:
@@ -113,8 +119,15 @@ def per_robot(make: Callable[[RobotPlan, Any, MethodContext], Controller], range
     return factory
 
 
-def _sdre(robot: RobotPlan, params: Any, context: MethodContext) -> Controller:
-    return sdre_of(robot, context, avoidance=True)
+def _sdre(robots: Sequence[RobotPlan], params: Any, context: MethodContext) -> Made:
+    """Each robot's SDRE regulator (clipped to its limits) on a :class:`PerRobot` that declares the regulator's group key when it is not wrapped."""
+    out = []
+    for robot in robots:
+        regulator = sdre_of(robot, context, avoidance=True)
+        controller = limited(regulator, robot.limits)
+        key = regulator.group_key if controller is regulator else None
+        out.append((controller, PerRobot(controller, _reads_nothing_beyond_the_rule(params), group_key=key)))
+    return tuple(out)
 
 
 def _lqr(robot: RobotPlan, params: Any, context: MethodContext) -> Controller:
@@ -212,7 +225,7 @@ def parameter_sections() -> Mapping[str, str]:
     return {m.name: m.section for m in METHODS.values() if m.section is not None}
 
 
-register(Method("sdre", per_robot(_sdre, _reads_nothing_beyond_the_rule)))
+register(Method("sdre", _sdre, together=grouped))
 register(Method("lqr", per_robot(_lqr, _reads_nothing_beyond_the_rule), regulator="goal-lqr"))
 register(
     Method(

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Hashable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,8 +27,10 @@ from ..avoidance.scene import Scene
 from ..avoidance.weights import StateWeight, weight_matrix
 from ..errors import ControlFailure, InputError, RiccatiError
 from ..models.base import Array, ModelCapabilities, SDCModel, dimensions, sdc_function
+from ..models.compiled import ModelKernels
 from ..riccati import compiled
 from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
+from ..riccati.fast import FastCareSolver
 from .base import ControllerReport, ControlOutput
 from .compiled_step import CompiledStep, sdre_step_of
 
@@ -48,6 +52,12 @@ sets) exceeds this limit are counted, and the first one is reported as an event:
 not a faithful picture of the continuous design."""
 
 
+def _declared_kernels(model: object) -> ModelKernels | None:
+    """The compiled kernels of the model's kind (:attr:`~sdreapf.models.base.ModelCapabilities.compiled_kernels`), or None."""
+    declared = model.compiled_kernels if isinstance(model, ModelCapabilities) else None
+    return None if declared is None else declared.kernels
+
+
 def compiled_step_of(model: object) -> tuple[CompiledStep, Array] | None:
     """The compiled control step of the model's kind (:mod:`.compiled_step`) and its parameter vector, or None (the general path).
 
@@ -58,6 +68,32 @@ def compiled_step_of(model: object) -> tuple[CompiledStep, Array] | None:
         return None
     # the dispatcher of a just-in-time step rather than its stand-in: one Python call fewer at every step
     return accel.dispatcher(sdre_step_of(declared.kernels).entry), declared.params
+
+
+@dataclass(frozen=True)
+class StepArguments:
+    """The constant arguments of a controller's compiled step (:data:`~sdreapf.control.compiled_step.CompiledStep`).
+
+    Attributes
+    ----------
+    kernels
+        The model kind's compiled kernels (what :func:`~sdreapf.control.compiled_step.sdre_step_of` is made from).
+    params
+        The model's parameter vector ``p``.
+    goal, Q0
+        The goal state (n,) and the constant weight (n, n), C-contiguous.
+    weights
+        The entry weights of the weight's terms, (T, n), read-only.
+    dt
+        The control period (s), 0 for no sampling diagnostic.
+    """
+
+    kernels: ModelKernels
+    params: Array
+    goal: Array
+    Q0: Array
+    weights: Array
+    dt: float
 
 
 def _frobenius(M: Array) -> float:
@@ -130,8 +166,12 @@ class SDREController:
         step = compiled_step_of(model) if self.solver.supports_compiled_step else None
         self._kernel: CompiledStep | None = None
         self._kernel_params: Array | None = None
+        self._kernels: ModelKernels | None = None
         if step is not None:
             self._kernel, self._kernel_params = step
+            self._kernels = _declared_kernels(model)
+        self.stackable_solver: FastCareSolver | None = self.solver if isinstance(self.solver, FastCareSolver) else None
+        """The solver when its compiled warm state can live in a group's stacked arrays (see :attr:`group_key`), else None."""
         self._warm_state = self.solver.compiled_warm_state
         self._goal_c = np.ascontiguousarray(goal)
         self._Q0_c = np.ascontiguousarray(weight.Q0, dtype=np.float64)
@@ -150,40 +190,81 @@ class SDREController:
         self.weight.reset()
         self._tally = _Tally()
 
+    @property
+    def group_key(self) -> Hashable | None:
+        """What the controllers that :class:`~sdreapf.control.sdre_group.SDREGroup` steps in one compiled call share; None: none.
+
+        The kind's compiled kernels and the control period, when this controller has the
+        compiled step and a solver whose warm state can live in a team's stacked arrays
+        (:meth:`sdreapf.riccati.fast.FastCareSolver.compiled_warm_state`, ``adopt``); None otherwise.
+        """
+        if self._kernel is None or self.stackable_solver is None:
+            return None
+        return (self._kernels, self._dt_or_0)
+
+    @property
+    def step_arguments(self) -> StepArguments | None:
+        """The constant arguments of this controller's compiled step (the kind's kernels, p, goal, Q0, entry weights, dt), or None without one."""
+        if self._kernel is None or self._kernels is None or self._kernel_params is None:
+            return None
+        return StepArguments(self._kernels, self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, self._dt_or_0)
+
     def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
         """The input at state x; raises ControlFailure when the policy cannot absorb a failed solve."""
         weight = self.weight
-        coefs = self._coefs
         # .item() gives Python floats: the scalar law is cheaper on them than on NumPy scalars
         if weight.uses_closing_speed:  # the rates are computed on first use: only then
             d, d_obstacle = scene.nearest.item(i), scene.nearest_obstacle.item(i)
-            weight.coefficients(d, scene.nearest_closing.item(i), d_obstacle, scene.nearest_obstacle_closing.item(i), channels, coefs)
+            weight.coefficients(d, scene.nearest_closing.item(i), d_obstacle, scene.nearest_obstacle_closing.item(i), channels, self._coefs)
         else:
-            weight.coefficients(scene.nearest.item(i), 0.0, scene.nearest_obstacle.item(i), 0.0, channels, coefs)
-        after_compiled = False
+            weight.coefficients(scene.nearest.item(i), 0.0, scene.nearest_obstacle.item(i), 0.0, channels, self._coefs)
+        return self.step_weighted(i, x, scene, channels)
+
+    def step_weighted(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
+        """:meth:`step` after the weight coefficients of this sample are in :attr:`coefficients` (and the ``apf.*`` channels written)."""
         if self._kernel is not None and x.dtype.type is np.float64 and x.shape == self._x_shape and x.flags.c_contiguous:
             c = self._warm_state()
             if c is not None:
                 if c.arrays is not self._warm_arrays:
                     self._warm_arrays = c.arrays
-                    self._kernel_args = (self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, coefs, self._dt_or_0, *c.arrays)
+                    self._kernel_args = (self._kernel_params, self._goal_c, self._Q0_c, self._diagonal, self._coefs, self._dt_or_0, *c.arrays)
                 u, u_ff, info = np.empty(self._m), np.empty(self._m), self._info
                 code = self._kernel(x, *self._kernel_args, u, u_ff, info)
                 if code == 0:
-                    self.solver.compiled_step_done()
-                    self._last_gain = c.gain_out  # rewritten only by the next accepted compiled solve
-                    tally = self._tally
-                    tally.solves += 1
-                    tally.compiled += 1
-                    residual = info.item(0)
-                    if residual > tally.max_residual:
-                        tally.max_residual = residual
-                    channels[self._residual_slot] = residual
-                    if self.dt_s is not None:
-                        self._sampling(scene, info.item(4))
+                    self.accept_compiled(scene, channels, c.gain_out, info.item(0), info.item(4))
                     return ControlOutput(u, u_ff)
-                after_compiled = True  # the solver continues as after its own compiled attempt
-        Q = weight.assemble(coefs)
+                return self.continue_declined(i, x, scene, channels)
+        return self._general(i, x, scene, channels, after_compiled=False)
+
+    def accept_compiled(self, scene: Scene, channels: Array, gain: Array, residual: float, ratio: float) -> None:
+        """Take a compiled step's OK: the solver's handshake, the held gain, the tallies, ``riccati.residual``, the sampling diagnostic.
+
+        ``gain`` is the warm state's ``gain_out`` (rewritten only by the next accepted compiled
+        solve), ``residual`` and ``ratio`` the step's ``info[0]`` and ``info[4]``. What the
+        per-robot step and :class:`~sdreapf.control.sdre_group.SDREGroup` do after an OK.
+        """
+        self.solver.compiled_step_done()
+        self._last_gain = gain
+        tally = self._tally
+        tally.solves += 1
+        tally.compiled += 1
+        if residual > tally.max_residual:
+            tally.max_residual = residual
+        channels[self._residual_slot] = residual
+        if self.dt_s is not None:
+            self._sampling(scene, ratio)
+
+    def continue_declined(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
+        """The rest of a step whose compiled step declined (a code other than OK): the solver continues as after its own compiled attempt.
+
+        The general path from this sample's coefficients, then the failure policy; what the
+        per-robot step and :class:`~sdreapf.control.sdre_group.SDREGroup` do after a decline.
+        """
+        return self._general(i, x, scene, channels, after_compiled=True)
+
+    def _general(self, i: int, x: Array, scene: Scene, channels: Array, *, after_compiled: bool) -> ControlOutput:
+        """The general (numpy) path of a step from this sample's coefficients: solve, failure policy, feedback."""
+        Q = self.weight.assemble(self._coefs)
         e = x - self.goal
         A, B = self._sdc(x)
         tally = self._tally
@@ -206,6 +287,19 @@ class SDREController:
         if self.dt_s is not None:
             self._sampling(scene, _frobenius(gain @ B) * self.dt_s)
         return ControlOutput(u_ff - gain @ e, u_ff)
+
+    @property
+    def coefficients(self) -> Array:
+        """The sample's weight coefficients :math:`L_t q_t`, one per term (:meth:`StateWeight.coefficients`), written by :meth:`step`."""
+        return self._coefs
+
+    def keep_coefficients_in(self, row: Array) -> None:
+        """Write the weight coefficients into ``row`` from now on (C-contiguous float64, one entry per term): e.g. a group's stacked row."""
+        if row.shape != self._coefs.shape or row.dtype != np.float64 or not row.flags.c_contiguous:
+            raise InputError("coefficients", list(row.shape), f"must be a C-contiguous float64 row of {self._coefs.shape[0]} entries")
+        row[...] = self._coefs
+        self._coefs = row
+        self._warm_arrays = None  # the kernel's arguments name the coefficients: rebuild them at the next step
 
     def _sampling(self, scene: Scene, ratio: float) -> None:
         tally = self._tally

@@ -155,7 +155,7 @@ def run_scenario(
     warm_up_s = warm_up_kernels(scenario, on_slow=on_warm_up, built=built)  # first: a compile is timed here, not in the check
     check_columns(scenario, built=built)
     claim_folder(out_dir, "run", overwrite=overwrite)
-    result = simulate(built.agents, built.config, world=built.world, progress=progress, realism=built.realism)
+    result = simulate(built.agents, built.config, world=built.world, progress=progress, realism=built.realism, recording=built.recording)
     with signals_deferred():
         document = scenario.model_dump(mode="json", exclude_none=True)
         summary = write_results(out_dir, result, document, scenario.name, kernel_warm_up_s=warm_up_s, arrival_tolerance_m=arrival_tolerance_m)

@@ -10,6 +10,11 @@ A results folder holds
   result carries them);
 * ``closest_shapes.csv``: per sample the closest shape pair of the team and of each robot pair,
   when some robot's shapes are recorded (multibody robots; :mod:`sdreapf.results.shapes`);
+* ``contacts.csv``: the contact log, when the run kept one (``Recording(contacts=True)``,
+  :class:`~sdreapf.sim.trajectory.ContactLog`): a first line ``# contact_distance_m = <m>``, then
+  columns ``t,i,j,surface,centre``, one row per sample and pair of robots closer than that
+  surface distance, at every sample of the run (``i < j`` index the robots in the order of
+  ``summary.json``'s ``agents``); read back as :attr:`LoadedRun.contacts`;
 * ``.sdreapf-run``: the ownership marker (``{"kind": "run"}``; a sweep folder has ``"sweep"``).
 
 Column names of ``timeseries.csv`` are namespaced, so that nothing can clash::
@@ -61,11 +66,14 @@ import tomli_w
 from .._version import __version__
 from ..errors import InputError, SdreapfError
 from ..folders import MARKER, folder_kind, is_results_folder
-from ..sim.trajectory import AgentTrace, SimulationResult
+from ..sim.trajectory import AgentTrace, ContactLog, SimulationResult
 from . import metrics, shapes
 from .summary import RunSummary, summarize
 
-RESULT_FILES = ("summary.json", "timeseries.csv", "scenario.toml", "geometry.json", "overrides.json", shapes.CSV_NAME)
+CONTACTS_CSV = "contacts.csv"
+"""The contact log's file (see the module docstring)."""
+
+RESULT_FILES = ("summary.json", "timeseries.csv", "scenario.toml", "geometry.json", "overrides.json", shapes.CSV_NAME, CONTACTS_CSV)
 """Files a run writes (removed before a rerun writes the folder again)."""
 
 RESULT_PATTERNS = ("fig_*.png", "fig_*.pdf", "fig_*.svg", "arms.gif", "arms.mp4", ".*.tmp")
@@ -304,6 +312,19 @@ def geometry_document(result: SimulationResult, scenario_document: Mapping[str, 
 # --- writing -------------------------------------------------------------------------------------
 
 
+_CONTACT_COLUMNS = ("t", "i", "j", "surface", "centre")
+_CONTACT_DISTANCE = "# contact_distance_m = "
+
+
+def contacts_csv_text(log: ContactLog) -> str:
+    """``contacts.csv`` of a contact log (times and distances to 10 significant digits, as ``timeseries.csv``)."""
+    buf = io.StringIO()
+    buf.write(f"{_CONTACT_DISTANCE}{log.distance_m!r}\n{','.join(_CONTACT_COLUMNS)}\n")
+    for t, i, j, surface, centre in zip(log.t.tolist(), log.i.tolist(), log.j.tolist(), log.surface.tolist(), log.centre.tolist(), strict=True):
+        buf.write(f"{t:.10g},{i},{j},{surface:.10g},{centre:.10g}\n")
+    return buf.getvalue()
+
+
 def _models_from(scenario_document: Mapping[str, Any] | None) -> dict[str, str]:
     specs = (scenario_document or {}).get("agents", [])
     return {str(a["name"]): str(a["model"]) for a in specs if isinstance(a, Mapping) and "name" in a and "model" in a}
@@ -364,6 +385,10 @@ def write_results(
         put(shapes.CSV_NAME, shape_table.csv_text())
     else:
         (out_dir / shapes.CSV_NAME).unlink(missing_ok=True)
+    if result.contacts is not None:
+        put(CONTACTS_CSV, contacts_csv_text(result.contacts))
+    else:
+        (out_dir / CONTACTS_CSV).unlink(missing_ok=True)
     if unwritten:
         summary = summary.with_updates(unwritten=dict(unwritten))
     put("summary.json", summary.to_json())
@@ -410,6 +435,8 @@ class LoadedRun:
     columns: dict[str, np.ndarray]
     scenario: dict[str, Any]
     geometry: dict[str, Any] = field(default_factory=dict)
+    contacts: ContactLog | None = None
+    """The contact log (``contacts.csv``); None: the run kept none."""
 
     @property
     def run_summary(self) -> RunSummary:
@@ -602,6 +629,36 @@ def _read_timeseries(folder: Path, summary: Mapping[str, Any]) -> dict[str, np.n
     return {name: data[:, i] for i, name in enumerate(header)} if data.size else {name: np.zeros(0) for name in header}
 
 
+def _read_contacts(folder: Path, n_agents: int) -> ContactLog | None:
+    """``contacts.csv`` as a :class:`ContactLog`; None when absent; a damaged file raises :class:`ResultsFolderError`."""
+    path = folder / CONTACTS_CSV
+    if not path.is_file():
+        return None
+    try:
+        first, header, *lines = path.read_text(encoding="utf-8").split("\n")
+    except UnicodeDecodeError:
+        raise _foreign(folder, f"{CONTACTS_CSV} is not text") from None
+    except ValueError:  # fewer than two lines
+        raise ResultsFolderError(folder, f"{folder}: {CONTACTS_CSV} has no header (truncated?)") from None
+    try:
+        if not first.startswith(_CONTACT_DISTANCE):
+            raise ValueError(f"its first line is not '{_CONTACT_DISTANCE}<m>'")
+        distance = float(first[len(_CONTACT_DISTANCE) :])
+        if header != ",".join(_CONTACT_COLUMNS):
+            raise ValueError(f"its header is not {','.join(_CONTACT_COLUMNS)}")
+        if lines.pop() != "":
+            raise ValueError("its last row is cut short (truncated?)")
+        data = np.loadtxt(lines, delimiter=",", ndmin=2) if lines else np.zeros((0, len(_CONTACT_COLUMNS)))
+        if data.shape[1] != len(_CONTACT_COLUMNS):
+            raise ValueError(f"a row has {data.shape[1]} values, not {len(_CONTACT_COLUMNS)}")
+        i, j = data[:, 1].astype(np.int32), data[:, 2].astype(np.int32)
+        if not (np.array_equal(i, data[:, 1]) and np.array_equal(j, data[:, 2]) and np.all((0 <= i) & (i < j) & (j < n_agents))):
+            raise ValueError(f"a row's robots are not indices 0 <= i < j < {n_agents}")
+    except ValueError as err:
+        raise ResultsFolderError(folder, f"{folder}: {CONTACTS_CSV} is damaged: {err}") from None
+    return ContactLog(distance, data[:, 0].copy(), i, j, data[:, 3].copy(), data[:, 4].copy())
+
+
 def load_results(out_dir: Path | str) -> LoadedRun:
     """Read a results folder written by :func:`write_results` or :func:`save_run`.
 
@@ -630,4 +687,4 @@ def load_results(out_dir: Path | str) -> LoadedRun:
         scenario = {"name": summary.get("scenario", "run"), "agents": agents}
     geometry = _read_json(out_dir, "geometry.json") if (out_dir / "geometry.json").is_file() else {}
     columns = _read_timeseries(out_dir, summary)
-    return LoadedRun(summary, columns, scenario, geometry)
+    return LoadedRun(summary, columns, scenario, geometry, _read_contacts(out_dir, len(summary["agents"])))

@@ -8,7 +8,12 @@ Definitions (units in the names):
 * ``min_distance_m`` / ``t_min_distance_s``: the smallest surface distance over every pair and
   every recorded sample, and when (:func:`separation`; the same over centre distances).
 * contact episodes of a pair (:func:`episodes`): maximal runs of consecutive samples with
-  ``d < safety_margin_m``; ``max_penetration_m = max(0, -min d)``.
+  ``d < safety_margin_m``; ``max_penetration_m = max(0, -min d)``. Where the run kept a contact
+  log at a contact distance ``>= safety_margin_m`` (:func:`collision_log`), the pairs' episodes,
+  first contact, smallest surface distance and penetration are read from it (:func:`contact_episodes`):
+  it holds every sample ``k = rint(t / dt)`` of every pair closer than that distance, so they are
+  exact at the loop's full rate whatever the record keeps; else from the recorded samples, where a
+  contact shorter than the recording interval can fall between two of them.
 * ``arrived`` / ``arrival_time_s`` (:func:`arrival_time`): the first sample time from which the
   collision point stays within the arrival tolerance of its goal point for the rest of the
   recorded run; not arrived (None) when the last sample is outside. The tolerance is
@@ -76,7 +81,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.kind import DEFAULT_ARRIVAL_TOLERANCE_M
-from ..sim.trajectory import AgentTrace, SimulationResult
+from ..sim.trajectory import AgentTrace, ContactLog, SimulationResult
 
 STRAIGHT_DISTANCE_FLOOR_M = 1e-9
 """A straight start-goal distance (m) below which a path has no length ratio (its start is its goal)."""
@@ -226,6 +231,46 @@ def episodes(t: np.ndarray, d: np.ndarray, margin_m: float) -> Episodes:
     k = int(np.nanargmin(d))
     d_min = float(d[k])
     return Episodes(int(starts.size), float(t[starts[0]]) if starts.size else None, max(0.0, -d_min), d_min, float(t[k]))
+
+
+def collision_log(result: SimulationResult) -> ContactLog | None:
+    """The run's contact log when it holds every collision of robot pairs: kept at a contact distance ``>= safety_margin_m``; else None."""
+    log = result.contacts
+    return log if log is not None and log.distance_m >= safety_margin_m(result) else None
+
+
+def contact_episodes(log: ContactLog, margin_m: float, dt_s: float) -> dict[tuple[int, int], Episodes]:
+    """The :class:`Episodes` of every pair of the log (robot indices ``(i, j)``, i < j), at the loop's full rate.
+
+    A row of the log is sample ``k = rint(t / dt_s)`` of its pair. An episode is a maximal run of
+    consecutive ``k`` with ``surface < margin_m`` (the log holds every sample of the pair below its
+    ``distance_m >= margin_m``, so a sample missing from the log is not below the margin);
+    ``first_s`` is the time of the first sample below the margin; ``min_distance_m`` the smallest
+    logged surface distance, at its first sample, and ``max_penetration_m = max(0, -min_distance_m)``.
+    A pair with rows at or above the margin only has no episode but its closest approach.
+    """
+    if not log.n_rows:
+        return {}
+    k = np.rint(log.t / dt_s).astype(np.int64)
+    # by pair, then sample; ties of the smallest distance go to the earliest sample, as in :func:`episodes`
+    order = np.lexsort((k, log.j, log.i))
+    i, j, k, t, d = log.i[order], log.j[order], k[order], log.t[order], log.surface[order]
+    first_row = np.concatenate(([True], (i[1:] != i[:-1]) | (j[1:] != j[:-1])))
+    starts = np.flatnonzero(first_row)
+    below = d < margin_m
+    follows = np.concatenate(([False], below[:-1] & (k[1:] == k[:-1] + 1))) & ~first_row
+    episode_starts = np.add.reduceat((below & ~follows).astype(np.int64), starts)
+    first_below = np.minimum.reduceat(np.where(below, t, np.inf), starts)
+    pair_of_row = np.cumsum(first_row) - 1
+    nearest = np.lexsort((k, d, pair_of_row))[starts]  # each pair's first row in (distance, sample) order
+    found: dict[tuple[int, int], Episodes] = {}
+    for p, row in enumerate(starts):
+        d_min = float(d[nearest[p]])
+        first = float(first_below[p])
+        found[(int(i[row]), int(j[row]))] = Episodes(
+            int(episode_starts[p]), first if math.isfinite(first) else None, max(0.0, -d_min), d_min, float(t[nearest[p]])
+        )
+    return found
 
 
 def settling_time(t: np.ndarray, error_norm: np.ndarray, settle_fraction: float = 0.02) -> float | None:

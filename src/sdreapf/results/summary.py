@@ -8,7 +8,8 @@ numbers in :mod:`sdreapf.results.metrics`). Non-finite numbers are written as ``
 Top-level keys of ``summary.json``::
 
     scenario, status, message, complete, n_agents, outcome, collision, first_collision_s,
-    safety_margin_m, contacts, max_penetration_m, min_distance_m, t_min_distance_s,
+    safety_margin_m, contacts, max_penetration_m, [contact_distance_m, contact_log_rows,
+    collision_source,] min_distance_m, t_min_distance_s,
     min_distance_pair, min_centre_distance_m, t_min_centre_distance_s, min_centre_distance_pair,
     arrived_all, pairs, obstacles, agents, riccati, avoidance_guards, sampling, events,
     samples, t_end_s, wall_time_s, real_time_factor, kernel_warm_up_s, dt_s, t_final_s,
@@ -35,6 +36,15 @@ shapes, e.g. the aerial manipulator's ``collision_geometry = "sphere"``): robot 
 ``{radius_m, encloses}``, read from the ``encloses`` of the robot's recorded shape; the console
 says so in one line per robot.
 
+``contact_distance_m``, ``contact_log_rows`` and ``collision_source`` (present when the run kept a contact
+log, ``Recording(contacts=True)``): the log's contact distance (m), its (sample, pair) rows, and where the
+robot pairs' collision figures (``pairs``' ``contacts``, ``first_contact_s``, ``max_penetration_m``,
+``min_distance_m``, and from them ``collision``, ``first_collision_s``, ``contacts``,
+``max_penetration_m``, ``min_distance_m``) come from: ``contact-log`` when its distance is at least the
+safety margin (exact at the loop's full rate, :func:`sdreapf.results.metrics.contact_episodes`), else
+``recorded-samples``. Without a log they come from the recorded samples, where a contact shorter than
+the recording interval can fall between two of them. Obstacle contacts always come from the recorded samples.
+
 ``unwritten`` maps the result files that could not be written (a full disk) to the reason; it is
 empty for a whole folder.
 
@@ -48,13 +58,13 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, cast
 
 import numpy as np
 
 from .._version import __version__
-from ..sim.trajectory import AgentTrace, SimulationResult
+from ..sim.trajectory import AgentTrace, ContactLog, SimulationResult
 from . import metrics, shapes
 from .shapes import ClosestShapes, ShapeTable
 
@@ -95,7 +105,7 @@ class PairSummary:
     """Smallest distance between the reference points (m), the paper's figure."""
     t_min_centre_distance_s: float | None
     contacts: int
-    """Contact episodes: maximal runs of samples with surface distance < safety margin."""
+    """Contact episodes: maximal runs of samples with surface distance < safety margin (every sample with a contact log, else the recorded ones)."""
     first_contact_s: float | None
     max_penetration_m: float
     """``max(0, -min surface distance)`` (m)."""
@@ -262,6 +272,10 @@ class RunSummary:
     """The run's closest shape pair when some robot's shapes are recorded (:mod:`sdreapf.results.shapes`); None otherwise."""
     enclosing_spheres: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Robot name -> ``{radius_m, encloses}`` of a robot whose collision shape is one sphere standing for its shapes (``encloses``); empty: none."""
+    contact_distance_m: float | None = None
+    """The contact log's distance (m, surface distance; :class:`~sdreapf.sim.trajectory.ContactLog`); None: the run kept no log."""
+    contact_log_rows: int | None = None
+    """The contact log's (sample, pair) rows; None: the run kept no log."""
     unwritten: dict[str, str] = field(default_factory=dict)
     """Result files that could not be written (file name -> why, e.g. ``No space left on device``); empty: all were."""
     sdreapf_version: str = field(default=__version__)
@@ -289,8 +303,20 @@ class RunSummary:
         return sum(p.contacts for p in self.pairs) + sum(o.contacts for o in self.obstacles)
 
     @property
+    def collisions_from_contact_log(self) -> bool:
+        """The robot pairs' collision figures come from the full-rate contact log (kept at a distance >= the safety margin)."""
+        return self.contact_distance_m is not None and self.contact_distance_m >= self.safety_margin_m
+
+    @property
+    def collision_source(self) -> str | None:
+        """``contact-log`` or ``recorded-samples`` when the run kept a contact log (module docstring); None without one."""
+        if self.contact_distance_m is None:
+            return None
+        return "contact-log" if self.collisions_from_contact_log else "recorded-samples"
+
+    @property
     def collision(self) -> bool:
-        """Some pair or obstacle came closer than the safety margin in the recorded samples."""
+        """Some pair or obstacle came closer than the safety margin (at any sample with a contact log, else in the recorded samples)."""
         return self.contacts > 0 or self.status == "collided"
 
     @property
@@ -332,6 +358,8 @@ class RunSummary:
         doc |= {"complete": self.complete, "n_agents": self.n_agents, "outcome": self.outcome}
         doc |= {"collision": self.collision, "first_collision_s": self.first_collision_s, "safety_margin_m": self.safety_margin_m}
         doc |= {"contacts": self.contacts, "max_penetration_m": self.max_penetration_m}
+        if self.contact_distance_m is not None:  # only runs with a contact log: other summaries keep their keys
+            doc |= {"contact_distance_m": self.contact_distance_m, "contact_log_rows": self.contact_log_rows, "collision_source": self.collision_source}
         for key in ("min_distance_m", "t_min_distance_s", "min_distance_pair", "min_centre_distance_m", "t_min_centre_distance_s", "min_centre_distance_pair"):
             doc[key] = raw[key]
         if self.closest_shapes is not None:  # only runs with recorded shapes: other summaries keep their keys
@@ -394,6 +422,8 @@ class RunSummary:
             realism=dict(d.get("realism") or {"profile": "ideal"}),  # absent in folders written before profiles
             closest_shapes=ClosestShapes.from_dict(d["closest_shapes"]) if d.get("closest_shapes") else None,
             enclosing_spheres={name: dict(e) for name, e in (d.get("enclosing_spheres") or {}).items()},
+            contact_distance_m=_num(d.get("contact_distance_m")),  # absent without a contact log
+            contact_log_rows=None if d.get("contact_log_rows") is None else int(d["contact_log_rows"]),
             unwritten=dict(d.get("unwritten") or {}),
             sdreapf_version=d.get("sdreapf_version", "unknown"),
         )
@@ -405,8 +435,6 @@ class RunSummary:
 
     def with_updates(self, **changes: Any) -> RunSummary:
         """A copy with some fields replaced (e.g. ``kernel_warm_up_s``)."""
-        from dataclasses import replace
-
         return replace(self, **changes)
 
 
@@ -466,6 +494,9 @@ def summarize(
             sep = metrics.Separation(c.surface_m, c.t_surface_s, (names[c.surface_pair[0]], names[c.surface_pair[1]]))
         if c.centre_pair is not None and math.isfinite(c.centre_m):
             csep = metrics.Separation(c.centre_m, c.t_centre_s, (names[c.centre_pair[0]], names[c.centre_pair[1]]))
+    log = metrics.collision_log(result)
+    if log is not None:
+        pairs, sep = _pairs_from_contact_log(result, log, names, margin, pairs, sep)
     obstacles = []
     obstacle_names, od = metrics.obstacle_distances(result)
     if od is not None:
@@ -528,7 +559,50 @@ def summarize(
         realism=metrics.plain(result.realism) if result.realism is not None else {"profile": "ideal"},
         closest_shapes=table.closest() if table is not None else None,
         enclosing_spheres=_enclosing_spheres(result),
+        contact_distance_m=None if result.contacts is None else float(result.contacts.distance_m),
+        contact_log_rows=None if result.contacts is None else result.contacts.n_rows,
     )
+
+
+def _pairs_from_contact_log(
+    result: SimulationResult, log: ContactLog, names: Sequence[str], margin: float, recorded: list[PairSummary], sep: metrics.Separation
+) -> tuple[list[PairSummary], metrics.Separation]:
+    """The pairs' collision figures, and the smallest surface distance, from a contact log that holds every collision.
+
+    With every pair's series recorded, each pair keeps its centre figures (from the record); its
+    episodes, first contact and penetration are the log's (none when it has no row), and its
+    smallest surface distance the log's when it has a row (the full-rate minimum, below the
+    log's distance), else the record's (then at least that distance). Without pair series the
+    pairs are those the log has below the margin, as the nearest series give them otherwise. The
+    run's smallest surface distance is the log's when it has a row (exact), else ``sep``.
+    """
+    found = metrics.contact_episodes(log, margin, float(result.config.dt_s))
+    pairs: list[PairSummary] = []
+    if result.pairs:
+        for (i, j), p in zip(result.pairs, recorded, strict=True):
+            ep = found.get((min(i, j), max(i, j)))
+            if ep is None:
+                pairs.append(replace(p, contacts=0, first_contact_s=None, max_penetration_m=0.0 if p.min_distance_m is None else max(0.0, -p.min_distance_m)))
+            else:
+                pairs.append(
+                    replace(
+                        p,
+                        min_distance_m=ep.min_distance_m,
+                        t_min_distance_s=ep.t_min_distance_s,
+                        contacts=ep.count,
+                        first_contact_s=ep.first_s,
+                        max_penetration_m=ep.max_penetration_m,
+                    )
+                )
+    else:
+        for (i, j), ep in sorted(found.items()):
+            if ep.count:
+                pairs.append(PairSummary((names[i], names[j]), ep.min_distance_m, ep.t_min_distance_s, None, None, ep.count, ep.first_s, ep.max_penetration_m))
+    if found:
+        # the first of the smallest, in sample then pair order (as :func:`metrics.separation` breaks ties)
+        (i, j), ep = min(found.items(), key=lambda item: (item[1].min_distance_m, item[1].t_min_distance_s, item[0]))
+        sep = metrics.Separation(cast(float, ep.min_distance_m), cast(float, ep.t_min_distance_s), (names[i], names[j]))
+    return pairs, sep
 
 
 def _enclosing_spheres(result: SimulationResult) -> dict[str, dict[str, Any]]:
@@ -698,6 +772,18 @@ def _closest_shapes_line(c: ClosestShapes) -> str:
     return line
 
 
+def _collision_source_line(s: RunSummary) -> str | None:
+    """Where the robot pairs' collision figures come from, for a run that kept a contact log (None without one)."""
+    if s.contact_distance_m is None:
+        return None
+    if s.collisions_from_contact_log:
+        return f"  robot collisions: from the full-rate contact log ({s.contact_log_rows} rows below {s.contact_distance_m:g} m, every sample)"
+    return (
+        f"  robot collisions: from the recorded samples (the contact log's distance {s.contact_distance_m:g} m "
+        f"is below the safety margin {s.safety_margin_m:g} m)"
+    )
+
+
 def console_lines(s: RunSummary) -> list[str]:
     """The run's summary as printed by ``sdreapf run`` (one fact a line; large teams in aggregate, :data:`MAX_LISTED`)."""
     lines = [f"{s.scenario}: {s.status} ({s.message})"]
@@ -739,6 +825,9 @@ def console_lines(s: RunSummary) -> list[str]:
                 who = ", ".join(late) if len(late) <= MAX_LISTED else f"{len(late)} of {len(s.agents)} robots"
                 verdict += f", but not a success: {who} did not arrive"
             lines.append(f"  {verdict}")
+    source = _collision_source_line(s)
+    if source is not None:
+        lines.append(source)
     hits = [o for o in s.obstacles if o.contacts]
     if len(hits) > MAX_LISTED:
         first_hit = min((o.first_contact_s for o in hits if o.first_contact_s is not None), default=None)

@@ -124,6 +124,32 @@ class _CompiledState:
         # in the order of the kernels' signatures; a new tuple whenever the arrays are new
         self.arrays = (self.ix, self.Rinv, self.Kst, self.Cst, self.states, self.settings, self.out, self.K_out, self.gain_out)
 
+    def adopt(self, arrays: tuple[np.ndarray, ...]) -> None:
+        """Keep the warm state in ``arrays`` from now on: e.g. one robot's rows of a team's stacked arrays (:class:`~sdreapf.control.sdre_group.SDREGroup`).
+
+        ``arrays`` is in the order of :attr:`arrays`, each of the same shape and dtype and
+        C-contiguous, ``ix`` equal to this layout's; the current contents are copied into them
+        first, so nothing of the warm start is lost. :attr:`arrays` becomes ``arrays``; a later
+        allocation (a new layout) makes new arrays of the solver's own again.
+
+        Raises
+        ------
+        ValueError
+            No arrays allocated yet, or ``arrays`` do not fit this layout.
+        """
+        mine = self.arrays
+        if not mine:
+            raise ValueError("no warm-state arrays to adopt into: the solver has not laid out its blocks yet")
+        fits = len(arrays) == len(mine) and all(
+            a.shape == b.shape and a.dtype == b.dtype and a.flags.c_contiguous and a.flags.writeable for a, b in zip(arrays, mine, strict=False)
+        )
+        if not fits or not np.array_equal(arrays[0], mine[0]):
+            raise ValueError("the given arrays do not fit the solver's warm-state layout (shapes, dtypes, block index)")
+        for target, source in zip(arrays[1:], mine[1:], strict=True):
+            target[...] = source
+        self.ix, self.Rinv, self.Kst, self.Cst, self.states, self.settings, self.out, self.K_out, self.gain_out = arrays
+        self.arrays = tuple(arrays)
+
 
 class FastCareSolver(CareSolver):
     """Warm-started, block-aware CARE solver for one agent's consecutive control steps.

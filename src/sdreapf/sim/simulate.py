@@ -6,7 +6,8 @@ At sample k (time t_k = k dt) the loop
    shapes, robot-robot and robot-obstacle distances, closing speeds, and who yields to whom;
 2. **controls**: each policy computes u_k of its robots from their states and the scene;
 3. **records** the sample (states, inputs, channels, distances, responsibility; at the rate and in
-   the form :class:`~.trajectory.Recording` says);
+   the form :class:`~.trajectory.Recording` says) and, when asked, logs its contacts (every pair
+   closer than the contact distance, at every sample: :class:`~.trajectory.ContactLog`);
 4. **terminates** if a predicate of :mod:`.termination` fires (divergence, a collision when asked
    to stop, a numerical failure);
 5. **advances** each plant over [t_k, t_k + dt] with u_k held.
@@ -57,13 +58,16 @@ from ..models.base import OutputMap
 from . import realism as real_flight
 from . import termination as term
 from .config import Agent, SimulationConfig, World, check_agents
-from .integrators import period_stepper
+from .integrators import TeamStepper
 from .realism import Realism
-from .trajectory import ClosestApproach, Recorder, Recording, RunStatus, SimulationResult, recorded_samples
+from .trajectory import ClosestApproach, ContactRecorder, Recorder, Recording, RunStatus, SimulationResult, recorded_samples
 
-__all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "simulate", "team_policies"]
+__all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "run_loop", "simulate", "team_policies"]
 
 ProgressCallback = Callable[[float], None]
+
+STACKED_ROWS_MIN_AGENTS = 8
+"""From this many robots (of one shape, without outputs) a sample's states, inputs and feed-forwards are recorded in one write per series, not one per robot."""
 
 _NO_OUTPUT = ControlOutput(np.zeros(0), np.zeros(0))
 """The placeholder of a robot whose policy has not stepped yet in a sample."""
@@ -176,7 +180,15 @@ class TeamLoop:
     """
 
     def __init__(
-        self, agents: Sequence[Agent], config: SimulationConfig, world: World, recording: Recording, cull: bool | None, realism: Realism | None = None
+        self,
+        agents: Sequence[Agent],
+        config: SimulationConfig,
+        world: World,
+        recording: Recording,
+        cull: bool | None,
+        realism: Realism | None = None,
+        *,
+        per_robot_rk4: bool = False,
     ) -> None:
         dim = check_agents(agents)
         check_world(agents, world)
@@ -189,6 +201,10 @@ class TeamLoop:
         channel_counts = [len(a.controller.channel_names) for a in agents]
         self.every, self.pair_series, self.record_bytes, full_bytes = recording.resolve(agents, channel_counts, config.n_steps + 1, dim, len(world.obstacles))
         self.policies = team_policies(agents)
+        self.contact_distance = recording.contact_distance(config.safety_margin_m)
+        self.contacts = ContactRecorder(self.contact_distance) if self.contact_distance is not None else None
+        # a culled scene measures every pair whose surface distance can be below its margin: the contact log's too
+        margin = config.safety_margin_m if self.contact_distance is None else max(config.safety_margin_m, self.contact_distance)
         reach = math.inf if cull is False or (cull is None and self.pair_series) else _reach(self.rule, self.policies)
         self.world, self.reach = world, reach
         self.builder = SceneBuilder(
@@ -201,7 +217,7 @@ class TeamLoop:
             world.distance,
             config.dt_s,
             cull_range_m=reach,
-            margin_m=config.safety_margin_m,
+            margin_m=margin,
         )
         self.pairs = tuple((i, j) for i in range(n) for j in range(i + 1, n)) if self.pair_series else ()
         self.pair_i = np.array([i for i, _ in self.pairs], dtype=np.intp)
@@ -220,10 +236,25 @@ class TeamLoop:
             self.notes = []
         self.states = [a.x0.copy() for a in agents]
         c = config
-        self.steppers = [period_stepper(a.plant, c.dt_s, integrator=c.integrator, substeps=c.substeps, rtol=c.ivp_rtol, atol=c.ivp_atol) for a in agents]
+        # the robots of each compiled kind advanced by one call, the others by their own stepper (per_robot_rk4: all by their own)
+        self.stepper = TeamStepper(
+            [a.plant for a in agents],
+            self.states,
+            c.dt_s,
+            integrator=c.integrator,
+            substeps=c.substeps,
+            rtol=c.ivp_rtol,
+            atol=c.ivp_atol,
+            team=not per_robot_rk4,
+        )
+        self.steppers = self.stepper.steppers
         # per-agent row buffers, unpacked once: the steps below run at every sample
         self.sinks = list(zip(self.rec.x, self.rec.u, self.rec.uff, self.rec.channels, self.rec.outputs, strict=True))
-        self.rows = [np.empty(len(a.controller.channel_names)) for a in agents]
+        # the channel rows the policies fill in place: one (N, c) block when every robot has c channels (recorded in one write)
+        self.channel_rows = np.empty((n, channel_counts[0])) if self.rec.blocks else None
+        self.rows = list(self.channel_rows) if self.channel_rows is not None else [np.empty(len(a.controller.channel_names)) for a in agents]
+        # from a few robots on, one write of the team's stacked states and inputs costs less than one write per robot
+        self.stack_rows = self.rec.blocks and n >= STACKED_ROWS_MIN_AGENTS and not any(a.outputs is not None for a in agents)
         self.outputs: list[OutputMap | None] = [a.outputs for a in agents]
         self.has_obstacles = bool(world.obstacles)
         self.events: list[str] = []
@@ -357,14 +388,31 @@ class TeamLoop:
         r = rec.filled
         rec.t[r] = t_k
         rec.all_points[r] = scene.points
-        for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
-            x_rows, u_rows, uff_rows, channel_rows, output_rows = sink
-            x_rows[r] = states[i]
-            u_rows[r] = control.u
-            uff_rows[r] = control.u_ff
-            channel_rows[r] = rows[i]
-            if output_rows is not None:
-                output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
+        if self.stack_rows:  # a larger team of one shape: one write per series for the whole team
+            stacked = self.stepper.stacked(states)
+            rec.x_block[:, r] = stacked if stacked is not None else states
+            rec.channel_block[:, r] = self.channel_rows
+            controls = self.controls
+            rec.u_block[:, r] = [c.u for c in controls]
+            rec.uff_block[:, r] = [c.u_ff for c in controls]
+        elif self.channel_rows is not None:  # one shape: the channels in one write
+            rec.channel_block[:, r] = self.channel_rows
+            for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
+                x_rows, u_rows, uff_rows, _, output_rows = sink
+                x_rows[r] = states[i]
+                u_rows[r] = control.u
+                uff_rows[r] = control.u_ff
+                if output_rows is not None:
+                    output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
+        else:
+            for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
+                x_rows, u_rows, uff_rows, channel_rows, output_rows = sink
+                x_rows[r] = states[i]
+                u_rows[r] = control.u
+                uff_rows[r] = control.u_ff
+                channel_rows[r] = rows[i]
+                if output_rows is not None:
+                    output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
         if self.pairs:
             if scene.culled:  # the scene measured the near pairs only: the record needs them all
                 centre = pair_centre(scene.points, self.pair_i, self.pair_j)
@@ -373,9 +421,7 @@ class TeamLoop:
             else:
                 scene.surface.take(self.flat_ij, out=rec.surface[r])
                 scene.centre.take(self.flat_ij, out=rec.centre[r])
-            if r and self.rule.fixed:
-                rec.yields[r] = rec.yields[r - 1]
-            else:
+            if not (r and self.rule.fixed):  # a fixed rule's codes are those of sample 0: result() copies them to every row
                 rec.yields[r] = np.take(scene.yields, self.flat_ij) + 2 * np.take(scene.yields, self.flat_ji)
         elif len(self.agents) > 1:
             self._record_nearest(r, scene)
@@ -396,6 +442,24 @@ class TeamLoop:
             other = np.where(np.isfinite(surface), scene.surface.argmin(axis=1), -1)
         rec.nearest[r], rec.nearest_centre[r], rec.nearest_robot[r] = surface, centre, other
         rec.yielded_to[r] = scene.nearest_partner
+
+    def log_contacts(self, t_k: float) -> None:
+        """Add this sample's pairs closer than the contact distance to the contact log (pairs i < j in order)."""
+        scene, log = self.scene, self.contacts
+        if log is None or scene.n_agents < 2:
+            return
+        c = log.distance_m
+        if not scene.closest_pair()[0] < c:  # the closest pair is known already: most samples stop here
+            return
+        if scene.culled:
+            hit = np.flatnonzero(scene.pair_surface < c)
+            hit = hit[np.lexsort((scene.pair_j[hit], scene.pair_i[hit]))]
+            i, j = scene.pair_i[hit], scene.pair_j[hit]
+            surface, centre = scene.pair_surface[hit], scene.pair_centre[hit]
+        else:
+            i, j = np.nonzero(np.triu(scene.surface < c, 1))  # row-major: by i, then j
+            surface, centre = scene.surface[i, j], scene.centre[i, j]
+        log.add(t_k, i, j, surface, centre)
 
     def track(self, t_k: float) -> None:
         """Keep the closest approach of this sample if it is the closest so far (surface, then centre)."""
@@ -420,16 +484,10 @@ class TeamLoop:
 
     def advance(self, t_k: float) -> term.Verdict:
         """Integrate every plant over one integration step with its input held (through its actuators and the wind, in real flight)."""
-        why = "not finite"
         states = self.states
         inputs = self._applied_inputs() if self.realistic else [c.u for c in self.controls]
-        for i, stepper in enumerate(self.steppers):
-            try:
-                states[i] = stepper(states[i], inputs[i])
-            except NUMERICAL_ERRORS as exc:  # e.g. math.cos(inf) inside f on the way to a blow-up
-                states[i] = np.full_like(states[i], np.nan)
-                why = f"not computable ({type(exc).__name__}: {exc})"
-        return term.states_not_finite(states, self.names, t_k, why)
+        finite, why = self.stepper.advance(states, inputs, NUMERICAL_ERRORS)
+        return None if finite else term.states_not_finite(states, self.names, t_k, why)
 
     def _applied_inputs(self) -> list[np.ndarray]:
         r"""What the plants receive over the step: :math:`M \bar a` of the actuated robots, the commanded u of the others, plus the wind's drag input.
@@ -470,6 +528,8 @@ class TeamLoop:
         if status is not RunStatus.COMPLETED and message not in events:
             events.append(message)
         rec = self.rec
+        if self.pairs and self.rule.fixed and rec.filled > 1:
+            rec.yields[1 : rec.filled] = rec.yields[0]
         traces = rec.traces(self.agents, self.goal_points)
         events += self.notes
         events += [f"{tr.name}: {e}" for tr in traces for e in tr.report.events]
@@ -510,6 +570,7 @@ class TeamLoop:
             cull_range_m=scene.cull_range_m,
             cull_centre_m=scene.cull_centre_m,
             realism=self.realism.record() if self.realism is not None else None,
+            contacts=self.contacts.log() if self.contacts is not None else None,
         )
 
 
@@ -535,8 +596,15 @@ def simulate(
     :class:`InputError` for an invalid team (before anything runs).
     """
     world = world if world is not None else World()
-    loop = TeamLoop(agents, config, world, recording if recording is not None else Recording(), cull, realism)
+    return run_loop(TeamLoop(agents, config, world, recording if recording is not None else Recording(), cull, realism), progress)
+
+
+def run_loop(loop: TeamLoop, progress: ProgressCallback | None = None) -> SimulationResult:
+    """Drive a :class:`TeamLoop` from its first sample to the end of the run: what :func:`simulate` does once it has made the loop."""
+    config = loop.config
     n_steps, dt, every, track, control_every = config.n_steps, config.dt_s, loop.every, loop.track_closest, loop.control_every
+    contacts = loop.contacts is not None
+    measure, control, record, terminate, advance = loop.measure, loop.control, loop.record, loop.terminate, loop.advance
     report_every = max(1, n_steps // 100)
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
     started = time.perf_counter()
@@ -545,17 +613,19 @@ def simulate(
         try:
             for k in range(n_steps + 1):
                 t_k = k * dt
-                verdict = loop.measure(k, t_k) or (loop.control(t_k, k) if k % control_every == 0 else None)
+                verdict = measure(k, t_k) or (control(t_k, k) if k % control_every == 0 else None)
                 if verdict is None:
                     kept = every == 1 or k % every == 0 or k == n_steps
                     if kept:
-                        loop.record(t_k, loop.states)
+                        record(t_k, loop.states)
                     before = loop.states if kept else list(loop.states)  # the steppers return new arrays: these stay sample k's
                     if track:
                         loop.track(t_k)
-                    verdict = loop.terminate(t_k) or (loop.advance(t_k) if k < n_steps else None)
+                    if contacts:
+                        loop.log_contacts(t_k)
+                    verdict = terminate(t_k) or (advance(t_k) if k < n_steps else None)
                     if verdict is not None and not kept:  # the last sample reached is always recorded
-                        loop.record(t_k, before)
+                        record(t_k, before)
                 if verdict is not None:
                     status, message = verdict
                     break
@@ -566,4 +636,4 @@ def simulate(
             status, message = RunStatus.INTERRUPTED, f"interrupted after t = {last:.6g} s"
     if progress is not None and status is RunStatus.COMPLETED:
         progress(1.0)
-    return loop.result(status, message, time.perf_counter() - started, world)
+    return loop.result(status, message, time.perf_counter() - started, loop.world)

@@ -17,6 +17,13 @@ What is recorded (:class:`Recording`):
   avoidance term measured (``yielded_to``, -1: none). With culling (``cull_range_m`` finite) a
   robot with no other robot measured within range records inf and -1: its nearest robot is then
   farther than ``cull_centre_m`` between centres (at least ``cull_range_m`` in avoidance distance).
+* **contacts** (``contacts=True``): every sample, not only the recorded ones, each pair of robots
+  whose surface distance is below the contact distance (``contact_distance_m``; default the run's
+  ``safety_margin_m``, so the rows are exactly the collisions) is a row of the contact log
+  (:class:`ContactLog`: time, the two robots, surface and centre distance), whatever the rate and
+  the pair series. Culled runs measure every pair that can be that close (the scene's margin is
+  widened to the contact distance), so the log is exact either way. A thinned record of a large
+  team keeps every collision this way at the cost of its rows (32 bytes each);
 * **closest approach**: whenever the record is not every pair at every sample, the loop also
   keeps the exact closest approach over every sample (``closest``): the smallest surface
   distance of any measured pair and the smallest centre distance, with times and robots. With
@@ -29,6 +36,7 @@ from __future__ import annotations
 
 import enum
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -61,18 +69,41 @@ class Recording:
         Record every pair's series (True) or per-robot nearest distances (False); None: pairs
         for teams of at most :data:`PAIR_SERIES_MAX_AGENTS` robots.
     budget_bytes
-        Size (bytes) the automatic choice of ``every`` keeps the record under.
+        Size (bytes) the automatic choice of ``every`` keeps the record under (the contact log is
+        not counted: its size is the number of contacts).
+    contacts
+        Log every pair closer than the contact distance at every sample (:class:`ContactLog`,
+        ``SimulationResult.contacts``); False: no log (``contacts`` is None).
+    contact_distance_m
+        The contact distance (m, surface distance; the log keeps pairs strictly below it); None:
+        the run's ``safety_margin_m`` (the log is then the collisions). Needs ``contacts``.
     """
 
     every: int | None = None
     pairs: bool | None = None
     budget_bytes: float = RECORD_BUDGET_BYTES
+    contacts: bool = False
+    contact_distance_m: float | None = None
 
     def __post_init__(self) -> None:
-        if self.every is not None and not (isinstance(self.every, int) and self.every >= 1):
+        if self.every is not None and not (isinstance(self.every, int) and not isinstance(self.every, bool) and self.every >= 1):
             raise InputError("record_every", self.every, "must be an integer >= 1 (1: every sample)")
         if not (self.budget_bytes > 0):
             raise InputError("record_budget_bytes", self.budget_bytes, "must be > 0")
+        if not isinstance(self.contacts, bool):
+            raise InputError("record_contacts", self.contacts, "must be true or false (log every pair closer than the contact distance)")
+        c = self.contact_distance_m
+        if c is not None:
+            if isinstance(c, bool) or not isinstance(c, numbers.Real) or not math.isfinite(c):
+                raise InputError("contact_distance_m", c, "must be a finite number (m, surface distance; omitted: the safety margin)")
+            if not self.contacts:
+                raise InputError("contact_distance_m", c, "is given but contacts are not logged (set contacts = true)")
+
+    def contact_distance(self, safety_margin_m: float) -> float | None:
+        """The surface distance (m) below which a pair is logged at every sample; None: no contact log."""
+        if not self.contacts:
+            return None
+        return float(self.contact_distance_m) if self.contact_distance_m is not None else float(safety_margin_m)
 
     def resolve(self, agents: Sequence[Agent], channel_counts: Sequence[int], n_samples: int, dim: int, n_obstacles: int) -> tuple[int, bool, int, int]:
         """``(every, pairs, estimated bytes, bytes at full rate)`` for this team and run length."""
@@ -100,6 +131,67 @@ def record_bytes(agents: Sequence[Agent], channel_counts: Sequence[int], n_sampl
     n_pairs = n * (n - 1) // 2
     size += n_pairs * (8 + 8 + 1) if pairs else n * (8 + 8 + 4 + 4)
     return int(size * n_samples)
+
+
+@dataclass(frozen=True)
+class ContactLog:
+    """Every sample and pair of robots closer than ``distance_m`` (surface distance), over every sample the run reached.
+
+    Row r: at time ``t[r]`` (s) robots ``i[r] < j[r]`` (indices into ``SimulationResult.agents``)
+    were at surface distance ``surface[r] < distance_m`` and centre distance ``centre[r]`` (m).
+    Rows are in time order, then by i, then j. Sample k is at ``t = k dt``: the log is at the
+    loop's full rate whatever ``record_every`` is.
+    """
+
+    distance_m: float
+    t: Array  # (R,) s
+    i: NDArray[np.int32]  # (R,)
+    j: NDArray[np.int32]  # (R,)
+    surface: Array  # (R,) m
+    centre: Array  # (R,) m
+
+    @property
+    def n_rows(self) -> int:
+        """Number of (sample, pair) rows."""
+        return int(self.t.shape[0])
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """The distinct pairs (i, j) of the log, sorted."""
+        if not self.n_rows:
+            return []
+        both = np.unique(np.stack((self.i, self.j), axis=1), axis=0)
+        return [(int(a), int(b)) for a, b in both]
+
+
+class ContactRecorder:
+    """Collects the contact log sample by sample (chunks of rows, joined once at the end)."""
+
+    def __init__(self, distance_m: float) -> None:
+        self.distance_m = distance_m
+        self._t: list[Array] = []
+        self._i: list[NDArray[np.int32]] = []
+        self._j: list[NDArray[np.int32]] = []
+        self._surface: list[Array] = []
+        self._centre: list[Array] = []
+
+    def add(self, t: float, i: NDArray[np.intp], j: NDArray[np.intp], surface: Array, centre: Array) -> None:
+        """Add one sample's rows (pairs i < j, already in order)."""
+        self._t.append(np.full(i.shape[0], t))
+        self._i.append(i.astype(np.int32))
+        self._j.append(j.astype(np.int32))
+        self._surface.append(np.array(surface, dtype=np.float64))
+        self._centre.append(np.array(centre, dtype=np.float64))
+
+    def log(self) -> ContactLog:
+        """The rows so far."""
+
+        def floats(chunks: list[Array]) -> Array:
+            return np.concatenate(chunks) if chunks else np.zeros(0)
+
+        def indices(chunks: list[NDArray[np.int32]]) -> NDArray[np.int32]:
+            return np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int32)
+
+        return ContactLog(self.distance_m, floats(self._t), indices(self._i), indices(self._j), floats(self._surface), floats(self._centre))
 
 
 @dataclass(frozen=True)
@@ -241,6 +333,8 @@ class SimulationResult:
     """Centre distance (m) within which pairs were measured (inf: every pair)."""
     realism: Mapping[str, object] | None = None
     """The run's realism profile and every parameter of it (:meth:`sdreapf.sim.realism.Realism.record`); None: ideal, nothing added."""
+    contacts: ContactLog | None = None
+    """Every sample's pairs closer than the contact distance (``Recording(contacts=True)``); None: not logged."""
 
     @property
     def n_samples(self) -> int:
@@ -304,12 +398,23 @@ class Recorder:
         self.nearest_robot = np.full(shape, -1, dtype=np.int32)
         self.yielded_to = np.full(shape, -1, dtype=np.int32)
         self.t = np.full(n_samples, np.nan)
-        self.x = [np.full((n_samples, len(a.x0)), np.nan) for a in agents]
-        self.u = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
-        self.uff = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
+        n_states, n_inputs, n_channels = ({len(a.x0) for a in agents}, {len(a.plant.input_names) for a in agents}, {len(c) for c in channel_names})
+        self.blocks = len(n_states) == len(n_inputs) == len(n_channels) == 1
+        """Every robot has as many states, inputs and channels as the others: each series is one block (robot, row, entry)."""
+        if self.blocks:
+            # robot-major: every robot's series stays one contiguous (rows, k) array, a sample of the team one strided write
+            self.x_block = np.full((len(agents), n_samples, len(agents[0].x0)), np.nan)
+            self.u_block = np.full((len(agents), n_samples, len(agents[0].plant.input_names)), np.nan)
+            self.uff_block = np.full_like(self.u_block, np.nan)
+            self.channel_block = np.full((len(agents), n_samples, len(channel_names[0])), np.nan)
+            self.x, self.u, self.uff = list(self.x_block), list(self.u_block), list(self.uff_block)
+        else:
+            self.x = [np.full((n_samples, len(a.x0)), np.nan) for a in agents]
+            self.u = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
+            self.uff = [np.full((n_samples, len(a.plant.input_names)), np.nan) for a in agents]
         self.all_points = np.full((n_samples, len(agents), dim), np.nan)  # one assignment per sample
         self.points = [self.all_points[:, i] for i in range(len(agents))]
-        self.channels = [np.full((n_samples, len(names)), np.nan) for names in channel_names]
+        self.channels = list(self.channel_block) if self.blocks else [np.full((n_samples, len(names)), np.nan) for names in channel_names]
         self.outputs = [None if a.outputs is None else np.full((n_samples, len(a.outputs.output_names)), np.nan) for a in agents]
         self.surface = np.full((n_samples, n_pairs), np.nan)
         self.centre = np.full((n_samples, n_pairs), np.nan)

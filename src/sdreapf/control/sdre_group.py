@@ -1,0 +1,260 @@
+r"""SDRE regulators of many robots of one kind stepped by one compiled call per sample: :class:`SDREGroup`.
+
+Each robot k keeps its own :class:`~sdreapf.control.sdre.SDREController` (its ``Agent.controller``:
+goal, channels, report), and the group runs what each of them would run at a sample,
+
+.. math::
+
+    Q_k = Q_{0,k} + \sum_t c_{k,t} \mathrm{diag}(w_{k,t}), \qquad
+    K_k = \mathrm{CARE}(A(x_k), B(x_k), Q_k, R_k), \qquad
+    u_k = u_{ff}(x_k) - R_k^{-1} B(x_k)^\top K_k (x_k - x_{g,k}),
+
+with the compiled steps of all its robots in ONE call, ``<prefix>_sdre_group_step``
+(:func:`~sdreapf.control.compiled_step.sdre_group_step_of`), over stacked arrays: states (N, n),
+parameters (N, p), goals (N, n), :math:`Q_0` (N, n, n), entry weights (N, T, n) and coefficients
+:math:`c_{k,t} = L_t q_t` (N, T) zero-padded to the largest term count T, and the solvers' warm
+states. Those live in the group's arrays: each robot's solver keeps views of its rows
+(:meth:`sdreapf.riccati.fast._CompiledState.adopt`); when a solver lays its blocks out anew (a
+reset, a broken partition) it has arrays of its own again, which the group notices (its
+``arrays`` are not the ones the group holds) and adopts again, or, with a layout unlike the
+group's, leaves to the robot's own compiled step.
+
+Everything around the compiled call is the per-robot controller's own code: the coefficients
+(:meth:`~sdreapf.avoidance.weights.StateWeight.coefficients`, or :func:`team_coefficients`, its
+twin over the group), the handling of an OK (:meth:`~sdreapf.control.sdre.SDREController.accept_compiled`),
+and of a declined solve (:meth:`~sdreapf.control.sdre.SDREController.continue_declined`: the
+solver's continuation, the failure policy, the tallies). A robot the compiled call cannot take
+(no warm start yet, another layout, a state that is not C-contiguous float64) is stepped by
+:meth:`~sdreapf.control.sdre.SDREController.step_weighted`. Robots are taken in the group's
+order, and a failure ends the sample at the robot that failed, as :class:`~.group.PerRobot`
+policies in that order do: every recorded series and report is the per-robot path's, bit for bit
+(``tests/test_sdre_group.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .. import accel
+from ..errors import InputError
+from ..models.base import Array
+from ..riccati.compiled import STEP_INFO
+from ..riccati.fast import FastCareSolver
+from .base import Controller, ControlOutput
+from .compiled_step import CompiledGroupStep, sdre_group_step_of
+from .group import Policy, RunContext
+from .plan import Made
+from .sdre import SDREController
+
+if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
+
+
+class SDREGroup(Policy):
+    """SDRE controllers of robots that share a compiled step, stepped together (module docstring).
+
+    Parameters
+    ----------
+    controllers
+        The robots' controllers, in the group's order; every one with the same
+        :attr:`~sdreapf.control.sdre.SDREController.group_key` (not None) and a solver of its own.
+        Give each robot's ``Agent`` its controller and this policy.
+    """
+
+    kind = "sdre"
+    range_m = 0.0  # as the per-robot SDRE: it reads only what the responsibility rule gives (scene.nearest)
+
+    def __init__(self, controllers: Sequence[SDREController]) -> None:
+        group = tuple(controllers)
+        if not group:
+            raise InputError("controllers", 0, "an SDRE group needs at least one controller")
+        key = group[0].group_key
+        if key is None or any(c.group_key != key for c in group):
+            raise InputError("controllers", [str(c.group_key) for c in group], "must share one compiled step (SDREController.group_key, not None)")
+        solvers = [c.stackable_solver for c in group]
+        if len({id(s) for s in solvers}) != len(group):
+            raise InputError("controllers", len(group), "each controller needs a solver of its own")
+        self._controllers = group
+        self._solvers: tuple[FastCareSolver, ...] = tuple(s for s in solvers if s is not None)
+        arguments = [c.step_arguments for c in group]
+        args = [a for a in arguments if a is not None]  # all of them: a controller with a group key has a compiled step
+        first = args[0]
+        kernels = first.kernels
+        self._step: CompiledGroupStep = accel.dispatcher(sdre_group_step_of(kernels).entry)
+        self._dt = first.dt
+        N, n, m = len(group), kernels.state_size, kernels.input_size
+        self._shape = (n,)
+        terms = max(a.weights.shape[0] for a in args)
+        self._params = np.ascontiguousarray(np.stack([a.params for a in args]), dtype=np.float64)
+        self._goals = np.ascontiguousarray(np.stack([a.goal for a in args]), dtype=np.float64)
+        self._Q0 = np.ascontiguousarray(np.stack([a.Q0 for a in args]), dtype=np.float64)
+        weights = np.zeros((N, terms, n))
+        for k, a in enumerate(args):
+            weights[k, : a.weights.shape[0]] = a.weights
+        weights.setflags(write=False)  # rows of the type the per-robot step is compiled for (a read-only weight table)
+        self._weights = weights
+        self._coefs = np.zeros((N, terms))
+        for k, c in enumerate(group):
+            c.keep_coefficients_in(self._coefs[k, : c.coefficients.shape[0]])
+        self._fixed = (self._params, self._goals, self._Q0, self._weights, self._coefs, self._dt)  # the step's arguments after x, before the warm state
+        self._uses_closing = any(c.weight.uses_closing_speed for c in group)
+        self._x = np.zeros((N, n))
+        self._info = np.zeros((N, STEP_INFO))
+        self._codes = np.zeros(N, dtype=np.int64)
+        self._everyone = np.arange(N, dtype=np.int64)
+        self._m = m
+        self.rows: tuple[int, ...] = ()
+        self._rows_of_scene: slice | np.ndarray = slice(0, 0)
+        self.names: tuple[str, ...] = ()
+        self._current = 0
+        self._drop_layout()
+
+    @property
+    def controllers(self) -> tuple[Controller, ...]:
+        """The SDRE controllers, in the group's order (each robot's ``Agent.controller``)."""
+        return self._controllers
+
+    def reset(self, context: RunContext, rows: tuple[int, ...]) -> None:
+        """Reset every controller (solvers, held gains, counters) and forget the stacked warm state."""
+        if len(rows) != len(self._controllers):
+            raise InputError("rows", list(rows), f"the sdre group has {len(self._controllers)} robots")
+        self.rows = rows
+        consecutive = rows == tuple(range(rows[0], rows[0] + len(rows)))
+        self._rows_of_scene = slice(rows[0], rows[0] + len(rows)) if consecutive else np.asarray(rows, dtype=np.int64)
+        self.names = tuple(context.names[i] for i in rows)
+        for c in self._controllers:
+            c.reset()
+        self._drop_layout()
+
+    def _drop_layout(self) -> None:
+        """No stacked warm state: the next sample lays it out from the solvers' own arrays."""
+        self._layout: tuple[object, ...] | None = None
+        self._stacked: tuple[np.ndarray, ...] = ()
+        self._held: list[tuple[np.ndarray, ...] | None] = [None] * len(self._controllers)  # the views robot k's solver keeps
+        self._seen: list[tuple[np.ndarray, ...] | None] = [None] * len(self._controllers)  # arrays found not to fit the layout
+
+    def _adopt(self, k: int, arrays: tuple[np.ndarray, ...]) -> bool:
+        """Give robot k's solver views of row k of the stacked warm state (laid out from its arrays if there is none); False if its layout differs."""
+        layout = (arrays[0].tobytes(), *(a.shape for a in arrays[1:]))
+        if self._layout is None or not any(held is not None for held in self._held):
+            N = len(self._controllers)
+            self._layout = layout
+            self._stacked = (arrays[0].copy(), *(np.zeros((N, *a.shape), dtype=a.dtype) for a in arrays[1:]))
+            self._held = [None] * N
+        elif layout != self._layout:
+            self._seen[k] = arrays
+            return False
+        ix = self._stacked[0]
+        views = (ix, *(stacked[k] for stacked in self._stacked[1:]))
+        solver_state = self._solvers[k].compiled_warm_state()
+        assert solver_state is not None  # noqa: S101 - the caller found it seeded
+        solver_state.adopt(views)
+        self._held[k] = solver_state.arrays
+        return True
+
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """Every robot's input of this sample: the coefficients, one compiled call, then each robot's OK or continuation, in order."""
+        rows, group, solvers, held = self.rows, self._controllers, self._solvers, self._held
+        team_coefficients(group, self._rows_of_scene, rows, scene, channels, self._uses_closing)
+        shape, f8, X = self._shape, np.float64, self._x
+        batch: list[int] = []
+        for k, i in enumerate(rows):
+            x = states[i]
+            if x.dtype.type is f8 and x.shape == shape and x.flags.c_contiguous:
+                c = solvers[k].compiled_warm_state()
+                if c is None:
+                    continue
+                arrays = c.arrays
+                if arrays is not held[k] and (arrays is self._seen[k] or not self._adopt(k, arrays)):
+                    continue  # a layout unlike the group's: the robot's own compiled step
+                X[k] = x
+                batch.append(k)
+        u, u_ff = np.empty((2, len(group), self._m))  # new rows at every sample: each output keeps its own
+        info, codes = self._info, self._codes
+        everyone = len(batch) == len(group)
+        if batch:
+            self._step(self._everyone if everyone else np.array(batch, dtype=np.int64), X, *self._fixed, *self._stacked, u, u_ff, info, codes)
+        in_batch = None if everyone else set(batch)
+        gains = self._stacked[8] if batch else u
+        code_of, info_of = codes.tolist(), info.tolist()
+        k = 0
+        try:
+            for k, i in enumerate(rows):
+                self._current = k
+                controller = group[k]
+                if everyone or k in in_batch:  # type: ignore[operator]
+                    if code_of[k] == 0:
+                        row = info_of[k]
+                        controller.accept_compiled(scene, channels[i], gains[k], row[0], row[4])
+                        outputs[i] = ControlOutput(u[k], u_ff[k])
+                    else:
+                        outputs[i] = controller.continue_declined(i, states[i], scene, channels[i])
+                else:
+                    outputs[i] = controller.step_weighted(i, states[i], scene, channels[i])
+        except BaseException:
+            # the sample ends at robot k, as per-robot policies in this order end it: the robots after it never weighed this sample
+            for later in range(k + 1, len(group)):
+                _uncount(group[later], rows[later], scene)
+            raise
+
+    def blame(self) -> str:
+        """The controller of the robot being stepped, as for a per-robot policy."""
+        return f"the controller of {self.names[self._current]}" if self.names else "the sdre group"
+
+
+def team_coefficients(
+    controllers: Sequence[SDREController], rows_of_scene: slice | np.ndarray, rows: Sequence[int], scene: Scene, channels: Sequence[Array], uses_closing: bool
+) -> None:
+    """Each controller's weight coefficients and ``apf.*`` channels of this sample, as its :meth:`~sdreapf.control.sdre.SDREController.step` computes them.
+
+    ``rows[k]`` is controller k's row of the scene, ``rows_of_scene`` the same as an index of the
+    scene's arrays (a slice or int64 indices); the closing speeds are read only when some weight
+    uses them (they are computed on first use).
+    """
+    nearest = scene.nearest[rows_of_scene].tolist()
+    obstacle = scene.nearest_obstacle[rows_of_scene].tolist()
+    closing = obstacle_closing = nearest  # read only by weights that use the closing speeds, and then set below
+    if uses_closing:
+        closing, obstacle_closing = scene.nearest_closing[rows_of_scene].tolist(), scene.nearest_obstacle_closing[rows_of_scene].tolist()
+    for k, c in enumerate(controllers):
+        weight = c.weight
+        if weight.uses_closing_speed:
+            weight.coefficients(nearest[k], closing[k], obstacle[k], obstacle_closing[k], channels[rows[k]], c.coefficients)
+        else:
+            weight.coefficients(nearest[k], 0.0, obstacle[k], 0.0, channels[rows[k]], c.coefficients)
+
+
+def _uncount(controller: SDREController, i: int, scene: Scene) -> None:
+    """Take back the guard activations that this sample's coefficients added to the controller's weight (computed again: the same flags)."""
+    weight = controller.weight
+    floors, caps = weight.floor_activations, weight.cap_activations
+    scratch, row = np.zeros_like(controller.coefficients), np.zeros(len(controller.channel_names))
+    closing = scene.nearest_closing.item(i) if weight.uses_closing_speed else 0.0
+    obstacle_closing = scene.nearest_obstacle_closing.item(i) if weight.uses_closing_speed else 0.0
+    weight.coefficients(scene.nearest.item(i), closing, scene.nearest_obstacle.item(i), obstacle_closing, row, scratch)
+    weight.floor_activations = 2 * floors - weight.floor_activations
+    weight.cap_activations = 2 * caps - weight.cap_activations
+
+
+def grouped(made: Made) -> Made:
+    """The pairs (controller, policy) of robots made one at a time, the SDRE controllers in one :class:`SDREGroup` per group key.
+
+    A pair whose policy declares a :attr:`~sdreapf.control.group.Policy.group_key` (the SDRE method
+    declares its controller's :attr:`~sdreapf.control.sdre.SDREController.group_key` when the
+    controller is not wrapped, e.g. in input limits) joins the group of its key, in the pairs' order.
+    Any other pair is kept as it is.
+    """
+    keys: dict[Hashable, list[int]] = {}
+    for k, (_, policy) in enumerate(made):
+        key = policy.group_key
+        if key is not None:
+            keys.setdefault(key, []).append(k)
+    out = list(made)
+    for members in keys.values():
+        group = SDREGroup([made[k][0] for k in members])  # type: ignore[misc]
+        for k in members:
+            out[k] = (made[k][0], group)
+    return tuple(out)
