@@ -36,7 +36,8 @@ def test_every_export_names_a_jit_kernel_once():
     for module, name in aot_build.MODEL_KERNELS:
         kernels = getattr(importlib.import_module(f"sdreapf.{module}"), name)
         assert kernels.module == f"sdreapf.{module}"
-        assert {(module, f"{kernels.prefix}_rk4"), (module, f"{kernels.prefix}_sdre_step")} <= set(aot_build.EXPORTS)
+        derived = ("rk4", "sdre_step", "sdre_group_step")
+        assert {(module, f"{kernels.prefix}_{d}") for d in derived} <= set(aot_build.EXPORTS)
 
 
 def _controller_state(name: str):
@@ -182,3 +183,38 @@ def test_the_extension_is_not_used_when_switched_off():
     code = "from sdreapf import accel; print(accel.aot_module() is None)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True, env={**os.environ, "SDREAPF_AOT": "0"})
     assert done.stdout.strip() == "True"
+
+
+def _group_args(scenario: str):
+    """The arguments of a scenario's SDRE group step three samples in (copies of every array)."""
+    from sdreapf.config.scenario import build, load_scenario
+    from sdreapf.sim import simulate as sim
+
+    built = build(load_scenario(scenario, ["simulation.t_final_s=0.01"]))
+    loop = sim.TeamLoop(built.agents, built.config, built.world, sim.Recording(), None)
+    for k in range(3):
+        assert loop.measure(k, k * built.config.dt_s) is None and loop.control(k * built.config.dt_s) is None
+        loop.advance(k * built.config.dt_s)
+    group = built.agents[0].policy
+    N = len(group.controllers)
+    x = np.stack(loop.states)
+    fixed = [group._params, group._goals, group._Q0]
+    outputs = [np.zeros((N, group._m)), np.zeros((N, group._m)), np.zeros((N, 5)), np.zeros(N, dtype=np.int64)]
+    args = [np.arange(N, dtype=np.int64), x, *(a.copy() for a in fixed), group._weights, group._coefs.copy(), group._dt]
+    return [*args, *(a.copy() for a in group._stacked), *outputs]
+
+
+@needs_aot
+@pytest.mark.parametrize(("scenario", "module", "name"), [("paper-uav", "hexarotor_kernels", "HOVER"), ("paper-arms-2", "planar_arm_kernels", "ARM")])
+def test_ahead_of_time_group_step_gives_the_jit_bits(scenario, module, name):
+    from sdreapf.control.compiled_step import sdre_group_step_of
+
+    kernels = getattr(importlib.import_module(f"sdreapf.models.{module}"), name)
+    step = sdre_group_step_of(kernels)
+    assert step.entry is not step.kernel
+    jit_args, aot_args = _group_args(scenario), _group_args(scenario)
+    step.kernel(*jit_args)
+    step.entry(*aot_args)
+    assert np.all(jit_args[-1] == 0)  # every robot's warm solve was accepted
+    for a, b in zip(jit_args, aot_args, strict=True):
+        assert np.array_equal(a, b)  # outputs, codes and the stacked warm state alike

@@ -182,3 +182,24 @@ def test_the_models_import_nothing_from_the_solvers_or_the_controllers():
     for low in ("accel.py", "rk4.py"):
         imported = {name for name in _imported_modules(SOURCE / low) if name.startswith("sdreapf")}
         assert all(name.startswith(("sdreapf.accel", "sdreapf.errors")) for name in imported), (low, imported)
+
+
+@needs_numba
+def test_the_compiled_hover_point_reader_is_the_analytic_point_dynamics():
+    # the reader APF-force, CBF-QP and ORCA call at every step: the kernel against its numpy twin
+    from sdreapf.models.hexarotor import HexarotorKind, hover_point_dynamics
+
+    params = HexarotorParams()
+    design = HexarotorHover(params)
+    reader = HexarotorKind(params).point_reader(design)
+    rng = np.random.default_rng(7)
+    scale = np.array([5, 5, 5, 0.5, 0.5, 3, 3, 3, 3, 2, 2, 2], dtype=float)
+    for _ in range(200):
+        x = rng.normal(size=12) * scale
+        got, want = reader(x), hover_point_dynamics(params, x)
+        for a, b in ((got.p, want.p), (got.v, want.v), (got.a0, want.a0), (got.Bp, want.Bp)):
+            # BLAS products on both sides; another build may round the last bit differently
+            np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * (1.0 + np.abs(b).max()))
+    x = rng.normal(size=12) * scale
+    assert reader(x).p is not reader(x).p  # fresh arrays: a caller may keep them
+    assert HexarotorKind(params).point_reader(HexarotorHover(params, compiled=False))(x).a0 == pytest.approx(hover_point_dynamics(params, x).a0)

@@ -28,15 +28,24 @@ __all__ = ["EXPORTS", "MODEL_KERNELS", "compiler", "export_name", "extension", "
 MODEL_KERNELS: tuple[tuple[str, str], ...] = (("models.hexarotor_kernels", "HOVER"), ("models.planar_arm_kernels", "ARM"))
 """(module under sdreapf, name) of each model kind's declared :class:`~sdreapf.models.compiled.ModelKernels`:
 its RK4 period ``<prefix>_rk4`` is made with the declaration, its SDRE control step ``<prefix>_sdre_step``
-by :func:`sdreapf.control.compiled_step.sdre_step_of` (both functions of that module by name)."""
+by :func:`sdreapf.control.compiled_step.sdre_step_of` and the step of a group of its robots ``<prefix>_sdre_group_step``
+by :func:`sdreapf.control.compiled_step.sdre_group_step_of` (all functions of that module by name)."""
 
 # (module under sdreapf, function): what the fast path calls from Python at every step
 EXPORTS: tuple[tuple[str, str], ...] = (
     ("models.hexarotor_kernels", "hover_sdre_step"),
+    ("models.hexarotor_kernels", "hover_sdre_group_step"),
     ("models.hexarotor_kernels", "hover_rk4"),
+    ("models.hexarotor_kernels", "hover_team_rk4"),
     ("models.hexarotor_kernels", "hover_sdc"),
+    ("models.hexarotor_kernels", "hover_point"),
+    ("models.hexarotor_kernels", "hover_orca_hover_track"),
+    ("models.hexarotor_kernels", "hover_lqr_step"),
+    ("models.planar_arm_kernels", "arm_lqr_step"),
     ("models.planar_arm_kernels", "arm_sdre_step"),
+    ("models.planar_arm_kernels", "arm_sdre_group_step"),
     ("models.planar_arm_kernels", "arm_rk4"),
+    ("models.planar_arm_kernels", "arm_team_rk4"),
     ("models.planar_arm_kernels", "arm_sdc"),
     ("riccati.compiled", "warm_solve"),
     ("avoidance.measure", "_pair_matrices"),
@@ -57,16 +66,30 @@ def _signatures() -> dict[tuple[str, str], Any]:
     a3, i2, b1 = types.Array(f8, 3, "C"), types.Array(i8, 2, "C"), types.Array(types.int8, 1, "C")
     # x, p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out, u, u_ff, info
     step = i8(a1, a1, a1, a2, a2_readonly, a1, f8, i1, a1, a2, c2, a2, a1, a2, a2, a2, a1, a1, a1)
+    # the same stacked over robots (a leading axis), after the robots to step and before their codes
+    a3_readonly, c3 = types.Array(f8, 3, "C", readonly=True), types.Array(types.complex128, 3, "C")
+    group_step = types.none(i1, a2, a2, a2, a3, a3_readonly, a2, f8, i1, a2, a3, c3, a3, a2, a3, a3, a3, a2, a2, a2, i1)
     rk4 = a1(a1, a1, f8, i8, a1)
+    team_rk4 = i8(a2, a2, f8, i8, a2, a2)  # X, U, dt, substeps, P, out (sdreapf.sim.integrators.team_rk4_of)
     sdc = types.UniTuple(a2, 2)(a1, a1)
     # A, B, Q, R, R_validated, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out
     warm = types.Tuple((i8, f8, f8, i8, f8))(a2, a2, a2, a2, a2, i1, a1, a2, c2, a2, a1, a2, a2, a2)
     return {
         ("models.hexarotor_kernels", "hover_sdre_step"): step,
+        ("models.hexarotor_kernels", "hover_sdre_group_step"): group_step,
         ("models.hexarotor_kernels", "hover_rk4"): rk4,
+        ("models.hexarotor_kernels", "hover_team_rk4"): team_rk4,
         ("models.hexarotor_kernels", "hover_sdc"): sdc,
+        ("models.hexarotor_kernels", "hover_point"): types.Tuple((a1, a1, a1, a2))(a1, a1),
+        # x, v_star, p, eta_goal, gain, drag, u, u_ff (sdreapf.control.orca_kernels)
+        ("models.hexarotor_kernels", "hover_orca_hover_track"): types.none(a1, a1, a1, a1, a2, a1, a1, a1),
+        # x, p, goal, gain, u, u_ff (sdreapf.control.lqr_kernels)
+        ("models.hexarotor_kernels", "hover_lqr_step"): types.none(a1, a1, a1, a2, a1, a1),
+        ("models.planar_arm_kernels", "arm_lqr_step"): types.none(a1, a1, a1, a2, a1, a1),
         ("models.planar_arm_kernels", "arm_sdre_step"): step,
+        ("models.planar_arm_kernels", "arm_sdre_group_step"): group_step,
         ("models.planar_arm_kernels", "arm_rk4"): rk4,
+        ("models.planar_arm_kernels", "arm_team_rk4"): team_rk4,
         ("models.planar_arm_kernels", "arm_sdc"): sdc,
         ("riccati.compiled", "warm_solve"): warm,
         ("avoidance.measure", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
@@ -105,10 +128,18 @@ def jit_kernel(module: str, function: str) -> Any:
 
 
 def _generate_model_steps() -> None:
-    """Make the SDRE control step of every kind in :data:`MODEL_KERNELS` (once: they are kept)."""
-    sdre_step_of = importlib.import_module(f"{__package__}.control.compiled_step").sdre_step_of
+    """Make the SDRE control step, group step and team RK4 of every kind in :data:`MODEL_KERNELS` (once: they are kept)."""
+    steps = importlib.import_module(f"{__package__}.control.compiled_step")
+    integrators = importlib.import_module(f"{__package__}.sim.integrators")
+    lqr = importlib.import_module(f"{__package__}.control.lqr_kernels")
     for module, name in MODEL_KERNELS:
-        sdre_step_of(vars(importlib.import_module(f"{__package__}.{module}"))[name])
+        kernels = vars(importlib.import_module(f"{__package__}.{module}"))[name]
+        steps.sdre_step_of(kernels)
+        steps.sdre_group_step_of(kernels)
+        integrators.team_rk4_of(kernels)
+        lqr.lqr_step_of(kernels)
+    # ORCA's hover tracker: the hexarotor's only
+    importlib.import_module(f"{__package__}.control.orca_kernels").hover_tracker_of(vars(importlib.import_module(f"{__package__}.models.hexarotor_kernels"))["HOVER"])
 
 
 def extension() -> Any:

@@ -48,11 +48,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import accel
 from ..errors import InputError
 from ..models.base import Array, Plant
 from ..models.geometry import Obstacle
 from ..models.kind import PointReader
 from ..models.kinematics import point_dynamics
+from . import apf_force_kernels as _kernels
 from .base import Controller, ControllerReport, ControlOutput
 
 if TYPE_CHECKING:
@@ -130,6 +132,9 @@ class APFForceController:
     point
         ``x -> PointDynamics`` of the robot's reference point (its kind's
         :meth:`~sdreapf.models.kind.RobotKind.point_reader`); None: the numerical default of ``model``.
+    compiled
+        Step on the compiled kernels of :mod:`.apf_force_kernels` (the same arithmetic as the numpy
+        reference, which ``False`` runs); None: when numba is available (:data:`sdreapf.accel.AVAILABLE`).
     """
 
     kind = "apf-force"
@@ -141,8 +146,11 @@ class APFForceController:
         params: APFForceParams | None = None,
         obstacles: Sequence[Obstacle] = (),
         point: PointReader | None = None,
+        *,
+        compiled: bool | None = None,
     ) -> None:
         self.nominal = nominal
+        self.compiled = accel.AVAILABLE if compiled is None else bool(compiled)
         self.model = model
         self.point: PointReader = point if point is not None else partial(point_dynamics, model)
         self.params = params if params is not None else APFForceParams()
@@ -150,6 +158,7 @@ class APFForceController:
         self.goal = nominal.goal
         self.channel_names = (*nominal.channel_names, "apf_force.magnitude")
         self._slot = len(nominal.channel_names)
+        self._total = np.zeros(0)  # the compiled path's demand, (dim,): sized at the first step
         self._checked = False
         self._active = self._capped = 0
         self._max = 0.0
@@ -161,7 +170,7 @@ class APFForceController:
         self._max = 0.0
 
     def demand(self, i: int, scene: Scene) -> tuple[Array, bool]:
-        """Return (a_rep (dim,) after the cap, whether the cap applied) for robot i in the scene."""
+        """Return (a_rep (dim,) after the cap, whether the cap applied) for robot i in the scene (the numpy reference)."""
         p = self.params
         points = scene.points
         here = points[i]
@@ -174,33 +183,72 @@ class APFForceController:
             norm = float(np.linalg.norm(away))
             if norm > 0:  # coincident points give no direction: nothing to push along
                 total += (p.magnitude(float(surface[j])) / norm) * away
-        if p.obstacles and self.obstacles:
-            if not self._checked:
-                if tuple(o.name for o in self.obstacles) != scene.obstacle_names:
-                    raise InputError("obstacles", [o.name for o in self.obstacles], f"must be the scene's obstacles {list(scene.obstacle_names)}")
-                self._checked = True
-            row = scene.obstacle_surface[i]
-            for o in np.flatnonzero(row < p.d0_m):
-                total += p.magnitude(float(row[o])) * obstacle_normal(self.obstacles[o], here)
+        self._add_obstacles(i, scene, total)
         size = float(np.linalg.norm(total))
         if size > p.max_accel_m_s2:
             return total * (p.max_accel_m_s2 / size), True
         return total, False
 
+    def _add_obstacles(self, i: int, scene: Scene, total: Array) -> None:
+        """Add robot i's obstacle demands to ``total`` (dim,) in place, the scene's order (nothing without ``params.obstacles``)."""
+        p = self.params
+        if not (p.obstacles and self.obstacles):
+            return
+        if not self._checked:
+            if tuple(o.name for o in self.obstacles) != scene.obstacle_names:
+                raise InputError("obstacles", [o.name for o in self.obstacles], f"must be the scene's obstacles {list(scene.obstacle_names)}")
+            self._checked = True
+        here = scene.points[i]
+        row = scene.obstacle_surface[i]
+        for o in np.flatnonzero(row < p.d0_m):
+            total += p.magnitude(float(row[o])) * obstacle_normal(self.obstacles[o], here)
+
     def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
-        """The input u = u_nom + pinv(B_p) a_rep; channel ``apf_force.magnitude`` = |a_rep| (m/s^2)."""
+        """The input u = u_nom + pinv(B_p) a_rep; channel ``apf_force.magnitude`` = |a_rep| (m/s^2).
+
+        With ``compiled`` the demand and the input come from :mod:`.apf_force_kernels` (the same
+        arithmetic); else from :meth:`demand` and ``np.linalg.lstsq`` (the reference twin).
+        """
         out = self.nominal.step(i, x, scene, channels[: self._slot])
+        if self.compiled:
+            return self._compiled_step(i, x, scene, channels, out)
         a_rep, capped = self.demand(i, scene)
         size = float(np.linalg.norm(a_rep))
         channels[self._slot] = size
         if size == 0.0:
             return out
-        self._active += 1
-        self._capped += int(capped)
-        self._max = max(self._max, size)
+        self._count(size, capped)
         Bp = self.point(x).Bp
         delta_u = np.linalg.lstsq(Bp, a_rep, rcond=None)[0]
         return ControlOutput(out.u + delta_u, out.u_ff)
+
+    def _compiled_step(self, i: int, x: Array, scene: Scene, channels: Array, out: ControlOutput) -> ControlOutput:
+        """:meth:`step` after the nominal input, on the compiled kernels."""
+        p = self.params
+        points = accel.float64_c(scene.points)
+        surface = accel.float64_c(scene.surface[i])
+        total = self._total
+        if total.shape[0] != points.shape[1]:
+            self._total = total = np.zeros(points.shape[1])
+        if p.obstacles and self.obstacles:  # the obstacles' demands come between the pairs' and the cap, as in demand()
+            _kernels.pairs_only(i, points, surface, p.gain_m4_s2, p.d0_m, p.d_floor_m, total)
+            self._add_obstacles(i, scene, total)
+            size, capped = _kernels.cap(total, p.max_accel_m_s2)
+        else:
+            size, capped = _kernels.demand(i, points, surface, p.gain_m4_s2, p.d0_m, p.d_floor_m, p.max_accel_m_s2, total)
+        channels[self._slot] = size
+        if size == 0.0:
+            return out
+        self._count(size, capped)
+        Bp = accel.float64_c(self.point(x).Bp)
+        u = np.empty(Bp.shape[1])
+        _kernels.add_input(Bp, total, _kernels.lstsq_rcond(Bp), accel.float64_c(out.u), u)
+        return ControlOutput(u, out.u_ff)
+
+    def _count(self, size: float, capped: bool) -> None:
+        self._active += 1
+        self._capped += int(capped)
+        self._max = max(self._max, size)
 
     def report(self) -> ControllerReport:
         """The nominal report with the force's counts and maximum added, under this kind."""

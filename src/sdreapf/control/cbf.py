@@ -129,6 +129,14 @@ hover model at level attitude :math:`a_0` holds the drag :math:`-(D/m) v`, so a 
 lowers :math:`|a|`); where the barrier rows are feasible the gap stays within one sample's
 :math:`\sqrt3\,a_{max}\Delta t^2` of :math:`D_s` (measured: :math:`-6\cdot10^{-7}` m on circle swaps).
 
+**Compiled path**: with numba installed, the rows of every sample (pairs, own rows, each robot's
+QP or the team's) and the projections of the answers are built by the kernels of
+:mod:`.cbf_kernels` into arrays made once per column layout, the bounds clipped for DAQP in the
+same pass; one DAQP call per robot (decentralized) or per team (centralized) remains in Python.
+The numpy code of :class:`_Team` is the reference twin (``_Team.compiled = False``; it runs
+without numba): the same arithmetic in the same order, so the same QPs and inputs bit for bit
+(tests/test_cbf_kernels.py).
+
 Channels: ``cbf.status``, ``cbf.h_min`` (smallest barrier value of the robot's pair and obstacle
 barriers at the sample, m/s, before the filter acts: negative means the previous step left the safe
 set; nan without any), ``cbf.active`` (rows and bounds of the robot active at the solution). Report
@@ -150,10 +158,13 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import accel
 from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions
 from ..models.geometry import GroundObstacle, Obstacle, SphereObstacle
 from ..models.kind import PlantKind, PointReader, RobotKind
+from ..models.kinematics import PointDynamics
+from . import cbf_kernels as kernels
 from .base import Controller, ControllerReport, ControlOutput
 from .group import GroupPolicy, RunContext
 from .limits import InputLimits
@@ -318,6 +329,10 @@ class _Team:
         self.pair_alpha: float | Array = params.alpha_sum_m_s2
         self.obstacle_alpha: float | Array = params.alpha_sum_m_s2 / 2.0
         self.excess = np.zeros(self.n)  # each robot's last answer's distance outside its polytope, before the clip (actuator units)
+        self.compiled = accel.AVAILABLE
+        """The switch: True runs the compiled rows and projections (:mod:`.cbf_kernels`), False the numpy reference (the same numbers)."""
+        self._layout_version = 0  # bumped by every new column layout: the compiled path's buffers follow it
+        self._buffers_of: tuple[int, int] | None = None  # (layout version, dim) of the compiled path's buffers
 
     def configure(self, kinds: Sequence[RobotKind]) -> None:
         """The actuators of the run's robots (``kinds``, the team's order): each robot's polytope, braking and the barriers' braking.
@@ -357,6 +372,9 @@ class _Team:
     def measure(self, scene: Scene, states: Sequence[Array]) -> None:
         """Point dynamics of every robot (``states``, the team's order), every barrier and every robot's rows at this sample."""
         dyn = [read(x) for read, x in zip(self.readers, states, strict=True)]
+        if self.compiled:
+            self._measure_compiled(scene, dyn)
+            return
         self.P = np.array([d.p for d in dyn])
         self.V = np.array([d.v for d in dyn])
         self.A0 = np.array([d.a0 for d in dyn])
@@ -369,6 +387,7 @@ class _Team:
         self.G = np.take_along_axis(Bp, self.idx[:, None, :], axis=2)  # (N, dim, k)
         self._pairs()
         self._measure_obstacles(scene)
+        self._h_min()
         self._own_rows()
         if self.params.mode == "decentralized":
             self._decentralized_rows()
@@ -382,7 +401,12 @@ class _Team:
                 used[i, :m] = True
         if self._used is not None and np.array_equal(used, self._used):
             return
+        self._layout(used)
+
+    def _layout(self, used: NDArray[np.bool_]) -> None:
+        """The QP's columns ``used`` (N, m_max) of each robot: the padded layout, H and the bounds of the variables, the actuator rows."""
         self._used = used
+        self._layout_version += 1
         self.cols = [np.flatnonzero(row) for row in used]
         k = max(1, max(len(c) for c in self.cols))
         self.k = k
@@ -444,6 +468,10 @@ class _Team:
             self.ob_h[:, o] = psi + s_dot
             self.ob_c[:, o] = -prm.barrier_gain_1_s * self.ob_h[:, o] - dpsi * s_dot - kappa
             self.ob_near[:, o] = s < prm.range_m
+
+    def _h_min(self) -> None:
+        """Each robot's smallest pair and obstacle barrier (nan for a lone robot without obstacles)."""
+        n_obs = len(self.obstacles)
         h_pairs = np.min(self.h, axis=1, initial=np.inf, where=self.not_self)
         self.h_min = np.minimum(h_pairs, np.min(self.ob_h, axis=1, initial=np.inf))
         if self.n == 1 and not n_obs:
@@ -485,6 +513,78 @@ class _Team:
         self.dec_lower = np.concatenate([self.z_lower, np.full((self.n, self.n), -np.inf), self.own_lower], axis=1)
         self.dec_soft = np.concatenate([np.ones(self.n), self.own_soft])
 
+    # --- the compiled twin of measure (the same numbers, into buffers made once per layout) ----
+
+    def _measure_compiled(self, scene: Scene, dyn: Sequence[PointDynamics]) -> None:
+        """:meth:`measure` through :mod:`.cbf_kernels` from the robots' point dynamics ``dyn``."""
+        dim = dyn[0].p.shape[0]
+        if self._buffers_of is None or self._buffers_of[1] != dim:
+            self._point_buffers(dim)
+        P, V, A0, Bp = self._P, self._V, self._A0, self._Bp
+        for i, d in enumerate(dyn):
+            P[i], V[i], A0[i] = d.p, d.v, d.a0
+            Bp[i, :, : self.sizes[i]] = d.Bp
+        self.P, self.V, self.A0, self.Bp, self.dim = P, V, A0, Bp, dim
+        if self._used is None:  # a new run's actuators (configure): the layout from scratch
+            self._every_input = np.array([not diag or poly is not None for diag, poly in zip(self.diagonal, self.polytopes, strict=True)])
+            self._used_now[:] = False
+            kernels.columns_changed(Bp, self._sizes, self._every_input, self._used_now)
+            self._layout(self._used_now.copy())
+        elif kernels.columns_changed(Bp, self._sizes, self._every_input, self._used_now):
+            self._layout(self._used_now.copy())
+        if self._buffers_of != (self._layout_version, dim):
+            self._row_buffers(dim)
+        self._measure_obstacles(scene)  # needs only the points: before the rows, which need its barriers
+        prm = self.params
+        kernels.rows(
+            P, V, A0, Bp, self.idx, self.radii, self._pair_alpha, self.ob_normal, self.ob_c, self.ob_near,
+            self.act_A, self.act_lower, self.act_upper, self.z_lower, self.z_upper,
+            prm.margin_m, prm.barrier_gain_1_s, prm.range_m, prm.speed_gain_1_s, prm.speed_limit_m_s, prm.speed_limit_m_s**2, prm.accel_limit_m_s2,
+            prm.mode == "decentralized",
+            self.G, self.normal, self.h, self.c, self.near, self.own_A, self.own_lower, self.own_upper, self.dec_A, self.dec_lower, self.dec_upper,
+        )  # fmt: skip
+        self._h_min()
+
+    def _point_buffers(self, dim: int) -> None:
+        """The compiled path's arrays of the point dynamics and the pairs (dim: the point's coordinates)."""
+        n = self.n
+        self._P, self._V, self._A0 = np.zeros((n, dim)), np.zeros((n, dim)), np.zeros((n, dim))
+        self._Bp = np.zeros((n, dim, self.m_max + 1))  # the last column stays zero: the padding's
+        self._sizes = np.asarray(self.sizes, dtype=np.intp)
+        self._used_now = np.zeros((n, self.m_max), dtype=bool)
+        self._every_input = np.ones(n, dtype=bool)
+        self.normal = np.zeros((n, n, dim))
+        self.h, self.c = np.zeros((n, n)), np.zeros((n, n))
+        self.near = np.zeros((n, n), dtype=bool)
+        self._used = None
+        self._buffers_of = (-1, dim)
+
+    def _row_buffers(self, dim: int) -> None:
+        """The compiled path's arrays of the rows and QPs of the current layout (k columns per robot)."""
+        n, k, n_obs, r_act = self.n, self.k, len(self.obstacles), self.act_A.shape[1]
+        r_own = n_obs + 1 + dim + r_act
+        self._pair_alpha = np.broadcast_to(np.asarray(self.pair_alpha, dtype=np.float64), (n, n)).copy()
+        self.G = np.zeros((n, dim, k))
+        self.own_A, self.own_lower, self.own_upper = np.zeros((n, r_own, k)), np.zeros((n, r_own)), np.zeros((n, r_own))
+        self.own_soft = np.array([1.0] * (n_obs + 1) + [0.0] * (dim + r_act))
+        self.dec_A = np.zeros((n, n + r_own, k))
+        self.dec_lower, self.dec_upper = np.zeros((n, k + n + r_own)), np.zeros((n, k + n + r_own))
+        self.dec_soft = np.concatenate([np.ones(n), self.own_soft])
+        self._ext, self._z, self._f = np.zeros(self.m_max + 1), np.zeros(k), np.zeros((n, k))
+        self._U, self._Z, self._f_team = np.zeros((n, self.m_max)), np.zeros((n, k)), np.zeros(n * k)
+        self._counts = np.zeros(n, dtype=np.intp)
+        self._team_rows(4 * n)
+        self._buffers_of = (self._layout_version, dim)
+
+    def _team_rows(self, pairs: int) -> None:
+        """The centralized QP's arrays for up to ``pairs`` pair rows (grown when more pairs are in range)."""
+        n, k, r_own = self.n, self.k, self.own_A.shape[1]
+        rows = n * r_own + min(pairs, n * (n - 1) // 2)
+        self._A_team = np.zeros((rows, n * k))
+        self._upper_team, self._lower_team = np.zeros(n * k + rows), np.zeros(n * k + rows)
+        self._soft_team = np.concatenate([np.tile(self.own_soft, n), np.ones(rows - n * r_own)])
+        self._first, self._second = np.zeros(rows, dtype=np.intp), np.zeros(rows, dtype=np.intp)
+
     # --- solving ------------------------------------------------------------------------------
 
     def padded(self, i: int, u: Array) -> Array:
@@ -509,6 +609,8 @@ class _Team:
 
     def solve_one(self, i: int, u_nom: Array) -> _Answer:
         """Robot i's own QP (decentralized)."""
+        if self.compiled:
+            return self._solve_one_compiled(i, u_nom)
         H = self.H_r[i]
         z, status, slack, sol = self._solve(H, H @ -self.padded(i, u_nom), self.dec_A[i], self.dec_upper[i], self.dec_lower[i], self.dec_soft)
         if z is None:
@@ -516,8 +618,24 @@ class _Team:
         active = int(np.count_nonzero(sol.multipliers[: self.k][self.real[i]])) + int(np.count_nonzero(sol.multipliers[self.k :]))
         return _Answer(self.unpadded(i, u_nom, z), status, active, slack, sol)
 
+    def _solve_one_compiled(self, i: int, u_nom: Array) -> _Answer:
+        """:meth:`solve_one` through :mod:`.cbf_kernels` (H @ -z by numpy's BLAS when H is not diagonal: its order is BLAS's)."""
+        H = self.H_r[i]
+        if self.diagonal[i]:
+            f = self._f[i]
+            kernels.diagonal_cost(H, u_nom, self.idx[i], self._ext, self._z, f)
+        else:
+            f = H @ -self.padded(i, u_nom)
+        z, status, slack, sol = self._solve(H, f, self.dec_A[i], self.dec_upper[i], self.dec_lower[i], self.dec_soft, True)
+        if z is None:
+            return _Answer(self._fallback(i, u_nom), FALLBACK, 0, slack, sol)
+        u, active = kernels.finish(u_nom, self.u_lower[i], self.u_upper[i], self.idx[i], self.real[i], z, sol.multipliers)
+        return _Answer(self.inside(i, u), status, active, slack, sol)
+
     def solve_all(self, u_noms: Sequence[Array]) -> list[_Answer]:
         """One QP over every robot's input (centralized), with the full pair rows."""
+        if self.compiled:
+            return self._solve_all_compiled(u_noms)
         n, k, r_own = self.n, self.k, self.own_A.shape[1]
         size = n * k
         f = -np.einsum("ikl,il->ik", self.H_r, np.array([self.padded(i, u) for i, u in enumerate(u_noms)])).ravel()
@@ -543,10 +661,46 @@ class _Team:
         Z = z.reshape(n, k)
         return [_Answer(self.unpadded(i, u, Z[i]), status, int(per_robot[i]), slack, sol) for i, u in enumerate(u_noms)]
 
-    def _solve(self, H: Array, f: Array, A: Array, upper: Array, lower: Array, soft: Array) -> tuple[Array | None, int, float, QPSolution]:
-        """The hard QP; if infeasible the relaxed one (slack last). Returns (z or None, status, slack, last solution)."""
+    def _solve_all_compiled(self, u_noms: Sequence[Array]) -> list[_Answer]:
+        """:meth:`solve_all` through :mod:`.cbf_kernels`."""
+        n, k, r_own = self.n, self.k, self.own_A.shape[1]
+        size = n * k
+        U = self._U
+        for i, u in enumerate(u_noms):
+            U[i, : u.shape[0]] = u
+        while True:
+            pairs = kernels.team_problem(
+                self.H_r, U, self._sizes, self.idx, self.own_A, self.own_lower, self.own_upper, self.z_lower, self.z_upper,
+                self.normal, self.c, self.near, self.G, self.A0, self._ext, self._Z, self._f_team,
+                self._A_team, self._upper_team, self._lower_team, self._first, self._second,
+            )  # fmt: skip
+            if pairs >= 0:
+                break
+            self._team_rows(2 * -pairs)
+        rows = n * r_own + pairs
+        z, status, slack, sol = self._solve(
+            self.H_team, self._f_team, self._A_team[:rows], self._upper_team[: size + rows], self._lower_team[: size + rows], self._soft_team[:rows], True
+        )
+        if z is None:
+            return [_Answer(self._fallback(i, u), FALLBACK, 0, slack, sol) for i, u in enumerate(u_noms)]
+        counts = self._counts
+        kernels.team_active(sol.multipliers, self.real, self._first[:rows], self._second[:rows], counts)
+        Z = z.reshape(n, k)
+        answers = []
+        for i, u in enumerate(u_noms):
+            v = kernels.unpadded(u, self.u_lower[i], self.u_upper[i], self.idx[i], self.real[i], Z[i])
+            answers.append(_Answer(self.inside(i, v), status, int(counts[i]), slack, sol))
+        return answers
+
+    def _solve(
+        self, H: Array, f: Array, A: Array, upper: Array, lower: Array, soft: Array, clipped: bool = False
+    ) -> tuple[Array | None, int, float, QPSolution]:
+        """The hard QP; if infeasible the relaxed one (slack last). Returns (z or None, status, slack, last solution).
+
+        ``clipped``: the bounds are DAQP's already (within +-:data:`~.qp.INFINITY`, the compiled path's).
+        """
         size = f.shape[0]
-        sol = solve_qp(H, f, A, upper, lower)
+        sol = solve_qp(H, f, A, upper, lower, clipped)
         self.qp_time_s = sol.solve_time_s
         if sol.z is not None:
             return sol.z, SOLVED, 0.0, sol

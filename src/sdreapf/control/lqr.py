@@ -34,15 +34,17 @@ same rule to every regulator that runs on ``q`` alone (``sdreapf.config.build``)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from .. import accel
 from ..avoidance.weights import weight_matrix
 from ..errors import InputError
-from ..models.base import Array, SDCModel, dimensions
+from ..models.base import Array, ModelCapabilities, SDCModel, dimensions
 from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights
 from .base import ControllerReport, ControlOutput
+from .lqr_kernels import LQRStep, lqr_step_of
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -128,6 +130,10 @@ class LQRController:
         Input weight, (m, m) symmetric PD or (m,) diagonal.
     solver
         CARE solver for the one solve (default: the SciPy reference with the default checks).
+    compiled
+        Step on the compiled kernel of :mod:`.lqr_kernels` (from the kernels the model declares,
+        :attr:`~sdreapf.models.base.ModelCapabilities.compiled_kernels`; the same arithmetic as the
+        numpy step, which ``False`` runs); None: whenever the model declares kernels and numba is available.
 
     Raises
     ------
@@ -141,7 +147,7 @@ class LQRController:
     kind = "lqr"
     channel_names: tuple[str, ...] = ()
 
-    def __init__(self, model: SDCModel, goal: Array, Q: Array, R: Array, *, solver: CareSolver | None = None) -> None:
+    def __init__(self, model: SDCModel, goal: Array, Q: Array, R: Array, *, solver: CareSolver | None = None, compiled: bool | None = None) -> None:
         n, m = dimensions(model)
         goal = np.asarray(goal, dtype=np.float64)
         if goal.shape != (n,) or not np.all(np.isfinite(goal)):
@@ -164,12 +170,25 @@ class LQRController:
             raise InputError("Q", np.diag(Qm).tolist(), why)
         self.result: RiccatiResult = (solver if solver is not None else ScipyCareSolver()).solve(self.A_goal, self.B_goal, Qm, Rm)
         self.gain: Array = self.result.gain
+        declared = model.compiled_kernels if isinstance(model, ModelCapabilities) else None
+        self._step: LQRStep | None = None
+        if declared is not None and accel.AVAILABLE:
+            self._step = accel.dispatcher(lqr_step_of(declared.kernels).entry)
+            self._params = declared.params
+            self._gain_c = np.ascontiguousarray(self.gain, dtype=np.float64)
+            self._goal_c = np.ascontiguousarray(goal, dtype=np.float64)
+        self.compiled = self._step is not None if compiled is None else bool(compiled) and self._step is not None
 
     def reset(self) -> None:
         """Nothing to forget: the gain is constant."""
 
     def step(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
-        """The input u = u_ff(x) - G (x - x_g)."""
+        """The input u = u_ff(x) - G (x - x_g): compiled (:mod:`.lqr_kernels`, the same arithmetic) when ``compiled``, else numpy (the reference twin)."""
+        if self.compiled:
+            m = self._gain_c.shape[0]
+            u, u_ff = np.empty(m), np.empty(m)
+            cast("LQRStep", self._step)(accel.float64_c(x), self._params, self._goal_c, self._gain_c, u, u_ff)
+            return ControlOutput(u, u_ff)
         u_ff = self.model.feedforward(x)
         return ControlOutput(u_ff - self.gain @ (x - self.goal), u_ff)
 

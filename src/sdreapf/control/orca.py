@@ -135,8 +135,9 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import accel
 from ..errors import ControlFailure, InputError
-from ..models.base import Array, SDCModel, dimensions, sdc_function
+from ..models.base import Array, ModelCapabilities, SDCModel, dimensions, sdc_function
 from ..models.geometry import BoxObstacle, CylinderObstacle, GroundObstacle, Obstacle, SphereObstacle
 from ..models.hexarotor import HexarotorHover, rotation_zyx
 from ..models.kind import PlantKind, PointReader, RobotKind, TeamPoints
@@ -146,6 +147,7 @@ from . import orca_lp
 from .base import ControllerReport, ControlOutput
 from .group import GroupPolicy, RunContext
 from .lqr import LQRController
+from .orca_kernels import HoverTrack, hover_tracker_of
 from .qp import ActuatorPolytope
 
 if TYPE_CHECKING:
@@ -334,6 +336,17 @@ class HoverVelocityTracker:
         self.design = ScipyCareSolver().solve(A[3:, 3:], B[3:, :], Q, R)
         self.gain = self.design.gain  # (6, 9)
         self.drag = np.array(cast(HexarotorHover, model).params.drag_kg_per_s, dtype=np.float64)  # the declared layout's parameters
+        declared = model.compiled_kernels if isinstance(model, ModelCapabilities) else None
+        self._track: HoverTrack | None = None
+        if declared is not None and accel.AVAILABLE:
+            self._track = accel.dispatcher(hover_tracker_of(declared.kernels).entry)
+            self._params = declared.params
+            self._gain_c = np.ascontiguousarray(self.gain, dtype=np.float64)
+        self.compiled = self._track is not None
+        """Track on the compiled kernel of :mod:`.orca_kernels` (the same arithmetic; False: the numpy reference twin).
+
+        True when the design model declares compiled kernels and numba is available; it can be switched off, not on without them.
+        """
 
     @property
     def spectral_abscissa(self) -> float:
@@ -342,6 +355,10 @@ class HoverVelocityTracker:
 
     def __call__(self, x: Array, v_star: Array) -> tuple[Array, Array]:
         """(u, u_ff), (6,) each: the input that drives the point velocity R v1 to ``v_star`` (3,)."""
+        if self.compiled and self._track is not None:
+            u, u_ff = np.empty(6), np.empty(6)
+            self._track(accel.float64_c(x), accel.float64_c(v_star), self._params, self.eta_goal, self._gain_c, self.drag, u, u_ff)
+            return u, u_ff
         R = rotation_zyx(x[3:6])
         v1_ref = R.T @ v_star
         u_ff = self.model.feedforward(x)

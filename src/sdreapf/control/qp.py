@@ -82,20 +82,22 @@ class QPSolution:
         return self.z is not None
 
 
-def solve_qp(H: Array, f: Array, A: Array, upper: Array, lower: Array) -> QPSolution:
+def solve_qp(H: Array, f: Array, A: Array, upper: Array, lower: Array, clipped: bool = False) -> QPSolution:
     """Solve the QP of the module docstring with DAQP; never raises on infeasibility.
 
     ``upper``, ``lower`` (n + r,) are the variable bounds then the row bounds (DAQP's layout);
-    infinite entries are allowed.
+    infinite entries are allowed (clipped to :data:`INFINITY` here), unless ``clipped`` says that
+    the caller has already clipped them (then they are passed as they are).
     """
-    daqp = require_daqp()
-    upper = np.clip(upper, -INFINITY, INFINITY)
-    lower = np.clip(lower, -INFINITY, INFINITY)
+    daqp = _daqp if _daqp is not None else require_daqp()
+    if not clipped:  # np.clip's values (nan kept) by its two ufuncs, without np.clip's Python-level checks (a few us per call)
+        upper = np.minimum(np.maximum(upper, -INFINITY), INFINITY)
+        lower = np.minimum(np.maximum(lower, -INFINITY), INFINITY)
     start = time.perf_counter()
     z, _, exitflag, info = daqp.solve(H, f, A, upper, lower)
     elapsed = time.perf_counter() - start
     flag = int(exitflag)
-    ok = flag in OPTIMAL and bool(np.all(np.isfinite(z)))
+    ok = flag in OPTIMAL and bool(np.isfinite(z).all())
     return QPSolution(np.asarray(z, dtype=np.float64) if ok else None, flag, np.asarray(info["lam"], dtype=np.float64), elapsed)
 
 

@@ -54,7 +54,7 @@ How far the two agree (``f`` of each, same state and input):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, partial
 from types import MappingProxyType
@@ -457,9 +457,20 @@ def _newtons(value: float) -> str:
     return f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
 
 
+def _compiled_hover_point(kernel: Callable[[Array, Array], tuple[Array, Array, Array, Array]], params: Array, x: Array) -> PointDynamics:
+    """:func:`hover_point_dynamics` by its compiled twin (:func:`.hexarotor_kernels.hover_point`; its export takes C-contiguous float64 only)."""
+    p, v, a0, Bp = kernel(np.ascontiguousarray(x, dtype=np.float64), params)
+    return PointDynamics(p=p, v=v, a0=a0, Bp=Bp)
+
+
 def _hover_reader(design: SDCModel) -> PointReader:
     # the kind's design is the hover model of its own parameters (HexarotorKind.design)
-    return partial(hover_point_dynamics, cast(HexarotorHover, design).params)
+    hover = cast(HexarotorHover, design)
+    bound = hover.compiled_kernels
+    if bound is None:
+        return partial(hover_point_dynamics, hover.params)
+    kernel = accel.dispatcher(hexarotor_kernels.HOVER.ahead_of_time("hover_point", hexarotor_kernels.hover_point))
+    return partial(_compiled_hover_point, kernel, bound.params)
 
 
 def _team_reader(design: SDCModel) -> TeamPoints:

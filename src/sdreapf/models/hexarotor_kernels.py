@@ -36,6 +36,17 @@ _DRAG = PARAMETERS.start("drag_kg_per_s", 3)
 _INERTIA = PARAMETERS.start("inertia_kg_m2", 3)
 
 
+@njit_inline
+def rotation_zyx_into(phi: float, theta: float, psi: float, R: Array) -> None:
+    """Body-to-world R = Rz(psi) Ry(theta) Rx(phi) into ``R`` (3, 3): the arithmetic of :func:`sdreapf.models.hexarotor.rotation_zyx`."""
+    cph, sph = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    R[0, 0], R[0, 1], R[0, 2] = cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph
+    R[1, 0], R[1, 1], R[1, 2] = sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph
+    R[2, 0], R[2, 1], R[2, 2] = -sth, cth * sph, cth * cph
+
+
 @njit
 def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     """Return R (body to world), T (Euler-rate map), J^-1 and -J^-1 C, each (3, 3).
@@ -45,11 +56,8 @@ def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     """
     cph, sph = math.cos(x[3]), math.sin(x[3])
     cth, sth = math.cos(x[4]), math.sin(x[4])
-    cps, sps = math.cos(x[5]), math.sin(x[5])
     R = np.empty((3, 3))
-    R[0, 0], R[0, 1], R[0, 2] = cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph
-    R[1, 0], R[1, 1], R[1, 2] = sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph
-    R[2, 0], R[2, 1], R[2, 2] = -sth, cth * sph, cth * cph
+    rotation_zyx_into(x[3], x[4], x[5], R)
     W = np.zeros((3, 3))
     W[0, 0], W[0, 2] = 1.0, -sth
     W[1, 1], W[1, 2] = cph, cth * sph
@@ -156,6 +164,34 @@ def hover_feedforward(x: Array, p: Array, u_ff: Array) -> None:
     u_ff[1] = mg * (cth * math.sin(x[3]))
     u_ff[2] = mg * (cth * math.cos(x[3]))
     u_ff[3] = u_ff[4] = u_ff[5] = 0.0
+
+
+@njit
+def hover_point(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
+    r"""The centre's position, velocity and :math:`\ddot p = a_0 + B_p u` under the hover model: (p (3,), v (3,), a0 (3,), Bp (3, 6)).
+
+    The formulas of :func:`sdreapf.models.hexarotor.hover_point_dynamics` (its reference twin):
+    :math:`v = R\upsilon_1`, :math:`a_0 = R(\upsilon_2\times\upsilon_1 - D\upsilon_1/m) - g R e_3`,
+    :math:`B_p = [R R / m,\ 0]`. The products are ``np.dot`` (BLAS, as NumPy's ``@`` in the twin).
+    """
+    R = np.empty((3, 3))
+    rotation_zyx_into(x[3], x[4], x[5], R)
+    mass, g = p[_MASS], p[_GRAVITY]
+    v1 = x[6:9].copy()
+    w = x[9:12]
+    inner = np.empty(3)
+    inner[0] = (w[1] * v1[2] - w[2] * v1[1]) - (p[_DRAG] * v1[0]) / mass
+    inner[1] = (w[2] * v1[0] - w[0] * v1[2]) - (p[_DRAG + 1] * v1[1]) / mass
+    inner[2] = (w[0] * v1[1] - w[1] * v1[0]) - (p[_DRAG + 2] * v1[2]) / mass
+    a0 = np.dot(R, inner)
+    for i in range(3):
+        a0[i] -= g * R[i, 2]
+    Bp = np.zeros((3, 6))
+    RR = np.dot(R, R)
+    for i in range(3):
+        for j in range(3):
+            Bp[i, j] = RR[i, j] / mass
+    return x[0:3].copy(), np.dot(R, v1), a0, Bp
 
 
 HOVER = ModelKernels(__name__, "hover", 12, 6, PARAMETERS, sdc=hover_sdc, feedforward=hover_feedforward, f=hover_f)
