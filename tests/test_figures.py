@@ -759,3 +759,94 @@ def test_the_3d_paths_figure_draws_the_links_and_the_rotorcraft_part(links_runs)
     assert len(body.get_segments()) == 2 + 2 * 10 + 3 + 6 + 6
     drawn = drawn_texts(fig)
     assert texts_outside(fig, drawn) == []
+
+
+# --- big teams ----------------------------------------------------------------------------------
+
+
+def _culled(run: LoadedRun) -> LoadedRun:
+    """The run as a culled team records it: no pair series (the distance figure has nothing to show)."""
+    run.summary["pairs"] = []
+    for key in [k for k in run.columns if k.startswith(("d.", "dc."))]:
+        del run.columns[key]
+    return run
+
+
+def _legend_texts(fig) -> list[str]:
+    return [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+
+
+def test_figures_of_a_big_team_draw_the_page_s_robots_in_colour_and_the_others_grey_in_one_collection():
+    from sdreapf.viz.viewer import DETAIL_AGENTS
+    from sdreapf.viz.viewer.data import team_split
+
+    size = figures.BIG_TEAM + 2
+    run = hexarotor_run(size, n=41, q_active=tuple(range(size)))
+    agents = run.agent_names()
+    detailed, crowd, _ = team_split(run, agents, run.t)
+    assert len(detailed) == DETAIL_AGENTS and len(crowd) == size - DETAIL_AGENTS
+    view = figures.team_view(run)
+    assert view is not None and view.detailed == detailed and view.crowd == crowd and view.step == 1
+    for make in (figures.positions_figure, figures.attitudes_figure, paths_figure, distance_figure, q_figure):
+        fig = make(run)  # warnings are errors in the tests: no tight_layout warning either
+        texts = _legend_texts(fig)
+        assert not set(texts) & set(agents), make.__name__  # no legend entry per robot
+        assert any(t.startswith(f"{DETAIL_AGENTS} of {size:,} robots in colour, nearest ") for t in texts) or make is distance_figure, texts
+        assert not [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]  # no colour bar naming the robots
+        # every panel (the 3-D one too) has the collection; a 3-D collection's segments are only known once drawn: count them in the 2-D panels
+        assert all(len([c for c in ax.collections if c.get_gid() == "crowd"]) == 1 for ax in fig.axes if ax.get_label() != "<colorbar>")
+        plotted = [ax for ax in fig.axes if not isinstance(ax, Axes3D)]
+        for ax in plotted:
+            grey = [c for c in ax.collections if c.get_gid() == "crowd"]
+            assert len(grey) == 1, (make.__name__, ax.get_title())
+            lines = [ln for ln in ax.get_lines() if len(np.asarray(ln.get_xdata())) > 2]  # curves, not markers or axis lines
+            # the coloured robots (and, in the distance figure, the minimum and the closest pair) as lines, the others in the collection
+            assert len(lines) <= DETAIL_AGENTS + 2, make.__name__
+            want = len(crowd) if make is not distance_figure else len(run.pair_distances()) - 1
+            assert len(grey[0].get_segments()) == want, make.__name__
+        assert texts_outside(fig) == [], make.__name__
+        plt.close(fig)
+    # the paths figure draws the bodies of the coloured robots only: the page's choice
+    fig = paths_figure(run)
+    drawn = {str(c.get_gid()).split(":")[1] for c in _axes3d(fig).collections if str(c.get_gid()).startswith("body:")}
+    assert drawn == {agents[i] for i in detailed}
+    plt.close(fig)
+
+
+def test_a_big_team_s_grey_curves_are_thinned_in_time_and_the_figure_says_so():
+    size = figures.BIG_TEAM + 1
+    run = _culled(hexarotor_run(size, n=2 * figures.CROWD_SAMPLES + 101, q_active=tuple(range(size))))
+    view = figures.team_view(run)
+    assert view is not None and view.step == 3
+    assert view.samples[0] == 0 and view.samples[-1] == run.t.size - 1 and np.all(np.diff(view.samples) <= 3)
+    assert distance_figure(run) is None  # no pair recorded
+    for make in (figures.positions_figure, paths_figure, q_figure):
+        fig = make(run)
+        assert any(t.endswith("grey, through every 3rd sample") for t in _legend_texts(fig)), make.__name__
+        ax = next(ax for ax in fig.axes if not isinstance(ax, Axes3D))
+        (grey,) = [c for c in ax.collections if c.get_gid() == "crowd"]
+        assert {len(s) for s in grey.get_segments()} == {view.samples.size}
+        plt.close(fig)
+
+
+def test_teams_up_to_the_threshold_get_every_robot_in_full():
+    run = hexarotor_run(figures.BIG_TEAM, n=5, q_active=())
+    assert figures.team_view(run) is None
+    fig = paths_figure(run)
+    ax = _axes3d(fig)
+    assert {str(c.get_gid()).split(":")[1] for c in ax.collections if str(c.get_gid()).startswith("body:")} == set(run.agent_names())
+    assert not [c for a in fig.axes for c in a.collections if c.get_gid() == "crowd"]
+    plt.close(fig)
+
+
+def test_an_agent_s_entry_is_read_in_place_from_either_form_of_geometry():
+    run = hexarotor_run(2)
+    assert drawings.agent_entry(run, "uav2") is run.geometry["agents"]["uav2"]  # no copy of the team per look-up
+    assert drawings.agent_entry(run, "nobody") == {}
+    run.geometry["agents"]["uav2"]["drawing"] = {"body": "sphere", "radius_m": 0.2}  # changed in place: seen at the next call
+    assert drawings.drawing(run, "uav2") == drawings.Ball(0.2)
+    entries = [{"name": "uav1", "shapes": [{"kind": "sphere", "radius_m": 0.1}]}, {"name": "uav1", "shapes": [{"kind": "sphere", "radius_m": 0.3}]}]
+    listed = LoadedRun(run.summary, run.columns, run.scenario, {"agents": entries})
+    # an older folder's list of entries: the last of a repeated name, as agent_entries keeps it
+    assert drawings.agent_entry(listed, "uav1") == drawings.agent_entries(listed)["uav1"]
+    assert drawings.protective_radius(listed, "uav1") == 0.3

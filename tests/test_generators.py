@@ -29,7 +29,7 @@ TEMPLATE = {
     "avoidance_entries": [1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0],
     "r": [0.01, 0.01, 0.01, 1, 1, 1],
 }
-GENERATED_FILES = ("three-close", "circle-swap", "random-encounters", "obstacle-field")
+GENERATED_FILES = ("three-close", "circle-swap", "random-encounters", "obstacle-field", "formation-grid")
 
 
 def document(kind, template=TEMPLATE, **keys):
@@ -89,7 +89,13 @@ def test_expansion_fills_agents_removes_tables_and_records_parameters(kind):
     assert tomllib.loads(tomli_w.dumps(out)) == out
 
 
-SEEDED = (("random-encounters", {}), ("circle-swap", {"perturbation_m": 0.01}), ("three-close", {"perturbation_m": 0.01}), ("obstacle-field", {}))
+SEEDED = (
+    ("random-encounters", {}),
+    ("circle-swap", {"perturbation_m": 0.01}),
+    ("three-close", {"perturbation_m": 0.01}),
+    ("obstacle-field", {}),
+    ("formation-grid", {"perturbation_m": 0.01, "agents": 9}),
+)
 """Every generator with a random draw, with the keys that make it draw."""
 
 

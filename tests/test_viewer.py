@@ -402,3 +402,95 @@ def test_pages_without_recorded_shapes_carry_no_shape_pairs(runs):
     for name in ("uav", "arms"):
         doc = page_data(load_results(runs[name]))
         assert "shapes" not in doc["distance"] and all(e["kind"] != "links" for e in doc["agents"])
+
+
+# --- big teams: a thinned page -------------------------------------------------------------------
+
+
+def thin_below(monkeypatch: pytest.MonkeyPatch, *, thin: int = 9, detail: int = 4) -> None:
+    """Thin pages of teams of more than ``thin`` robots, ``detail`` of them in full (the shipped thresholds need a team of 129)."""
+    from sdreapf.viz.viewer import data
+
+    monkeypatch.setattr(data, "THIN_AGENTS", thin)
+    monkeypatch.setattr(data, "DETAIL_AGENTS", detail)
+
+
+@pytest.fixture(scope="module")
+def grid_run(tmp_path_factory):
+    """A 16-robot formation-grid for 0.3 s at every sample (its pairs collide at about 0.22 s)."""
+    return make_run(tmp_path_factory.mktemp("grid") / "grid", "formation-grid", "generator.agents=16", "simulation.t_final_s=0.3", "recording.every=1")
+
+
+def test_a_team_up_to_the_threshold_gets_every_robot_in_full(runs, grid_run):
+    from sdreapf.viz.viewer.data import THIN_AGENTS
+
+    assert THIN_AGENTS >= 100  # the 100-robot circle swap of the bench and the docs keeps its page
+    for folder in (runs["swap16"], grid_run):
+        doc = page_data(load_results(folder))
+        assert "crowd" not in doc and "thinning" not in doc
+        assert len(doc["agents"]) == len(load_results(folder).agent_names())
+
+
+def test_a_big_team_page_draws_the_robots_near_the_closest_approach_in_full_and_the_rest_as_dots(grid_run, monkeypatch):
+    from sdreapf.viz.viewer.data import CROWD_SHARE
+
+    thin_below(monkeypatch)
+    run = load_results(grid_run)
+    team = run.agent_names()
+    doc = page_data(run, max_values=4000)
+    thinning, crowd = doc["thinning"], doc["crowd"]
+    detailed = thinning["detailed"]
+    assert thinning["agents"] == 16 and len(detailed) == len(doc["agents"]) == 4 and thinning["crowd"] == len(crowd["names"]) == 12
+    assert [e["name"] for e in doc["agents"]] == [team[i] for i in detailed] and detailed == sorted(detailed)
+    assert sorted(detailed + crowd["index"]) == list(range(16)) and crowd["names"] == [team[i] for i in crowd["index"]]
+    # in full: the robots nearest the closest approach (the pair's midpoint at its time), the pair among them
+    pair, when = run.summary["min_distance_pair"], run.summary["t_min_distance_s"]
+    k = int(np.argmin(np.abs(run.t - when)))
+    anchor = (run.points(pair[0])[k] + run.points(pair[1])[k]) / 2
+    gap = np.array([np.linalg.norm(run.points(a)[k] - anchor) for a in team])
+    assert set(pair) <= {e["name"] for e in doc["agents"]}
+    assert gap[detailed].max() <= gap[crowd["index"]].min()
+    assert pair[0] in thinning["anchor"] and pair[1] in thinning["anchor"]
+    # the crowd: its paths at a subset of the page's frames (both ends included), within the rounding, inside its budget
+    frames, sub = np.array(doc["sample_index"]), np.array(crowd["frames"])
+    assert sub[0] == 0 and sub[-1] == doc["frames"] - 1 and np.all(np.diff(sub) > 0)
+    assert 2 < sub.size < doc["frames"]
+    path = decode(crowd["path"])
+    assert path.shape == (sub.size, 12, 3) and path.size <= CROWD_SHARE * 4000
+    for m, a in enumerate(crowd["names"]):
+        np.testing.assert_allclose(path[:, m], run.points(a)[frames[sub]], rtol=0, atol=6e-4)
+    goals = decode(crowd["goals"])
+    np.testing.assert_allclose(goals, [run.scenario["agents"][i]["goal_point"] for i in crowd["index"]], rtol=0, atol=6e-4)
+    assert crowd["radius_m"] == pytest.approx(0.325) and len(crowd["colors"]) == 12
+    # the page says what was thinned
+    text = thinning["text"]
+    assert text.startswith("16 robots, thinned for the page: 4 drawn in full") and "the other 12 as dots" in text
+    assert f"paths at {sub.size} of the {doc['frames']} frames" in text
+    # the bounds hold the crowd too
+    lo, hi = np.array(doc["bounds"])
+    finite = path.reshape(-1, 3)[np.all(np.isfinite(path.reshape(-1, 3)), axis=1)]
+    assert np.all(finite >= lo - 1e-6) and np.all(finite <= hi + 1e-6)
+
+
+def test_a_thinned_page_lists_the_pairs_it_points_at_by_their_place_in_the_team(grid_run, monkeypatch):
+    thin_below(monkeypatch)
+    run = load_results(grid_run)
+    team = run.agent_names()
+    doc = page_data(run)
+    dist = doc["distance"]
+    assert dist["pair_count"] == 120  # every recorded pair counts
+    listed = [p["name"] for p in dist["pairs"]]
+    used = set(decode(dist["closest_pair"]).astype(int).tolist())
+    assert used == set(range(len(listed))) and len(listed) < 120  # only the pairs that are the closest at some frame
+    for p in dist["pairs"]:
+        assert p["name"] == f"{team[p['a']]}-{team[p['b']]}"
+    assert dist["closest"]["pair"] in listed
+
+
+def test_the_thinned_page_of_a_big_team_is_small(grid_run, monkeypatch, tmp_path):
+    """The value budget holds for any team size: a thinned page is about as big as a full one of a few robots."""
+    thin_below(monkeypatch, detail=2)
+    page = write_page(grid_run, tmp_path / "view.html")
+    doc = data_of(page)
+    assert "thinning" in doc and len(doc["agents"]) == 2
+    assert page.stat().st_size <= 1.5 * MB

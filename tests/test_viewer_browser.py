@@ -317,3 +317,59 @@ def test_a_planar_links_page_opens_from_above(browser, links_pages):
         assert np.abs(canvas_image(opened.page) - first).mean() > 0.01
     finally:
         opened.page.close()
+
+
+# --- a big team's thinned page -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def thinned_page(tmp_path_factory):
+    """A 16-robot formation-grid page thinned as a big team's is (4 robots in full, 12 dots)."""
+    from sdreapf.viz.viewer import data
+
+    from .test_viewer import make_run
+
+    folder = make_run(tmp_path_factory.mktemp("browser-grid") / "grid", "formation-grid", "generator.agents=16", "simulation.t_final_s=0.3", "recording.every=1")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(data, "THIN_AGENTS", 9)
+        patch.setattr(data, "DETAIL_AGENTS", 4)
+        return write_page(folder, max_values=4000)
+
+
+def test_a_thinned_page_draws_the_crowd_and_says_what_was_thinned(browser, thinned_page):
+    from .test_viewer import data_of
+
+    doc = data_of(thinned_page)
+    crowd = doc["crowd"]
+    opened = open_page(browser, thinned_page)
+    try:
+        page = opened.page
+        assert opened.errors == []
+        assert all(u.startswith(("file:", "data:")) for u in opened.requests)
+        assert page.evaluate("sdreapfViewer.crowd") == 12
+        assert page.evaluate("sdreapfViewer.bodies") == [{"name": a["name"], "kind": "rotorcraft", "rotors": 6, "links": 0} for a in doc["agents"]]
+        assert page.inner_text("#thinning") == doc["thinning"]["text"]
+        assert "4 drawn in full, 12 as dots" in page.inner_text("#legend")
+        # a dot is at its recorded place at the crowd's frames and straight between them (in time) elsewhere
+        from sdreapf.viz.viewer import decode
+
+        path, t = decode(crowd["path"]), decode(doc["t"])
+        j = len(crowd["frames"]) // 2
+        a, b = crowd["frames"][j], crowd["frames"][j + 1]
+        assert b - a >= 2  # a page frame between two crowd frames
+        for i in (0, 11):
+            np.testing.assert_allclose(page.evaluate(f"sdreapfViewer.crowdAt({i}, {a})"), path[j, i], rtol=0, atol=1e-6)
+            w = (t[a + 1] - t[a]) / (t[b] - t[a])
+            np.testing.assert_allclose(page.evaluate(f"sdreapfViewer.crowdAt({i}, {a + 1})"), path[j, i] + w * (path[j + 1, i] - path[j, i]), rtol=0, atol=1e-5)
+        # the dots and their paths move with the slider; hiding the paths hides the crowd's too
+        seek(page, 0.0)
+        first = canvas_image(page)
+        assert first.std() > 0
+        seek(page, 1.0)
+        last = canvas_image(page)
+        assert np.abs(last - first).mean() > 0.01
+        click_and_wait_drawn(page, "#show-paths")
+        assert np.abs(canvas_image(page) - last).mean() > 0.01
+        assert opened.errors == []
+    finally:
+        opened.page.close()

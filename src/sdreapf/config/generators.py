@@ -54,10 +54,32 @@ Kinds and their keys (units in the name; defaults in brackets):
     columns fill the space between the lines leaving ``clearance_m`` [1.0] between every start or
     goal and every pillar surface (horizontal distance); the rows reach one pitch beyond the outer
     lanes.
+``formation-grid``
+    ``agents`` [1089] robots on a square grid of side ``S = ceil(sqrt(N))`` in the plane
+    z = ``altitude_m`` [1.0]: robot k (0-based) in row ``r = k // S`` and column ``c = k mod S``
+    (the last row holds the remaining ``N - S (R - 1)`` robots, columns 0, 1, ...; ``R = ceil(N / S)``
+    rows) starts at ``x = (c - (S - 1) / 2) d``, ``y = (r - (R - 1) / 2) d`` (d = ``spacing_m``
+    [2.0], the neighbour distance, m; the full grid is centred on the z axis). The formation
+    change: neighbouring rows exchange places, rows (0, 1), (2, 3) ... swap (with an odd number of
+    rows the last three rotate instead: R - 3 -> R - 2 -> R - 1 -> R - 3), and every robot also
+    moves sideways by ``offset_m`` [d / 4] (+x when it moves to a row of larger y, -x otherwise),
+    so the goal of robot (r, c) is ``(x_c + sign(pi(r) - r) a, y_pi(r), altitude_m)`` with pi the
+    row permutation and a = ``offset_m``: each goal row receives one start row, so goals keep
+    the spacing d along x and at least d across rows. Two swapping robots fly exactly opposite
+    headings (+-a, +-d) whose straight paths pass at ``a d / sqrt(a^2 + d^2)`` between centres
+    (0.243 d for a = d / 4: 0.485 m at d = 2 m, inside the 0.65 m contact distance of two of the
+    team scenarios' hexarotors, 2 x 0.325 m: without avoidance they collide), and each passes the
+    next robot of its partner's row at 0.727 d between centres (a = d / 4; 1.45 m at d = 2 m: 0.80 m
+    between the spheres, within the 1.5 m range of the shipped rule). Every robot therefore meets its neighbours while flying
+    ``sqrt(d^2 + a^2)`` (1.03 d = 2.06 m by default; ``sqrt(4 d^2 + a^2)`` = 2.02 d for the robots
+    of a rotating row that cross two rows). In a partly filled grid the robots of the columns the
+    last row lacks, in the rows that exchange with it, fly to places no robot leaves and meet
+    nobody on the way. ``perturbation_m`` [0.0] and ``seed`` [0] as for ``circle-swap``.
+    Needs at least two rows (N >= 3).
 
 Every kind also takes ``min_separation_m`` [1.0]: every two starts and every two goals must be at
 least that far apart (centre to centre), else the layout is rejected naming the fields that set
-it. Every kind but ``three-close`` takes ``agents`` (at least 2, at most :data:`MAX_AGENTS`).
+it. Every kind but ``three-close`` takes ``agents`` (at least 2, ``formation-grid`` 3, at most :data:`MAX_AGENTS`).
 """
 
 from __future__ import annotations
@@ -383,6 +405,49 @@ def _place_field(p: Mapping[str, Any]) -> _Layout:
     return _Layout(starts, _clean(goals), obstacles, "generator.lane_spacing_m")
 
 
+def _read_grid(r: _Reader) -> dict[str, Any]:
+    n = r.integer("agents", 1089, minimum=3, maximum=MAX_AGENTS, reason="need at least 3 robots (two rows of the grid)")
+    spacing = r.number("spacing_m", 2.0, positive=True) or 2.0  # a bad value is reported; its default keeps the others readable
+    return {
+        "agents": n,
+        "spacing_m": spacing,
+        "offset_m": r.number("offset_m", spacing / 4, minimum=0.0),
+        "altitude_m": r.number("altitude_m", 1.0),
+        "perturbation_m": r.number("perturbation_m", 0.0, minimum=0.0),
+        "seed": r.seed(),
+        "min_separation_m": r.number("min_separation_m", 1.0, positive=True),
+    }
+
+
+def grid_rows(n: int) -> tuple[int, int]:
+    """``(S, R)`` of a ``formation-grid`` of ``n`` robots: side ``ceil(sqrt(n))`` and row count ``ceil(n / S)``."""
+    side = math.isqrt(n - 1) + 1 if n > 1 else 1  # ceil(sqrt(n)) without floating point
+    return side, -(-n // side)
+
+
+def grid_row_targets(rows: int) -> list[int]:
+    """The row permutation pi of ``formation-grid`` (rows >= 2): pairs (0, 1), (2, 3) ... swap; an odd last three rotate."""
+    target = [k ^ 1 for k in range(rows)]  # 0 <-> 1, 2 <-> 3, ...
+    if rows % 2:
+        a, b, c = rows - 3, rows - 2, rows - 1
+        target[a], target[b], target[c] = b, c, a
+    return target
+
+
+def _place_grid(p: Mapping[str, Any]) -> _Layout:
+    n, d, a = p["agents"], p["spacing_m"], p["offset_m"]
+    side, rows = grid_rows(n)
+    k = np.arange(n)
+    row, col = k // side, k % side
+    x = (col - (side - 1) / 2) * d
+    y_of = (np.arange(rows) - (rows - 1) / 2) * d
+    target = np.asarray(grid_row_targets(rows))[row]
+    starts = np.column_stack([x, y_of[row], np.full(n, p["altitude_m"])])
+    goals = np.column_stack([x + np.sign(target - row) * a, y_of[target], np.full(n, p["altitude_m"])])
+    starts, goals = _perturbed(_clean(starts), _clean(goals), p["perturbation_m"], p["seed"])
+    return _Layout(starts, goals, (), "generator.spacing_m, generator.perturbation_m")
+
+
 @dataclass(frozen=True)
 class _Kind:
     read: Callable[[_Reader], dict[str, Any]]
@@ -394,6 +459,7 @@ GENERATORS: Mapping[str, _Kind] = {
     "circle-swap": _Kind(_read_circle_swap, _place_circle),
     "random-encounters": _Kind(_read_random, _place_random),
     "obstacle-field": _Kind(_read_field, _place_field),
+    "formation-grid": _Kind(_read_grid, _place_grid),
 }
 
 

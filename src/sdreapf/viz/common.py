@@ -123,6 +123,8 @@ def distance_view(run: LoadedRun) -> DistanceView | None:
         return None
     surface = {k: np.asarray(v, float) for k, v in run.pair_distances().items()}
     centre = {k: np.asarray(v, float) for k, v in run.centre_distances().items()}
+    if not surface and not centre:  # no pair recorded (e.g. a culled big team): nothing to show, no robot's drawing to read
+        return None
     margin = _safety_margin(run)
     radii = [protective_radius(run, a) for a in agents]
     rotorcraft = all(isinstance(drawing(run, a), Rotorcraft) for a in agents)

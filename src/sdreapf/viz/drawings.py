@@ -205,9 +205,27 @@ def agent_entries(run: LoadedRun) -> dict[str, dict[str, Any]]:
     return {str(a.get("name")): dict(a) for a in agents if isinstance(a, Mapping)}
 
 
+def agent_entry(run: LoadedRun, agent: str) -> Mapping[str, Any]:
+    """``geometry.json``'s entry of one agent (empty when absent), read in place: do not change it.
+
+    A lookup by name in the mapping ``geometry.json`` writes (older folders: a scan of the list of
+    entries): unlike :func:`agent_entries` it copies nothing, so that the per-agent readers below
+    cost O(1) each and a figure of N robots O(N), not O(N^2). Read at each call, so that a
+    geometry changed in place is seen.
+    """
+    agents = (run.geometry or {}).get("agents", {})
+    if isinstance(agents, Mapping):
+        entry = agents.get(agent)
+        return entry if isinstance(entry, Mapping) else {}
+    for entry in reversed(agents):  # the last of a repeated name, as agent_entries keeps it
+        if isinstance(entry, Mapping) and str(entry.get("name")) == agent:
+            return entry
+    return {}
+
+
 def agent_shapes(run: LoadedRun, agent: str) -> list[dict[str, Any]]:
     """The agent's recorded collision shapes (empty when none are recorded)."""
-    return [dict(s) for s in agent_entries(run).get(agent, {}).get("shapes", []) if isinstance(s, Mapping)]
+    return [dict(s) for s in agent_entry(run, agent).get("shapes", []) if isinstance(s, Mapping)]
 
 
 def sphere_radius(shapes: Sequence[Mapping[str, Any]]) -> float | None:
@@ -261,8 +279,7 @@ def parse(record: Mapping[str, Any]) -> Drawing | None:
 
 def drawing(run: LoadedRun, agent: str) -> Drawing:
     """How ``agent`` is drawn: its recorded drawing, else a ball of its single sphere shape, else its reference point."""
-    entry = agent_entries(run).get(agent, {})
-    record = entry.get("drawing")
+    record = agent_entry(run, agent).get("drawing")
     found = parse(record) if isinstance(record, Mapping) else None
     if found is not None:
         return found

@@ -18,6 +18,7 @@ link shapes (multibody robots) also gets the closest shape pair over time
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,80 @@ from .arm import arm_figures, is_arm_run
 from .common import MAX_PAIRS_SHOWN, agent_info, coincide_note, coinciding, distance_view, finite_any, goal_point, split_pair, status_line, with_status
 from .drawings import Links, PlanarChain, Rotorcraft, drawing, protective_radius
 from .style import STYLE, agent_colors, agent_key, legend_below, line_width
+from .viewer.data import THIN_AGENTS
+from .viewer.data import team_split as page_team_split
+
+# --- big teams --------------------------------------------------------------------------------
+
+#: Teams of more robots than this get thinned figures (:class:`TeamView`): the 3-D page's threshold.
+BIG_TEAM = THIN_AGENTS
+#: A big team's grey curves and paths keep at most about this many samples each (every k-th sample, and the last).
+CROWD_SAMPLES = 400
+#: The grey of a big team's other robots, and its line width.
+CROWD_COLOR, CROWD_WIDTH = "0.62", 0.4
+
+
+@dataclass(frozen=True)
+class TeamView:
+    """What the figures of a team of more than :data:`BIG_TEAM` robots draw: a few robots in colour, the others grey and thinned.
+
+    ``detailed``: places in the team of the :data:`sdreapf.viz.viewer.data.DETAIL_AGENTS` robots drawn in colour (the
+    3-D page's choice: those nearest ``near``, the closest approach or the team's centroid);
+    ``crowd``: the places of the others, drawn grey without legend entries, their curves and paths
+    through the samples ``samples`` only (every ``step``-th sample and the last, at most about
+    :data:`CROWD_SAMPLES`).
+    """
+
+    size: int
+    detailed: list[int]
+    crowd: list[int]
+    near: str
+    samples: np.ndarray
+    step: int
+
+    def colors(self) -> list[Any]:
+        """One colour per detailed robot (:func:`sdreapf.viz.style.agent_colors` over the detailed ones, so that neighbours differ)."""
+        return agent_colors(len(self.detailed))
+
+    def key(self, extra: Sequence[tuple[Any, str]] = (), *, what: str = "robots") -> list[tuple[Any, str]]:
+        """Legend entries saying what is drawn (no entry per robot), then ``extra``: e.g. ``48 of 1,089 robots in colour ...``."""
+        middle = self.colors()[len(self.detailed) // 2] if self.detailed else CROWD_COLOR
+        thinned = f", through every {_ordinal(self.step)} sample" if self.step > 1 else ""
+        return [
+            (Line2D([], [], color=middle, lw=1.2), f"{len(self.detailed)} of {self.size:,} {what} in colour, nearest {self.near}"),
+            (Line2D([], [], color=CROWD_COLOR, lw=1.2), f"the other {len(self.crowd):,} grey{thinned}"),
+            *extra,
+        ]
+
+
+def _ordinal(k: int) -> str:
+    """``2nd``, ``3rd``, ``11th``, ``21st`` ..."""
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
+def team_view(run: LoadedRun) -> TeamView | None:
+    """The :class:`TeamView` of a team of more than :data:`BIG_TEAM` robots; None for smaller teams (every robot in full)."""
+    agents = run.agent_names()
+    t = run.t
+    if len(agents) <= BIG_TEAM or t.size == 0:
+        return None
+    detailed, crowd, near = page_team_split(run, agents, t)
+    step = max(1, -(-t.size // CROWD_SAMPLES))
+    samples = np.unique(np.append(np.arange(0, t.size, step), t.size - 1))
+    return TeamView(len(agents), detailed, crowd, near, samples, step)
+
+
+def _key_below(fig: Figure, entries: Sequence[tuple[Any, str]], ncols: int) -> float:
+    """:func:`sdreapf.viz.style.legend_below` of (handle, label) entries."""
+    return legend_below(fig, [h for h, _ in entries], [lab for _, lab in entries], ncols=ncols)
+
+
+def _grey(ax: Axes, curves: Sequence[np.ndarray], *, zorder: float = 1.0) -> None:
+    """The crowd's curves ((M, 2) each) as ONE collection, grey, under the coloured ones."""
+    if curves:
+        ax.add_collection(LineCollection(list(curves), colors=CROWD_COLOR, linewidths=CROWD_WIDTH, zorder=zorder, gid="crowd"))
+        ax.autoscale_view()
 
 
 def distance_figure(run: LoadedRun) -> Figure | None:
@@ -61,10 +136,19 @@ def distance_figure(run: LoadedRun) -> Figure | None:
                 handles.append((h, pair))
             groups = coinciding(view.series)
         else:
-            for pair, d in view.series.items():
-                if best is None or pair != best[1]:
-                    ax.plot(t, d, color="0.6", lw=0.5, alpha=0.5)
-            handles.append((Line2D([], [], color="0.6", lw=0.8), f"other pairs ({len(view.series) - 1})"))
+            team = team_view(run)
+            if team is not None:
+                # a big team's pairs: one thinned collection, not a line per pair
+                others = [np.column_stack([t[team.samples], d[team.samples]]) for pair, d in view.series.items() if best is None or pair != best[1]]
+                if others:
+                    ax.add_collection(LineCollection(others, colors="0.6", linewidths=0.5, alpha=0.5, gid="crowd"))
+                    ax.autoscale_view()
+            else:
+                for pair, d in view.series.items():
+                    if best is None or pair != best[1]:
+                        ax.plot(t, d, color="0.6", lw=0.5, alpha=0.5)
+            thinned = f", through every {_ordinal(team.step)} sample" if team is not None and team.step > 1 else ""
+            handles.append((Line2D([], [], color="0.6", lw=0.8), f"other pairs ({len(view.series) - 1:,}){thinned}"))
             (h,) = ax.plot(t, low, color="k", lw=1.6)
             handles.append((h, f"minimum over {len(view.series)} pairs"))
             if best is not None:
@@ -216,11 +300,21 @@ def obstacle_distance_figure(run: LoadedRun) -> Figure | None:
         curves[agent] = (np.where(np.isfinite(low), low, np.nan), names[int(np.argmin(stacked[:, k]))], k)
     if not curves:
         return None
+    team = team_view(run)
     colors, lw = agent_colors(len(agents)), line_width(len(agents))
+    place = {a: i for i, a in enumerate(agents)}
+    if team is not None:
+        colors, lw = [CROWD_COLOR] * len(agents), line_width(len(team.detailed))
+        for i, c in zip(team.detailed, team.colors(), strict=True):
+            colors[i] = c
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(6.4, 3.4))
+        if team is not None:
+            detailed = set(team.detailed)
+            _grey(ax, [np.column_stack([t[team.samples], low[team.samples]]) for a, (low, _, _) in curves.items() if place[a] not in detailed])
         for agent, (low, _, _) in curves.items():
-            ax.plot(t, low, color=colors[agents.index(agent)], lw=lw)
+            if team is None or place[agent] in detailed:
+                ax.plot(t, low, color=colors[place[agent]], lw=lw)
         h = ax.axhline(0.0, color="tab:red", ls="--", lw=1)
         best_agent = min(curves, key=lambda a: float(np.nanmin(curves[a][0])))
         low, obstacle, k = curves[best_agent]
@@ -231,8 +325,12 @@ def obstacle_distance_figure(run: LoadedRun) -> Figure | None:
         top = max(float(np.nanmax(c[0])) for c in curves.values())
         ax.set_ylim(bottom=min(-0.03 * top, float(np.nanmin(low)) * 1.05))
         ax.set_title(with_status("Distance of each robot to its nearest obstacle (surface to surface)", run))
-        shown = [a for a in agents if a in curves]
-        frac = agent_key(fig, [ax], shown, [colors[agents.index(a)] for a in shown], lw, extra)
+        if team is None:
+            shown = [a for a in agents if a in curves]
+            frac = agent_key(fig, [ax], shown, [colors[agents.index(a)] for a in shown], lw, extra)
+        else:
+            handles = team.key(extra)
+            frac = _key_below(fig, handles, 1)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 
@@ -260,6 +358,9 @@ def _group_figure(run: LoadedRun, group: str, title: str) -> Figure | None:
         return None
     t = run.t
     width = max(len(s[0]) for s in specs if s is not None)
+    team = team_view(run)
+    if team is not None:
+        return _big_group_figure(run, specs, width, title, team)
     colors, lw = agent_colors(len(agents)), line_width(len(agents))
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(width, 1, figsize=(6.4, 1.75 * width + 0.9), sharex=True, squeeze=False)
@@ -284,6 +385,41 @@ def _group_figure(run: LoadedRun, group: str, title: str) -> Figure | None:
         axes[-1, 0].set_xlabel("time [s]")
         shown = [a for a, s in zip(agents, specs, strict=True) if s is not None]
         frac = agent_key(fig, list(axes[:, 0]), shown, [colors[agents.index(a)] for a in shown], lw)
+        fig.tight_layout(rect=(0, frac, 1, 1))
+    return fig
+
+
+def _big_group_figure(run: LoadedRun, specs: Sequence[tuple[list[str], str] | None], width: int, title: str, team: TeamView) -> Figure:
+    """:func:`_group_figure` of a big team (:class:`TeamView`): the detailed robots in colour with their goals, the others grey, one legend entry each."""
+    agents = run.agent_names()
+    t = run.t
+    colors, lw = team.colors(), line_width(len(team.detailed))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(width, 1, figsize=(6.4, 1.75 * width + 0.9), sharex=True, squeeze=False)
+        for row in range(width):
+            ax = axes[row, 0]
+            grey = []
+            for ai in team.crowd:
+                spec = specs[ai]
+                if spec is not None and row < len(spec[0]):
+                    grey.append(np.column_stack([t[team.samples], run.states(agents[ai])[spec[0][row]][team.samples]]))
+            _grey(ax, grey)
+            for c, ai in zip(colors, team.detailed, strict=True):
+                spec = specs[ai]
+                if spec is None or row >= len(spec[0]):
+                    continue
+                state = spec[0][row]
+                ax.plot(t, run.states(agents[ai])[state], color=c, lw=lw)
+                goal = agent_info(run, agents[ai]).get("goal_state", {})
+                if state in goal and goal[state] is not None:
+                    ax.axhline(goal[state], color=c, ls=":", lw=0.8)
+            named = next((spec for spec in specs if spec is not None and row < len(spec[0])), None)
+            if named is not None:
+                ax.set_ylabel(f"{named[0][row]} [{named[1]}]")
+        axes[0, 0].set_title(with_status(f"{title} of {team.size:,} robots (goals of the coloured ones dotted)", run))
+        axes[-1, 0].set_xlabel("time [s]")
+        handles = team.key()
+        frac = _key_below(fig, handles, 1)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 
@@ -361,9 +497,7 @@ def _body(run: LoadedRun, agent: str, k: int, dim: int) -> list[np.ndarray] | No
     return [c[:, :dim] for c in circles[:1]] if dim == 2 else circles
 
 
-def _closest_join(
-    run: LoadedRun, agents: list[str], pts: dict[str, np.ndarray], best: tuple[int, str, float] | None, dim: int
-) -> tuple[np.ndarray | None, str]:
+def _closest_join(run: LoadedRun, agents: list[str], best: tuple[int, str, float] | None, dim: int) -> tuple[np.ndarray | None, str]:
     """The segment (2, dim) drawn at the closest approach and the name of what it joins.
 
     Between the closest points of the team's closest shapes when shapes are recorded
@@ -379,7 +513,7 @@ def _closest_join(
         if np.all(np.isfinite(ends)) and labels[k]:
             return np.pad(ends[:, :dim], ((0, 0), (0, max(0, dim - ends.shape[1])))), labels[k]
     a, b = split_pair(pair, agents)
-    return np.vstack([pts[a][k], pts[b][k]]), pair
+    return np.vstack([np.asarray(run.points(a)[k], float), np.asarray(run.points(b)[k], float)]), pair
 
 
 def _limits(arrays: Sequence[np.ndarray], dim: int, obs_bounds: np.ndarray | None, *, min_fraction: float = 0.3) -> np.ndarray:
@@ -396,6 +530,28 @@ def _limits(arrays: Sequence[np.ndarray], dim: int, obs_bounds: np.ndarray | Non
     return np.vstack([mid - want / 2, mid + want / 2])
 
 
+@dataclass(frozen=True)
+class _Crowd:
+    """A big team's robots drawn grey in the paths figure: thinned paths (each (M, dim), m), starts (K, dim) and goals (G, dim)."""
+
+    paths: list[np.ndarray]
+    starts: np.ndarray
+    goals: np.ndarray
+
+
+def _crowd(run: LoadedRun, names: Sequence[str], samples: np.ndarray, dim: int) -> _Crowd:
+    """The :class:`_Crowd` of ``names``: their collision points at ``samples`` (the non-finite ones left out), first finite point, goals."""
+    paths, starts = [], []
+    for a in names:
+        p = np.asarray(run.points(a), float)[samples]
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if len(p):
+            paths.append(p)
+            starts.append(p[0])
+    goals = [g[:dim] for a in names if (g := goal_point(run, a)) is not None and g.size >= dim]
+    return _Crowd(paths, np.array(starts).reshape(-1, dim), np.array(goals).reshape(-1, dim))
+
+
 def paths_figure(run: LoadedRun) -> Figure | None:
     """Configuration and paths (paper Fig. 7): bodies at the labelled times, start (o), goal (x).
 
@@ -406,23 +562,29 @@ def paths_figure(run: LoadedRun) -> Figure | None:
     protective spheres (:func:`_body`).
     The dashed segment joins the closest pair at the closest approach. Obstacles are shaded.
     """
-    agents = run.agent_names()
+    team_agents = run.agent_names()
     t = run.t
-    if not agents or t.size == 0:
+    if not team_agents or t.size == 0:
         return None
+    team = team_view(run)
+    # a big team: the detailed robots as below, the others (the crowd) grey, their paths thinned, no bodies
+    agents = team_agents if team is None else [team_agents[i] for i in team.detailed]
     pts = {a: np.asarray(run.points(a), float) for a in agents}
     dim = pts[agents[0]].shape[1]
     if dim not in (2, 3):
         return None
+    crowd = _crowd(run, [team_agents[i] for i in team.crowd], team.samples, dim) if team is not None else None
     marks = labelled_times(run)
     bodies = {(a, k): _body(run, a, k, dim) for a in agents for k, _ in marks}
     view = distance_view(run)
     best = view.closest(t) if view is not None else None
-    join, joined = _closest_join(run, agents, pts, best, dim)
+    join, joined = _closest_join(run, team_agents, best, dim)
     obs = scene.obstacles(run)
     extent = list(pts.values()) + [np.vstack(b) for b in bodies.values() if b] + [g[None, :dim] for a in agents if (g := goal_point(run, a)) is not None]
+    if crowd is not None:
+        extent += [*crowd.paths, crowd.goals]
     lim = _limits(extent, dim, scene.obstacle_bounds(obs, dim) if obs else None)
-    colors, lw = agent_colors(len(agents)), line_width(len(agents))
+    colors, lw = (agent_colors(len(agents)), line_width(len(agents))) if team is None else (team.colors(), line_width(len(agents)))
     drawn = [(k, role) for k, role in marks if any(bodies[(a, k)] for a in agents)]
     stamps = ", ".join(f"{t[k]:.3g} s" + (f" ({role})" if role == "closest approach" else "") for k, role in drawn)
     axis_names = ("x [m]", "y [m]", "z [m]")
@@ -438,24 +600,26 @@ def paths_figure(run: LoadedRun) -> Figure | None:
             extra.append((Line2D([], [], color=scene.OBSTACLE_COLOR, lw=6, alpha=0.4), f"obstacles ({len(obs)})"))
         name = (run.summary or {}).get("scenario", "")
         heading = (f"{name}: configuration and paths" + (f", bodies at t = {stamps}" if drawn else "")).lstrip(": ")
+        if team is not None:
+            extra = team.key(extra)
         if dim == 3:
             fig = plt.figure(figsize=(11.0, 6.2))
-            frac = agent_key(fig, [], agents, colors, lw, extra)
+            frac = agent_key(fig, [], agents, colors, lw, extra) if team is None else _key_below(fig, extra, 2)
             gs = fig.add_gridspec(2, 1, left=0.685, right=0.985, top=0.9, bottom=frac + 0.07, hspace=0.38)
             ax3 = fig.add_subplot(projection="3d")
             planes = [(fig.add_subplot(gs[0, 0]), (0, 1), "top view (x-y)"), (fig.add_subplot(gs[1, 0]), (0, 2), "side view (x-z)")]
             region = (0.005, frac + 0.015, 0.625, 0.935 if not status_line(run) else 0.9)
-            _draw_3d(ax3, run, agents, pts, marks, bodies, join, obs, lim, colors, lw, region)
+            _draw_3d(ax3, run, agents, pts, marks, bodies, join, obs, lim, colors, lw, region, crowd)
             fig.suptitle(with_status(heading, run), x=0.02, ha="left", fontsize=10)
         else:
             span = np.ptp(lim, axis=0)
             fig = plt.figure(figsize=(6.4, float(np.clip(5.4 * span[1] / span[0] + 1.6, 3.2, 7.5))))
             ax2 = fig.add_subplot(1, 1, 1)
-            frac = agent_key(fig, [ax2], agents, colors, lw, extra)
+            frac = agent_key(fig, [ax2], agents, colors, lw, extra) if team is None else _key_below(fig, extra, 1)
             # the narrow figure: the times on their own line
             planes = [(ax2, (0, 1), with_status(heading.replace(", bodies at t = ", "\nbodies at t = "), run))]
         for ax, plane, title in planes:
-            _draw_plane(ax, run, agents, pts, marks, bodies, join, obs, lim, colors, lw, plane, vertical=(plane[1] == 2) or dim == 2)
+            _draw_plane(ax, run, agents, pts, marks, bodies, join, obs, lim, colors, lw, plane, vertical=(plane[1] == 2) or dim == 2, crowd=crowd)
             ax.set_xlabel(axis_names[plane[0]])
             ax.set_ylabel(axis_names[plane[1]])
             ax.set_title(title)
@@ -466,20 +630,26 @@ def paths_figure(run: LoadedRun) -> Figure | None:
 
 def _draw_3d(ax: Any, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarray], marks: list[tuple[int, str]], bodies: dict[tuple[str, int], Any],
              join: np.ndarray | None, obs: list[dict[str, Any]], lim: np.ndarray, colors: list[Any], lw: float,
-             region: tuple[float, float, float, float]) -> None:  # fmt: skip
-    """The 3-D panel, fitted into ``region`` (left, bottom, right, top; figure fractions)."""
+             region: tuple[float, float, float, float], crowd: _Crowd | None = None) -> None:  # fmt: skip
+    """The 3-D panel, fitted into ``region`` (left, bottom, right, top; figure fractions); ``crowd``: a big team's other robots, grey."""
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
     t = run.t
     labels: list[tuple[np.ndarray, float, float, str, Any]] = []
+    if crowd is not None:
+        ax.add_collection3d(Line3DCollection(crowd.paths, colors=CROWD_COLOR, linewidths=CROWD_WIDTH, gid="crowd"))
+        if len(crowd.starts):
+            ax.scatter(*crowd.starts.T, color=CROWD_COLOR, marker="o", s=4, depthshade=False, gid="crowd:start")
+        if len(crowd.goals):
+            ax.scatter(*crowd.goals.T, color=CROWD_COLOR, marker="x", s=6, linewidths=0.6, depthshade=False, gid="crowd:goal")
     for ai, agent in enumerate(agents):
         c = colors[ai]
         p = pts[agent]
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=c, lw=lw)
-        ax.scatter(*p[0], color=c, marker="o", s=22, depthshade=False)
+        ax.scatter(*p[0], color=c, marker="o", s=22 if crowd is None else 8, depthshade=False)
         goal = goal_point(run, agent)
         if goal is not None:
-            ax.scatter(*goal[:3], color=c, marker="x", s=34, depthshade=False)
+            ax.scatter(*goal[:3], color=c, marker="x", s=34 if crowd is None else 12, depthshade=False)
         for k, _ in marks:
             lines = bodies[(agent, k)]
             if lines:
@@ -495,7 +665,7 @@ def _draw_3d(ax: Any, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarr
     ax.set_box_aspect(tuple(np.ptp(lim, axis=0)))
     ax.set_proj_type("ortho")  # equal scale everywhere in the box, parallel paths stay parallel
     centres = np.array([pts[a][k] for a in agents for k, _ in marks if bodies[(a, k)]])
-    elev, azim = scene.view_angles([pts[a] for a in agents], centres if len(centres) else None)
+    elev, azim = scene.view_angles([pts[a] for a in agents] + (crowd.paths if crowd is not None else []), centres if len(centres) else None)
     ax.view_init(elev=elev, azim=azim)
     if obs:
         scene.draw_obstacles_3d(ax, obs, lim)
@@ -547,16 +717,22 @@ def _place_labels(ax: Any, labels: list[tuple[np.ndarray, float, float, str, Any
 
 def _draw_plane(ax: Axes, run: LoadedRun, agents: list[str], pts: dict[str, np.ndarray], marks: list[tuple[int, str]], bodies: dict[tuple[str, int], Any],
                 join: np.ndarray | None, obs: list[dict[str, Any]], lim: np.ndarray, colors: list[Any], lw: float,
-                plane: tuple[int, int], *, vertical: bool) -> None:  # fmt: skip
+                plane: tuple[int, int], *, vertical: bool, crowd: _Crowd | None = None) -> None:  # fmt: skip
     i, j = plane
+    if crowd is not None:
+        ax.add_collection(LineCollection([p[:, [i, j]] for p in crowd.paths], colors=CROWD_COLOR, linewidths=CROWD_WIDTH, zorder=1, gid="crowd"))
+        if len(crowd.starts):
+            ax.plot(crowd.starts[:, i], crowd.starts[:, j], "o", color=CROWD_COLOR, ms=1.5, zorder=1, gid="crowd:start")
+        if len(crowd.goals):
+            ax.plot(crowd.goals[:, i], crowd.goals[:, j], "x", color=CROWD_COLOR, ms=2.0, mew=0.6, zorder=1, gid="crowd:goal")
     for ai, agent in enumerate(agents):
         c = colors[ai]
         p = pts[agent]
         ax.plot(p[:, i], p[:, j], color=c, lw=lw)
-        ax.plot(p[0, i], p[0, j], "o", color=c, ms=4.5)
+        ax.plot(p[0, i], p[0, j], "o", color=c, ms=4.5 if crowd is None else 2.5)
         goal = goal_point(run, agent)
         if goal is not None:
-            ax.plot(goal[i], goal[j], "x", color=c, ms=6, mew=1.5)
+            ax.plot(goal[i], goal[j], "x", color=c, ms=6 if crowd is None else 3.5, mew=1.5 if crowd is None else 0.8)
         for k, _ in marks:
             lines = bodies[(agent, k)]
             if lines:
@@ -600,6 +776,9 @@ def q_figure(run: LoadedRun) -> Figure | None:
                 curves.append((ai, agent, name, x))
     if not curves:
         return None
+    team = team_view(run)
+    if team is not None:
+        return _big_q_figure(run, curves, team)
     colors = agent_colors(len(agents))
     shown = sorted({ai for ai, *_ in curves})
     lw = line_width(len(shown))
@@ -619,6 +798,39 @@ def q_figure(run: LoadedRun) -> Figure | None:
         if groups:
             ax.text(0.99, 0.97, coincide_note(groups), transform=ax.transAxes, ha="right", va="top", fontsize=8, color="0.25")
         frac = agent_key(fig, [ax], [agents[i] for i in shown], [colors[i] for i in shown], lw)
+        fig.tight_layout(rect=(0, frac, 1, 1))
+    return fig
+
+
+def _big_q_figure(run: LoadedRun, curves: list[tuple[int, str, str, np.ndarray]], team: TeamView) -> Figure:
+    """:func:`q_figure` of a big team (:class:`TeamView`): the detailed robots' curves in colour, the others grey and thinned, no coincidence note."""
+    t = run.t
+    colors = dict(zip(team.detailed, team.colors(), strict=True))
+    lw = line_width(len(team.detailed))
+    positive = all(np.all(x[np.isfinite(x)] > 0) for *_, x in curves)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(6.4, 3.3))
+        if positive:
+            ax.set_yscale("log")
+        terms = sorted({name for *_, name, _ in curves})
+        for ls in ("-", "--"):
+            mine = [(ai, x) for ai, _a, name, x in curves if (name == "apf.q") == (ls == "-")]
+            grey = [np.column_stack([t[team.samples], x[team.samples]]) for ai, x in mine if ai not in colors]
+            if grey:
+                ax.add_collection(LineCollection(grey, colors=CROWD_COLOR, linewidths=CROWD_WIDTH, linestyles=ls, zorder=1, gid="crowd"))
+            for ai, x in mine:
+                if ai in colors:
+                    ax.plot(t, x, color=colors[ai], lw=lw, ls=ls)
+        ax.autoscale_view()
+        ax.axhline(1.0, color="gray", ls=":", lw=0.8)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("q [-]")
+        others = [n for n in terms if n != "apf.q"]
+        active = len({ai for ai, *_ in curves})
+        title = f"Collision-avoidance scalar q(d(t)) of {active:,} robots" + (f" (solid: agents term, dashed: {', '.join(others)})" if others else "")
+        ax.set_title(with_status(title, run))
+        handles = team.key()
+        frac = _key_below(fig, handles, 1)
         fig.tight_layout(rect=(0, frac, 1, 1))
     return fig
 

@@ -6,20 +6,23 @@ and speed, camera presets, and linked plots of the distances and diagnostic chan
 cursor on the slider's time. Everything is inlined (the three.js bundle, the script, the data),
 so the page opens from disk and makes no network request. :func:`write_index` lists the runs
 of a sweep, a study or any folder holding run folders, with status and key metrics, linking
-each run's page. What the page carries and how the frames are thinned: :mod:`.data`.
+each run's page. What the page carries and how the frames are thinned (and, for teams of more
+than :data:`THIN_AGENTS` robots, the robots: :data:`DETAIL_AGENTS` in full, the rest as dots): :mod:`.data`.
 """
 
 from __future__ import annotations
 
-from .data import MAX_FRAMES, MAX_VALUES, decode, page_data
+from .data import DETAIL_AGENTS, MAX_FRAMES, MAX_VALUES, THIN_AGENTS, decode, page_data
 from .index import INDEX_NAME, find_runs, write_index
 from .page import PAGE_NAME, render_page, run_page, write_page
 
 __all__ = [
+    "DETAIL_AGENTS",
     "INDEX_NAME",
     "MAX_FRAMES",
     "MAX_VALUES",
     "PAGE_NAME",
+    "THIN_AGENTS",
     "decode",
     "find_runs",
     "page_data",

@@ -7,6 +7,22 @@ first contact. ``F = min(N, max_frames)``, lowered further (down to :data:`MIN_F
 that the page carries at most ``max_values`` numbers; the defaults (800 frames, 400 000 numbers,
 about 2.1 MB in base64) keep a 16-robot swap at 800 frames and a 100-robot one at ~440.
 
+Big teams (more than :data:`THIN_AGENTS` robots; smaller teams' documents carry no ``crowd`` or
+``thinning``): :data:`DETAIL_AGENTS` robots are drawn in full as below (``agents``: bodies,
+paths at every frame, nearest distances, channels), the ones whose collision points are nearest
+the closest approach at its time (the midpoint of the pair ``summary.min_distance_pair`` at
+``t_min_distance_s``; without one, the team's centroid at the first sample), listed in scenario
+order. The others are a ``crowd`` of dots: ``names``, ``index`` (their places in the team,
+scenario order), ``colors``, ``radius_m`` (the largest protective radius among them, for the dot
+size), ``goals`` (M, 3), ``frames`` (Fc,) indices into the page's frames (first and last
+included, evenly spaced) and ``path`` (Fc, M, 3) their collision points there, drawn straight
+between (the page interpolates in time). ``Fc = min(F, max(2, crowd budget // (3 M)))`` with the
+crowd budget ``CROWD_SHARE * max_values`` numbers; the robots in full share the rest, with the
+frame count chosen as above. ``thinning`` states it (``agents``, ``detailed``, ``crowd``,
+``frames``, ``crowd_frames``, ``anchor``, ``text``: the sentence the page shows). The distance
+``pairs`` then name robots by their place in the team (``a``, ``b``) and list only the pairs that
+are the closest at some frame.
+
 Encoding: each array is little-endian float32, base64-encoded, with its shape
 (``{"shape": [...], "b64": "..."}``); positions are rounded to 1 mm, angles to 1e-4 rad and
 distances to 0.1 mm before the conversion (non-finite values stay NaN). Channels (``apf.q``,
@@ -57,6 +73,7 @@ robots' shapes (:func:`near_miss_m`).
 from __future__ import annotations
 
 import base64
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -68,7 +85,7 @@ from ..._version import __version__
 from ...results.files import LoadedRun
 from .. import scene
 from ..common import agent_info, distance_view, goal_point, split_pair
-from ..drawings import Drawing, Links, PlanarChain, Rotorcraft, agent_shapes, drawing, protective_radius
+from ..drawings import Drawing, Links, PlanarChain, Rotorcraft, agent_entries, agent_shapes, drawing, protective_radius
 from ..style import agent_colors
 
 FORMAT = "sdreapf-view/2"
@@ -82,6 +99,15 @@ MAX_VALUES = 400_000
 
 MIN_FRAMES = 200
 """The value budget never thins a run below this many frames (or its sample count)."""
+
+THIN_AGENTS = 128
+"""Teams of more robots than this get a thinned page (see the module docstring); up to it, every robot in full."""
+
+DETAIL_AGENTS = 48
+"""Robots drawn in full in a thinned page (the rest are dots)."""
+
+CROWD_SHARE = 0.375
+"""Share of ``max_values`` the crowd's paths of a thinned page may carry."""
 
 MAX_PAIR_CURVES = 6
 """Teams with at most this many pairs get every pair's distance curve."""
@@ -291,14 +317,17 @@ def _first_collision(run: LoadedRun) -> int | None:
     return int(np.argmin(np.abs(run.t - float(when))))
 
 
-def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]]) -> list[list[float]]:
-    """Box (2, 3) around the paths, goals, bodies and bounded obstacle extents."""
+def _bounds(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]], crowd: Mapping[str, Any] | None = None) -> list[list[float]]:
+    """Box (2, 3) around the paths, goals, bodies (the crowd's dots too) and bounded obstacle extents."""
     chunks = []
     for e in entries:
         p, pad = _body_points(e)
         chunks += [p - pad, p + pad]
         if e["goal"] is not None:
             chunks.append(np.asarray(e["goal"], dtype=np.float64)[None, :])
+    if crowd is not None:
+        p, pad = decode(crowd["path"]).reshape(-1, 3).astype(np.float64), float(crowd["radius_m"])
+        chunks += [p - pad, p + pad, decode(crowd["goals"]).reshape(-1, 3).astype(np.float64)]
     lo, hi = _box(chunks, obstacles)
     return [[float(v) for v in lo], [float(v) for v in hi]]
 
@@ -317,8 +346,8 @@ def _box(chunks: Sequence[np.ndarray], obstacles: Sequence[Mapping[str, Any]]) -
     return lo, hi
 
 
-def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]]) -> list[list[float]]:
-    """Box (2, 3) the cameras frame: starts, goals and bounded obstacles, padded by the bodies' sizes.
+def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str, Any]], crowd: Mapping[str, Any] | None = None) -> list[list[float]]:
+    """Box (2, 3) the cameras frame: starts, goals and bounded obstacles, padded by the bodies' sizes (the crowd's too).
 
     Not the whole paths: a run that diverges (robots thrown 100 m away) would otherwise shrink
     the task to a dot; the user zooms out to see the excursion.
@@ -340,9 +369,68 @@ def _focus(entries: Sequence[Mapping[str, Any]], obstacles: Sequence[Mapping[str
         if e["goal"] is not None:
             g = np.asarray(e["goal"], dtype=np.float64)[None, :]
             chunks += [g - pad, g + pad]
+    if crowd is not None:
+        path, pad = decode(crowd["path"]).astype(np.float64), float(crowd["radius_m"])
+        for p in (path[0], decode(crowd["goals"]).astype(np.float64)):  # the starts (first crowd frame) and the goals
+            chunks += [p - pad, p + pad]
     lo, hi = _box(chunks, obstacles)
     pad = 0.1 * float(np.max(hi - lo)) + 0.05
     return [[float(v) for v in lo - pad], [float(v) for v in hi + pad]]
+
+
+def _points3(run: LoadedRun, agent: str) -> np.ndarray:
+    """(N, 3) collision point of ``agent`` (z = 0 for planar runs; NaN for a robot without one)."""
+    points = run.points(agent)
+    return _pad3(points) if points.size else np.full((run.t.size, 3), np.nan)
+
+
+def team_split(run: LoadedRun, agents: Sequence[str], t: np.ndarray) -> tuple[list[int], list[int], str]:
+    """Places in the team of the robots drawn in full and of the crowd, and what the full ones are nearest (see the module docstring)."""
+    if len(agents) <= THIN_AGENTS or t.size == 0:
+        return list(range(len(agents))), [], ""
+    summary = run.summary or {}
+    pair, when = summary.get("min_distance_pair"), summary.get("t_min_distance_s")
+    anchor, label, k = None, "", 0
+    if isinstance(pair, list) and len(pair) == 2 and all(a in agents for a in pair) and isinstance(when, int | float) and math.isfinite(when):
+        k = int(np.argmin(np.abs(t - float(when))))
+        ends = np.array([_points3(run, a)[k] for a in pair])
+        if np.all(np.isfinite(ends)):
+            anchor, label = ends.mean(axis=0), f"the closest approach ({pair[0]}-{pair[1]} at t = {t[k]:.4g} s)"
+    positions = np.array([_points3(run, a)[k] for a in agents])
+    if anchor is None:
+        finite = positions[np.all(np.isfinite(positions), axis=1)]
+        anchor = finite.mean(axis=0) if finite.size else np.zeros(3)
+        label = f"the team's centroid at t = {t[k]:.4g} s"
+    gap = np.linalg.norm(positions - anchor, axis=1)
+    order = np.argsort(np.where(np.isfinite(gap), gap, np.inf), kind="stable")
+    detailed = sorted(int(i) for i in order[:DETAIL_AGENTS])
+    chosen = set(detailed)
+    return detailed, [i for i in range(len(agents)) if i not in chosen], label
+
+
+def _crowd_entry(run: LoadedRun, names: Sequence[str], team_index: Sequence[int], colors: Sequence[str], frames: np.ndarray, budget: int) -> dict[str, Any]:
+    """The ``crowd`` of a thinned page (see the module docstring): dots whose paths carry at most ``budget`` numbers."""
+    m = len(names)
+    count = min(int(frames.size), max(2, budget // (3 * m)))
+    sub = np.unique(np.round(np.linspace(0, frames.size - 1, count)).astype(int)) if frames.size else np.zeros(0, dtype=int)
+    path = np.stack([_points3(run, a)[frames[sub]] for a in names], axis=1) if sub.size else np.zeros((0, m, 3))
+    goals = []
+    for a in names:
+        g = goal_point(run, a)
+        goals.append(np.full(3, np.nan) if g is None else np.pad(np.asarray(g[:3], dtype=np.float64), (0, max(0, 3 - g.size))))
+    # each robot's radius from a view of the run holding its geometry entry alone: agent_entries copies every robot's entry per call
+    entries, geometry = agent_entries(run), dict(run.geometry or {})
+    alone = (dataclasses.replace(run, geometry={**geometry, "agents": {a: entries.get(a, {})}}) for a in names)
+    radii = [r for r in (protective_radius(view, a) for view, a in zip(alone, names, strict=True)) if r]
+    return {
+        "names": list(names),
+        "index": [int(i) for i in team_index],
+        "colors": [colors[i] for i in team_index],
+        "radius_m": max(radii) if radii else 0.05,
+        "goals": encode(np.array(goals), POSITION_STEP_M),
+        "frames": [int(i) for i in sub],
+        "path": encode(path, POSITION_STEP_M),
+    }
 
 
 def _summary_facts(run: LoadedRun) -> dict[str, Any]:
@@ -356,10 +444,14 @@ def _summary_facts(run: LoadedRun) -> dict[str, Any]:
 
 def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int = MAX_VALUES, near_m: float | None = None) -> dict[str, Any]:
     """The JSON-ready document the page's script draws (see the module docstring)."""
-    agents = run.agent_names()
+    team = run.agent_names()
     t = np.asarray(run.t, dtype=np.float64)
     n = int(t.size)
-    view = distance_view(run) if n else None
+    detailed, crowd_index, anchor = team_split(run, team, t)
+    agents = [team[i] for i in detailed]
+    crowd_budget = int(CROWD_SHARE * max_values) if crowd_index else 0
+    # without pair series there is no distance view (distance_view would say so after measuring every robot's radius)
+    view = distance_view(run) if n and (run.pair_distances() or run.centre_distances()) else None
     channel_names = list(dict.fromkeys(c for a in agents for c in agent_info(run, a).get("channel_names", [])))
     obstacles = scene.obstacles(run)
     # numbers per frame: body (attitude or link points) beyond the path, path, nearest, channels ...
@@ -368,7 +460,7 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
     per_frame += (
         len(agents) * (4 + len(channel_names) + (1 if obstacles else 0)) + 3 + (len(view.series) if view and len(view.series) <= MAX_PAIR_CURVES else 1)
     )
-    budget_frames = max(MIN_FRAMES, max_values // max(per_frame, 1))
+    budget_frames = max(MIN_FRAMES, (max_values - crowd_budget) // max(per_frame, 1))
     keep: list[int] = []
     closest = view.closest(t) if view is not None else None
     if closest is not None:
@@ -377,8 +469,9 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
     if first is not None:
         keep.append(first)
     frames = frame_indices(n, min(max_frames, budget_frames), keep)
-    colors = [to_hex(c) for c in agent_colors(len(agents))]
-    entries = [_agent_entry(run, a, colors[i], frames) for i, a in enumerate(agents)]
+    colors = [to_hex(c) for c in agent_colors(len(team))]
+    entries = [_agent_entry(run, team[i], colors[i], frames) for i in detailed]
+    crowd = _crowd_entry(run, [team[i] for i in crowd_index], crowd_index, colors, frames, crowd_budget) if crowd_index else None
     for e in entries:
         a = e["name"]
         channels = run.channels(a)
@@ -389,13 +482,15 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
             e["nearest_obstacle"] = encode(np.where(np.isfinite(stacked), stacked, np.nan), DISTANCE_STEP_M)
     distance: dict[str, Any] | None = None
     if view is not None:
-        nearest = _nearest(view.series, agents, frames)
+        nearest = _nearest(view.series, team, frames)
         for e in entries:
             e["nearest"] = encode(nearest[e["name"]], DISTANCE_STEP_M)
         low, who = view.minimum()
         pair_names = list(view.series)
+        if crowd is not None:  # a thinned page lists the pairs it points at: the closest at some frame
+            pair_names = list(dict.fromkeys([*(who[k] for k in frames), *([closest[1]] if closest is not None else [])]))
         index = {p: i for i, p in enumerate(pair_names)}
-        pair_agents = [split_pair(p, agents) for p in pair_names]
+        pair_agents = [split_pair(p, team) for p in pair_names]
         distance = {
             "kind": view.kind,
             "label": view.label,
@@ -403,13 +498,13 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
             "contact_label": view.contact_label,
             "margin_m": view.margin_m,
             "near_m": near_miss_m(run) if near_m is None else float(near_m),
-            "pair_count": len(pair_names),
+            "pair_count": len(view.series),
             "minimum": encode(low[frames], DISTANCE_STEP_M),
             "closest_pair": encode(np.array([index[who[k]] for k in frames], dtype=np.float64)),
-            "pairs": [{"name": p, "a": agents.index(a), "b": agents.index(b)} for p, (a, b) in zip(pair_names, pair_agents, strict=True)],
+            "pairs": [{"name": p, "a": team.index(a), "b": team.index(b)} for p, (a, b) in zip(pair_names, pair_agents, strict=True)],
             "curves": {},
         }
-        shown = pair_names if len(pair_names) <= MAX_PAIR_CURVES else ([closest[1]] if closest is not None else [])
+        shown = list(view.series) if len(view.series) <= MAX_PAIR_CURVES else ([closest[1]] if closest is not None else [])
         distance["curves"] = {p: encode(view.series[p][frames], DISTANCE_STEP_M) for p in shown}
         if closest is not None:
             k, pair, value = closest
@@ -422,7 +517,7 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
         "sdreapf_version": __version__,
         "title": str((run.summary or {}).get("scenario", "run")),
         "summary": _summary_facts(run),
-        "dim": int(run.points(agents[0]).shape[1]) if agents and n else 3,
+        "dim": int(run.points(team[0]).shape[1]) if team and n else 3,
         "samples": n,
         "frames": int(frames.size),
         "sample_index": [int(k) for k in frames],
@@ -431,11 +526,25 @@ def page_data(run: LoadedRun, *, max_frames: int = MAX_FRAMES, max_values: int =
         "channels": channel_names,
         "obstacles": obstacles,
         "distance": distance,
-        "bounds": _bounds(entries, obstacles),
-        "focus": _focus(entries, obstacles),
+        "bounds": _bounds(entries, obstacles, crowd),
+        "focus": _focus(entries, obstacles, crowd),
         "rounding": {"position_m": POSITION_STEP_M, "angle_rad": ANGLE_STEP_RAD, "distance_m": DISTANCE_STEP_M},
     }
+    if crowd is not None:
+        document["crowd"] = crowd
+        document["thinning"] = _thinning(len(team), detailed, crowd, int(frames.size), anchor, distance is not None, bool(channel_names))
     return dict(_json_safe(document))
+
+
+def _thinning(n_team: int, detailed: Sequence[int], crowd: Mapping[str, Any], n_frames: int, anchor: str, distances: bool, channels: bool) -> dict[str, Any]:
+    """The ``thinning`` entry of a thinned page: counts and the sentence the page shows."""
+    k, m, fc = len(detailed), len(crowd["names"]), len(crowd["frames"])
+    full = ", ".join([f"bodies and paths at all {n_frames} frames", *(["distances"] if distances else []), *(["channels"] if channels else [])])
+    text = (
+        f"{n_team} robots, thinned for the page: {k} drawn in full ({full}), the {k} nearest {anchor}; "
+        f"the other {m} as dots, their paths at {fc} of the {n_frames} frames (straight between)."
+    )
+    return {"agents": n_team, "detailed": list(detailed), "crowd": m, "frames": n_frames, "crowd_frames": fc, "anchor": anchor, "text": text}
 
 
 def _json_safe(value: Any) -> Any:

@@ -29,6 +29,14 @@
   if (S.arrived_all !== undefined && S.arrived_all !== null) facts.push(S.arrived_all ? "all arrived" : "not all arrived");
   if (S.message) facts.push(esc(S.message));
   $("facts").innerHTML = facts.join(" &middot; ");
+  // a big team's page is thinned (sdreapf.viz.viewer.data): say how, under the facts
+  if (doc.thinning) {
+    const note = document.createElement("div");
+    note.id = "thinning";
+    note.className = "facts";
+    note.textContent = doc.thinning.text;
+    $("facts").after(note);
+  }
 
   const F = doc.frames;
   const t = decode(doc.t) || new Float32Array(0);
@@ -238,6 +246,92 @@
     }
     return body;
   });
+  // a thinned page's crowd: dots at their collision points, paths so far and goals, one geometry each
+  const crowd = doc.crowd ? (() => {
+    const c = doc.crowd, M = c.names.length, P = decode(c.path), G = decode(c.goals), Fc = c.frames.length;
+    const rgb = new Float32Array(3 * M);
+    c.colors.forEach((hex, i) => { const col = new T.Color(hex); rgb.set([col.r, col.g, col.b], 3 * i); });
+    const dotGeom = new T.BufferGeometry();
+    dotGeom.setAttribute("position", new T.BufferAttribute(new Float32Array(3 * M), 3));
+    dotGeom.setAttribute("color", new T.BufferAttribute(rgb, 3));
+    const dots = new T.Points(dotGeom, new T.PointsMaterial({ size: Math.max(2 * c.radius_m, markSize), vertexColors: true, sizeAttenuation: true }));
+    dots.frustumCulled = false;
+    scene.add(dots);
+    // paths: segment j of every robot (crowd frames j to j + 1) time-major, so that the first j blocks are the paths up to crowd frame j;
+    // a tail from the last crowd frame to the current place
+    const seg = new Float32Array(Math.max(Fc - 1, 0) * M * 6), segRgb = new Float32Array(seg.length);
+    for (let j = 0; j + 1 < Fc; j++) for (let i = 0; i < M; i++) {
+      const o = 6 * (j * M + i);
+      seg.set(P.subarray(3 * (j * M + i), 3 * (j * M + i) + 3), o);
+      seg.set(P.subarray(3 * ((j + 1) * M + i), 3 * ((j + 1) * M + i) + 3), o + 3);
+      segRgb.set(rgb.subarray(3 * i, 3 * i + 3), o);
+      segRgb.set(rgb.subarray(3 * i, 3 * i + 3), o + 3);
+    }
+    const lineGeom = new T.BufferGeometry();
+    lineGeom.setAttribute("position", new T.BufferAttribute(seg, 3));
+    lineGeom.setAttribute("color", new T.BufferAttribute(segRgb, 3));
+    lineGeom.setDrawRange(0, 0);
+    const lines = new T.LineSegments(lineGeom, new T.LineBasicMaterial({ vertexColors: true, transparent: true, opacity: 0.6 }));
+    lines.frustumCulled = false;
+    scene.add(lines);
+    paths.push(lines);
+    const tailRgb = new Float32Array(6 * M);
+    for (let i = 0; i < M; i++) { tailRgb.set(rgb.subarray(3 * i, 3 * i + 3), 6 * i); tailRgb.set(rgb.subarray(3 * i, 3 * i + 3), 6 * i + 3); }
+    const tailGeom = new T.BufferGeometry();
+    tailGeom.setAttribute("position", new T.BufferAttribute(new Float32Array(6 * M), 3));
+    tailGeom.setAttribute("color", new T.BufferAttribute(tailRgb, 3));
+    const tail = new T.LineSegments(tailGeom, lines.material);
+    tail.frustumCulled = false;
+    scene.add(tail);
+    paths.push(tail);
+    // goals: a cross of three segments per robot
+    const s = markSize * 0.6, cross = new Float32Array(18 * M), crossRgb = new Float32Array(18 * M);
+    for (let i = 0; i < M; i++) {
+      const [gx, gy, gz] = [G[3 * i], G[3 * i + 1], G[3 * i + 2]];
+      cross.set([gx - s, gy - s, gz, gx + s, gy + s, gz, gx - s, gy + s, gz, gx + s, gy - s, gz, gx, gy, gz - s, gx, gy, gz + s], 18 * i);
+      for (let v = 0; v < 6; v++) crossRgb.set(rgb.subarray(3 * i, 3 * i + 3), 18 * i + 3 * v);
+    }
+    const goalGeom = new T.BufferGeometry();
+    goalGeom.setAttribute("position", new T.BufferAttribute(cross, 3));
+    goalGeom.setAttribute("color", new T.BufferAttribute(crossRgb, 3));
+    const goalMarks = new T.LineSegments(goalGeom, new T.LineBasicMaterial({ vertexColors: true }));
+    goalMarks.frustumCulled = false;
+    scene.add(goalMarks);
+    goals.push(goalMarks);
+    // team place -> crowd slot (the robots in full are found in doc.thinning.detailed)
+    const slot = new Map(c.index.map((team, i) => [team, i]));
+    // the place of crowd robot i at page frame k: straight between the crowd frames around k (in time)
+    function at(i, k, out) {
+      let j = 0;
+      while (j + 1 < Fc && c.frames[j + 1] <= k) j++;
+      const a = 3 * (j * M + i);
+      if (j + 1 >= Fc || c.frames[j] === k) return out.set(P[a], P[a + 1], P[a + 2]);
+      const b = 3 * ((j + 1) * M + i), ta = t[c.frames[j]], tb = t[c.frames[j + 1]];
+      const w = tb > ta ? (t[k] - ta) / (tb - ta) : 0;
+      return out.set(P[a] + w * (P[b] - P[a]), P[a + 1] + w * (P[b + 1] - P[a + 1]), P[a + 2] + w * (P[b + 2] - P[a + 2]));
+    }
+    function place(k) {
+      let j = 0;
+      while (j + 1 < Fc && c.frames[j + 1] <= k) j++;
+      const D = dotGeom.attributes.position.array, L = tailGeom.attributes.position.array, v = new T.Vector3();
+      for (let i = 0; i < M; i++) {
+        at(i, k, v);
+        D.set([v.x, v.y, v.z], 3 * i);
+        L.set(P.subarray(3 * (j * M + i), 3 * (j * M + i) + 3), 6 * i);
+        L.set([v.x, v.y, v.z], 6 * i + 3);
+      }
+      dotGeom.attributes.position.needsUpdate = true;
+      tailGeom.attributes.position.needsUpdate = true;
+      lineGeom.setDrawRange(0, 2 * M * j);
+    }
+    return { M, slot, at, place };
+  })() : null;
+  // the robot at team place i (the pairs' a and b): drawn in full (an agent) or a dot of the crowd
+  const detailedAt = doc.thinning ? new Map(doc.thinning.detailed.map((team, i) => [team, i])) : null;
+  function teamPoint(i, k, out) {
+    if (!detailedAt) return refPoint(agents[i], k, out);
+    return detailedAt.has(i) ? refPoint(agents[detailedAt.get(i)], k, out) : crowd.at(crowd.slot.get(i), k, out);
+  }
   // the closest pair at the current frame, joined by a segment
   const pairGeom = new T.BufferGeometry();
   pairGeom.setAttribute("position", new T.BufferAttribute(new Float32Array(6), 3));
@@ -310,6 +404,7 @@
       }
       b.path.geometry.setDrawRange(0, k + 1);
     }
+    if (crowd) crowd.place(k);
     if (dist && pairArr && isFinite(pairArr[k])) {
       const pr = dist.pairs[pairArr[k]];
       const P = shapePairs ? shapePairs.points : null;
@@ -318,8 +413,8 @@
         tmpA.set(P[6 * k], P[6 * k + 1], P[6 * k + 2]);
         tmpB.set(P[6 * k + 3], P[6 * k + 4], P[6 * k + 5]);
       } else {
-        refPoint(agents[pr.a], k, tmpA);
-        refPoint(agents[pr.b], k, tmpB);
+        teamPoint(pr.a, k, tmpA);
+        teamPoint(pr.b, k, tmpB);
       }
       const arr = pairGeom.attributes.position.array;
       arr.set([tmpA.x, tmpA.y, tmpA.z, tmpB.x, tmpB.y, tmpB.z]);
@@ -473,7 +568,7 @@
     if (!dist) {
       svg.style.display = "none";
       $("dist-title").textContent = "distances";
-      $("dist-note").textContent = "A single robot: no pair distance.";
+      $("dist-note").textContent = agents.length + (crowd ? crowd.M : 0) > 1 ? "No pair distance series in this run's record (big teams record none by default); the facts above give the closest approach." : "A single robot: no pair distance.";
       distPlot = null;
       return;
     }
@@ -535,15 +630,15 @@
     const hl = c.startsWith("apf.") ? [{ y: 1, color: "#999", dash: "2 3" }] : [];
     chanPlot = makePlot(svg, { series, log, ylabel: c + (log ? " (log)" : ""), hlines: hl });
     const flat = !varies(c);
-    $("chan-note").textContent = `${c} of each robot (robot colours)` + (flat ? "; constant over the run" : "") + (c === "apf.q" ? "; 1 = no avoidance term" : "") + ".";
+    $("chan-note").textContent = `${c} of each robot${doc.thinning ? ` drawn in full (${agents.length} of ${doc.thinning.agents})` : ""} (robot colours)` + (flat ? "; constant over the run" : "") + (c === "apf.q" ? "; 1 = no avoidance term" : "") + ".";
   }
   chanSelect.addEventListener("change", () => { buildChanPlot(); updateCursors(); });
 
   // legend
-  if (agents.length <= 24) {
+  if (agents.length <= 24 && !doc.thinning) {
     $("legend").innerHTML = agents.map((a) => `<span><span class="sw" style="background:${a.color}"></span>${esc(a.name)} <small>(${esc(a.model)})</small></span>`).join("");
   } else {
-    $("legend").textContent = `${agents.length} robots, coloured in scenario order.`;
+    $("legend").textContent = doc.thinning ? `${doc.thinning.agents} robots, coloured in scenario order; ${agents.length} drawn in full, ${crowd.M} as dots.` : `${agents.length} robots, coloured in scenario order.`;
   }
 
   // --- time --------------------------------------------------------------------------------
@@ -651,6 +746,9 @@
     get renders() { return renders; },
     // what each robot is drawn as (from its recorded drawing): for tests and the curious
     bodies: bodies.map((b) => ({ name: b.a.name, kind: b.a.kind, rotors: b.rotors || 0, links: b.links ? b.links.length : b.shapes ? b.shapes.length : 0 })),
+    // a thinned page: the robots drawn as dots, and where crowd robot i is at frame k
+    crowd: crowd ? crowd.M : 0,
+    crowdAt: crowd ? (i, k) => crowd.at(i, k, new T.Vector3()).toArray() : null,
     setFrame,
     setCamera,
     camera,
