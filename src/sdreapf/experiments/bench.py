@@ -9,20 +9,26 @@ module that measures it and prints its table:
   ``scipy.linalg.solve_continuous_are`` with BLAS limited to one thread, with residuals and the
   error of K;
 * ``end-to-end`` (:mod:`.bench_end_to_end`): ``paper-uav`` and ``paper-arms-2`` on the fast path
-  (``solver.method = auto``, compiled model kernels when available) against the straightforward
-  loop (SciPy solver and accept checks at every step, numpy model code), with the largest state
+  (``solver.method = auto``, compiled model kernels when available) against the plain SciPy loop
+  (``solve_continuous_are``, the feedback, numpy model code, no checks: ``speedup``) and beside it
+  the checked one (the project's accept checks at every step), with the largest state
   difference and the share of the fast wall time that the forward-error check costs;
 * ``scaling`` and ``team`` (:mod:`.bench_scaling`): cost per agent-step of ``circle-swap`` teams
-  of 2 to 128 hexarotors with and without neighbour culling, and the 100-robot ``circle-swap``
-  against ``paper-uav``;
+  of 2 to 128 hexarotors with and without neighbour culling, a culled 1,089-robot
+  ``formation-grid`` row (when installed), the host-state control beside them
+  (:mod:`.bench_copies`: copies of ``paper-uav``), and the 100-robot ``circle-swap`` against
+  ``paper-uav``;
+* ``methods`` (:mod:`.bench_methods`): ``random-encounters`` with 16 robots flown by each method
+  (sdre, lqr, apf-force, cbf-qp decentralized and centralized, orca), per agent-step against the SDRE;
 * ``realism`` (:mod:`.bench_realism`): ``paper-uav-realistic`` (actuators, wind, noise, delay)
   against ``paper-uav`` per agent-step;
 * ``multibody`` (:mod:`.bench_multibody`): robots from URDF (Pinocchio) against the built-in arm
   and hexarotor per agent-step (needs the ``multibody`` extra);
-* ``study`` (:mod:`.bench_study`): study throughput at 1 and 2 processes, and against the SciPy loop;
+* ``study`` (:mod:`.bench_study`): throughput of a study mixing methods at 1 and 2 processes, and against the SciPy loop;
 * ``compile`` and ``user`` (:mod:`.bench_processes`): the first run's compile cost, and what a
   user waits for (whole ``sdreapf run`` processes, ``list``, ``--help``);
-* ``memory`` (:mod:`.bench_memory`): the peak memory of a 100-robot run.
+* ``memory`` (:mod:`.bench_memory`): the peak memory of a 100-robot run, and of a 1,089-robot 10 s run
+  recording every k-th sample.
 
 The report starts with the machine (CPU model from ``lscpu``, cores, load average, library
 versions).
@@ -43,12 +49,14 @@ import scipy
 from .. import accel
 from ..blas import single_blas_thread
 from ..config.scenario import load_scenario
+from .bench_copies import host_control, host_control_table
 from .bench_end_to_end import end_to_end, end_to_end_table
-from .bench_memory import memory, memory_table
+from .bench_memory import memory, memory_table, swarm_memory
+from .bench_methods import methods_cost, methods_table
 from .bench_multibody import multibody_cost, multibody_table
 from .bench_processes import compile_cost, compile_table, user_table, user_wait
 from .bench_realism import realism_cost, realism_table
-from .bench_scaling import SCALING_COUNTS, scaling, scaling_table, team_table, team_vs_paper
+from .bench_scaling import SCALING_COUNTS, SWARM_AGENTS, control_robots, scaling, scaling_table, swarm_note, team_table, team_vs_paper
 from .bench_solve import per_solve, per_solve_table
 from .bench_study import study_table, study_throughput
 from .runner import warm_up_kernels
@@ -97,7 +105,7 @@ def machine() -> dict[str, Any]:
     }
 
 
-PARTS = ("solve", "end-to-end", "scaling", "team", "realism", "multibody", "study", "compile", "user", "memory")
+PARTS = ("solve", "end-to-end", "scaling", "team", "methods", "realism", "multibody", "study", "compile", "user", "memory")
 """What ``run_benchmark`` can measure (``parts``); all by default."""
 
 
@@ -114,12 +122,26 @@ def run_benchmark(
     study_t_final_s: float = 4.0,
     memory_t_final_s: float = 10.0,
     big_team: int = 100,
+    swarm_agents: int | None = None,
+    swarm_t_final_s: float | None = None,
+    methods_agents: int = 16,
+    methods_t_final_s: float | None = None,
 ) -> dict[str, Any]:
-    """Run the chosen parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own)."""
+    """Run the chosen parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own).
+
+    ``swarm_agents`` robots make the scaling part's swarm row (``swarm_t_final_s`` simulated;
+    None: ``min(team_t_final_s, 0.1)``) and the memory part's swarm run (``memory_t_final_s``);
+    None: 1,089 (:data:`~.bench_scaling.SWARM_AGENTS`) when the sweep reaches 128 robots, else
+    the sweep's largest size (a short sweep, as ``--quick`` makes, gets a swarm row of its scale).
+    The methods part flies ``methods_agents`` robots for ``methods_t_final_s`` (None:
+    ``team_t_final_s``), ``min(repeats, 3)`` rounds.
+    """
     unknown = sorted(set(parts) - set(PARTS))
     if unknown:
         raise ValueError(f"unknown benchmark parts {unknown}; known: {', '.join(PARTS)}")
     started = time.perf_counter()
+    swarm = swarm_agents if swarm_agents is not None else (SWARM_AGENTS if max(team_counts) >= 128 else max(team_counts))
+    swarm_t = swarm_t_final_s if swarm_t_final_s is not None else min(team_t_final_s, 0.1)
     report: dict[str, Any] = {"machine": machine(), "parts": list(parts)}
     with single_blas_thread():
         report["warm_up_s"] = warm_up_kernels(load_scenario("paper-uav"))
@@ -129,9 +151,16 @@ def run_benchmark(
             shorten = [] if t_final_s is None else [f"simulation.t_final_s={t_final_s}"]
             report["end_to_end"] = [end_to_end(name, shorten, repeats=3 if t_final_s is None else 1) for name in ("paper-uav", "paper-arms-2")]
         if "scaling" in parts:
-            report["scaling"] = scaling(team_counts, team_t_final_s, repeats=min(repeats, 3))
+            report["scaling"] = scaling(team_counts, team_t_final_s, repeats=min(repeats, 3), swarm_agents=swarm, swarm_t_final_s=swarm_t)
+            note = swarm_note(agents=swarm)
+            if note is not None:
+                report["scaling_note"] = note
+            report["scaling_control"] = host_control(control_robots(team_counts), team_t_final_s)
         if "team" in parts:
             report["team"] = team_vs_paper(big_team_t_final_s, big_team)
+        if "methods" in parts:
+            methods_t = methods_t_final_s if methods_t_final_s is not None else team_t_final_s
+            report["methods"] = methods_cost(methods_agents, methods_t, rounds=min(repeats, 3))
         if "realism" in parts:
             report["realism"] = realism_cost(t_final_s, repeats=repeats)
         if "multibody" in parts:
@@ -145,6 +174,7 @@ def run_benchmark(
         report["user"] = user_wait(repeats=min(repeats, 3))
     if "memory" in parts:
         report["memory"] = memory(memory_t_final_s, big_team)
+        report["memory"]["swarm"] = swarm_memory(memory_t_final_s, swarm)
     report["bench_wall_s"] = time.perf_counter() - started
     return report
 
@@ -158,7 +188,10 @@ _TABLES: tuple[tuple[str, Callable[[Any], list[str]]], ...] = (
     ("per_solve", per_solve_table),
     ("end_to_end", end_to_end_table),
     ("scaling", scaling_table),
+    ("scaling_note", lambda note: [note, ""]),
+    ("scaling_control", host_control_table),
     ("team", team_table),
+    ("methods", methods_table),
     ("realism", realism_table),
     ("multibody", multibody_table),
     ("study", study_table),
