@@ -1,8 +1,8 @@
 """Compare two runs of the same study row by row: outcomes, separations and core time.
 
-A study's ``rows.csv`` has one row per run, keyed by ``run_id`` (the same seed, method and N give the
-same id in every run of the study file). This script pairs the rows of two folders by ``run_id`` and
-prints, per method and N, how many runs changed outcome (status, success, collision, deadlock), the
+A study's ``rows.csv`` has one row per run. This script pairs the rows of two folders by
+(method, N, seed index) (not by ``run_id``, which also hashes the scenario document, so it changes
+when a new version adds a key to it) and prints, per method and N, how many runs changed outcome (status, success, collision, deadlock), the
 largest change of the closest surface separation, makespan and path-length ratio, and the core time
 (the sum of the runs' ``run_wall_s``) of each side with their ratio:
 
@@ -23,10 +23,10 @@ OUTCOMES = ("status", "success", "collision", "deadlock")
 MEASURES = ("min_separation_m", "makespan_s", "path_length_ratio")
 
 
-def _rows(folder: Path) -> dict[str, dict[str, str]]:
+def _rows(folder: Path) -> dict[tuple[str, str, str], dict[str, str]]:
     path = folder / "rows.csv" if folder.is_dir() else folder
     with path.open(newline="") as f:
-        return {r["run_id"]: r for r in csv.DictReader(f)}
+        return {(r["method"], r["N"], r["seed"]): r for r in csv.DictReader(f)}
 
 
 def _number(text: str) -> float:
@@ -51,11 +51,11 @@ def main() -> None:
     args = parser.parse_args()
     before, after = _rows(args.before), _rows(args.after)
     common = [k for k in after if k in before]
-    groups: dict[tuple[str, int], list[str]] = defaultdict(list)
+    groups: dict[tuple[str, int], list[tuple[str, str, str]]] = defaultdict(list)
     for k in common:
         groups[(after[k]["method"], int(after[k]["N"]))].append(k)
     print(f"runs: {len(common)} in both, {len(before) - len(common)} only before, {len(after) - len(common)} only after\n")
-    header = ["method", "N", "runs", "outcome changed", *(f"max |change| {m}" for m in MEASURES), "core s before", "core s after", "after / before"]
+    header = ["method", "N", "runs", "outcome changed", *(f"largest change of {m}" for m in MEASURES), "core s before", "core s after", "after / before"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     total_before = total_after = 0.0
@@ -66,7 +66,16 @@ def main() -> None:
         core_after = sum(_number(after[k]["run_wall_s"]) for k in keys)
         total_before += core_before
         total_after += core_after
-        cells = [method, str(n), str(len(keys)), str(changed), *(f"{w:.3g}" for w in worst), f"{core_before:.0f}", f"{core_after:.0f}", f"{core_after / core_before:.3f}"]
+        cells = [
+            method,
+            str(n),
+            str(len(keys)),
+            str(changed),
+            *(f"{w:.3g}" for w in worst),
+            f"{core_before:.0f}",
+            f"{core_after:.0f}",
+            f"{core_after / core_before:.3f}",
+        ]
         print("| " + " | ".join(cells) + " |")
     if common:
         print(f"\ncore time: {total_before:.0f} s before, {total_after:.0f} s after: {total_after / total_before:.3f} of the earlier run")

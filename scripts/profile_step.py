@@ -43,19 +43,21 @@ from sdreapf.config.loading import load_scenario
 from sdreapf.config.scenario import BuiltScenario, build
 from sdreapf.control import sdre as sdre_mod
 from sdreapf.control.sdre import SDREController
+from sdreapf.control.sdre_group import SDREGroup
 from sdreapf.experiments.runner import warm_up_kernels
 from sdreapf.models import hexarotor_kernels as hk
 from sdreapf.riccati import compiled
 from sdreapf.riccati.core import Array, RiccatiResult
 from sdreapf.riccati.fast import FastCareSolver
 from sdreapf.sim.simulate import TeamLoop
-from sdreapf.sim.trajectory import Recording, RunStatus, SimulationResult
+from sdreapf.sim.trajectory import RunStatus, SimulationResult
 
 SCENARIOS: dict[str, tuple[str, list[str]]] = {
     "paper-uav": ("paper-uav", []),
     "paper-uav, first 0.3 s": ("paper-uav", ["simulation.t_final_s=0.3"]),
     "circle-swap, 8 agents, 0.3 s": ("circle-swap", ["simulation.t_final_s=0.3"]),
     "circle-swap, 100 agents, 0.3 s": ("circle-swap", ["generator.agents=100", "simulation.t_final_s=0.3"]),
+    "formation-grid, 1,089 agents, 0.05 s": ("formation-grid", ["simulation.t_final_s=0.05"]),
 }
 
 clock = time.perf_counter
@@ -243,6 +245,26 @@ def kernel_wrapper(tally: Tally, kernel: Kernel, split: bool) -> Kernel:
     return wrapper
 
 
+def group_kernel_wrapper(tally: Tally, kernel: Callable[..., None]) -> Callable[..., None]:
+    """Time an SDRE group's compiled step (one call for its robots) and record each robot's solve statistics (no split pass)."""
+
+    def wrapper(*args: Any) -> None:
+        t0 = clock()
+        kernel(*args)
+        tally.add("kernel", clock() - t0)
+        rows, coefs, out, codes = args[0], args[6], args[14], args[-1]
+        tally.max_coef = max(tally.max_coef, float(np.max(coefs, initial=0.0)))
+        for k in rows.tolist():
+            code, o = int(codes[k]), out[k]
+            tally.kernel_codes[code] += 1
+            tally.all_iters.append((code, int(o[:, 1].sum()), int(o[:, 2].sum())))
+            if code == 0:
+                tally.warm_iters.append(int(o[:, 1].sum()))
+                tally.warm_facts.append(int(o[:, 2].sum()))
+
+    return wrapper
+
+
 def fallback_wrapper(tally: Tally, name: str) -> Callable[[Callable[..., RiccatiResult]], Callable[..., RiccatiResult]]:
     """Wrap a solver method that runs outside the compiled step: its time, and the result's method and iterations."""
 
@@ -267,8 +289,10 @@ def drive(built: BuiltScenario, tally: Tally) -> SimulationResult:
     predicates, the cyclic garbage collector paused; no progress reports.
     """
     config = built.config
-    loop = TeamLoop(built.agents, built.config, built.world, Recording(), None)
+    loop = TeamLoop(built.agents, built.config, built.world, built.recording, None)
     loop.steppers[:] = [timed(tally, "rk4", stepper) for stepper in loop.steppers]
+    for team in loop.stepper.teams:  # the robots of a kind advanced by one compiled call
+        team.kernel = timed(tally, "rk4", team.kernel)
     measure, control, record = timed(tally, "scene", loop.measure), timed(tally, "control", loop.control), timed(tally, "record", loop.record)
     track, terminate, advance = timed(tally, "track", loop.track), timed(tally, "terminate", loop.terminate), timed(tally, "advance", loop.advance)
     n_steps, dt, every = config.n_steps, config.dt_s, loop.every
@@ -315,9 +339,15 @@ def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bo
         if rule is not None:
             for attr in ("assign", "assign_pairs"):
                 stack.enter_context(instance_wrapped(rule, attr, lambda fn: timed(tally, "responsibility", fn)))
+        policies = {id(a.policy): a.policy for a in built.agents if a.policy is not None}
+        for policy in policies.values():
+            stack.enter_context(instance_wrapped(policy, "step", lambda fn: timed(tally, "controller.step", fn)))
+            if isinstance(policy, SDREGroup):  # the group's one compiled call per sample (a private attribute: this is a profiler)
+                policy._step = group_kernel_wrapper(tally, policy._step)  # noqa: SLF001
         for agent in built.agents:
             c = agent.controller
-            stack.enter_context(instance_wrapped(c, "step", lambda fn: timed(tally, "controller.step", fn)))
+            if agent.policy is None:
+                stack.enter_context(instance_wrapped(c, "step", lambda fn: timed(tally, "controller.step", fn)))
             if isinstance(c, SDREController):
                 stack.enter_context(instance_wrapped(c.weight, "coefficients", lambda fn: timed(tally, "weights", fn)))
                 if isinstance(c.solver, FastCareSolver):

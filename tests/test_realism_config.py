@@ -276,7 +276,7 @@ def test_every_study_file_names_its_profile():
     assert all(named <= {"ideal", "realistic"} for named in profiles.values()), profiles
     # the files of the ideal tables (docs/teams.md, docs/benchmarks.md, docs/studies.md, docs/architecture.md) stay ideal
     ideal = [name for name in profiles if name.startswith(("teams-", "benchmarks-")) and "-realistic" not in name]
-    assert len(ideal) == 9 and all(profiles[name] == {"ideal"} for name in ideal)
+    assert len(ideal) == 10 and all(profiles[name] == {"ideal"} for name in ideal)
     assert profiles["smoke"] == profiles["throughput-1000"] == profiles["new-method"] == {"ideal"}
     assert profiles["benchmarks-circle-swap-realistic"] == profiles["benchmarks-random-encounters-realistic"] == {"realistic"}
     smoke = plan_study(load_study(STUDIES / "smoke.toml"), STUDIES)

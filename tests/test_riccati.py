@@ -139,9 +139,9 @@ def test_simulate_runs_with_one_blas_thread_and_restores():
 
         compiled_rk4 = None
 
-    from sdreapf.sim.config import Agent
-
     import dataclasses
+
+    from sdreapf.sim.config import Agent
 
     spy_agent = Agent("uav1", Spy(), built.agents[0].controller, built.agents[0].x0)
     simulate([spy_agent, dataclasses.replace(built.agents[1], policy=None)], built.config)  # each on its own (built, they share a group policy)

@@ -329,7 +329,9 @@ def thinned_page(tmp_path_factory):
 
     from .test_viewer import make_run
 
-    folder = make_run(tmp_path_factory.mktemp("browser-grid") / "grid", "formation-grid", "generator.agents=16", "simulation.t_final_s=0.3", "recording.every=1")
+    folder = make_run(
+        tmp_path_factory.mktemp("browser-grid") / "grid", "formation-grid", "generator.agents=16", "simulation.t_final_s=0.3", "recording.every=1"
+    )
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(data, "THIN_AGENTS", 9)
         patch.setattr(data, "DETAIL_AGENTS", 4)

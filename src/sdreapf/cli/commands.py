@@ -380,14 +380,17 @@ def bench(
         str | None,
         typer.Option(
             "--parts",
-            help="Comma-separated parts: solve, end-to-end, scaling, team, study, compile, user, memory (default all; --quick: not compile, user).",
+            help=(
+                "Comma-separated parts: solve, end-to-end, scaling, team, methods, realism, multibody, study, compile, user, memory"
+                " (default all; --quick: not compile, user)."
+            ),
         ),
     ] = None,
     big_team_t_final: Annotated[float, typer.Option("--team-t-final", min=0.001, help="Simulated s of the 100-robot circle-swap (its scenario: 10).")] = 1.0,
     study_runs: Annotated[int, typer.Option("--study-runs", min=1, help="Runs of the random-encounters study per process count.")] = 8,
     memory_t_final: Annotated[float, typer.Option("--memory-t-final", min=0.001, help="Simulated s of the 100-robot run whose memory is measured.")] = 10.0,
 ) -> None:
-    """Benchmark the fast path: per solve, end to end, scaling to 128 robots, studies, compile, waiting, memory; print tables, write JSON."""
+    """Benchmark the fast path: per solve, end to end, scaling to 1,089 robots, every method, studies, compile, waiting, memory; print tables, write JSON."""
     import json
 
     from ..experiments.bench import PARTS, format_tables, run_benchmark
