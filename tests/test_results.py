@@ -464,3 +464,18 @@ def test_check_writable_probes_the_folder_itself(tmp_path, monkeypatch):
         results.check_writable(tmp_path, "--out")
     with pytest.raises(InputError, match="cannot create the folder: Read-only"):
         results.check_writable(tmp_path / "new", "--out")
+
+
+def test_the_arrival_order_line_of_a_big_team_names_the_first_and_the_last(monkeypatch):
+    from sdreapf.results import summary as summary_module
+
+    scenario = load_scenario("formation-grid", ["generator.agents=4", "simulation.t_final_s=8", "recording.every=1"])
+    s = summarize(build(scenario).simulate(), "formation-grid")
+    order = sorted((a.arrival_time_s, n) for n, a in s.agents.items() if a.arrived)
+    assert len(order) == 4  # every robot arrives
+    whole = next(line for line in summary_module.console_lines(s) if "arrival order" in line)
+    assert all(n in whole for _, n in order) and "more" not in whole
+    monkeypatch.setattr(summary_module, "ARRIVAL_ORDER_SHOWN", 2)
+    short = next(line for line in summary_module.console_lines(s) if "arrival order" in line)
+    assert short.startswith(f"  arrival order: {order[0][1]} (") and short.rstrip().endswith(f"{order[-1][1]} ({order[-1][0]:.3f} s)")
+    assert "... 2 more ..." in short and order[1][1] + " (" not in short

@@ -72,6 +72,10 @@ FAILED_STATUSES = frozenset({"diverged", "riccati_failure", "numerical_failure",
 """Statuses of a run that ended on an error of the computation (exit code 1)."""
 
 
+ARRIVAL_ORDER_SHOWN = 10
+"""The arrival-order line of the summary text names at most this many robots (the first and the last half); every arrival time is in summary.json."""
+
+
 def _num(x: Any) -> float | None:
     """A float, or None for a missing or non-finite number (JSON has no NaN)."""
     if x is None:
@@ -875,8 +879,11 @@ def console_lines(s: RunSummary) -> list[str]:
             lines.append(f"  {name}: inputs saturated in {saturated} of {_control_samples(s)} samples (controller.limits)")
     arrived = [(a.arrival_time_s, n) for n, a in s.agents.items() if a.arrived and a.arrival_time_s is not None]
     if len(s.agents) > 1 and arrived:
-        order = ", ".join(f"{n} ({t:.3f} s)" for t, n in sorted(arrived))
-        lines.append(f"  arrival order: {order}")
+        ranked = [f"{n} ({t:.3f} s)" for t, n in sorted(arrived)]
+        if len(ranked) > ARRIVAL_ORDER_SHOWN:  # a swarm's order is in summary.json; one line stays readable
+            shown = ARRIVAL_ORDER_SHOWN // 2
+            ranked = [*ranked[:shown], f"... {len(ranked) - 2 * shown} more ...", *ranked[-shown:]]
+        lines.append(f"  arrival order: {', '.join(ranked)}")
     lines.append(f"  {realism_line(s.realism, s.dt_s)}")
     # a robot whose plant simulates actuators is not idealized, whatever its kind declares alone
     idealized = [n for n, a in s.agents.items() if a.actuators_idealized is not False and a.actuation is None]
