@@ -79,6 +79,11 @@ def _main_options(
     """SDRE control of robot teams with APF collision avoidance."""
 
 
+METHODS_T_FINAL_S = 2.0
+"""Simulated s of the bench's methods part: the 16 random encounters meet within it (their first 0.2 s,
+before the robots come close, made the CBF-QP look 1.7x the SDRE instead of 3.2x)."""
+
+
 @app.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with sdreapf."""
@@ -425,7 +430,13 @@ def bench(
         )
     else:
         report = run_benchmark(
-            steps=steps, repeats=repeats, parts=chosen or PARTS, big_team_t_final_s=big_team_t_final, study_runs=study_runs, memory_t_final_s=memory_t_final
+            steps=steps,
+            repeats=repeats,
+            parts=chosen or PARTS,
+            big_team_t_final_s=big_team_t_final,
+            study_runs=study_runs,
+            memory_t_final_s=memory_t_final,
+            methods_t_final_s=METHODS_T_FINAL_S,
         )
     for line in format_tables(report):
         out_console.print(line, markup=False)
