@@ -331,7 +331,7 @@ def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bo
     if not instrument:
         built = build(scenario)
         result = built.simulate()
-        return tally, result.wall_time_s, len(built.agents), len(result.t), result
+        return tally, result.wall_time_s, len(built.agents), samples_run(result), result
     with compiled_step_wrapped(lambda kernel, _: kernel_wrapper(tally, kernel, split)):
         built = build(scenario)
     with ExitStack() as stack:
@@ -360,7 +360,12 @@ def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bo
         tally.closest = result.closest.surface_m
     elif result.distances.size:
         tally.closest = float(np.min(result.distances))
-    return tally, result.wall_time_s, len(built.agents), len(result.t), result
+    return tally, result.wall_time_s, len(built.agents), samples_run(result), result
+
+
+def samples_run(result: SimulationResult) -> int:
+    """The samples the loop ran (a thinned record holds fewer rows: formation-grid keeps every 10th)."""
+    return int(round(float(result.t[-1]) / result.config.dt_s)) + 1 if result.t.size else 0
 
 
 def phase_table(t: Tally, wall: float, agent_steps: int) -> list[tuple[str, float]]:
@@ -426,7 +431,8 @@ def part1(repeats: int) -> None:
     cells = [f"{1e6 * tables[label][1][1] / tables[label][1][2]:.2f}" for label in SCENARIOS]
     print("| total (wall) | " + " | ".join(cells) + " |")
     print()
-    print("Kernel split (split pass: each part timed from Python on copies of the warm state; medians per call, us):\n")
+    print("Kernel split (split pass: each part timed from Python on copies of the warm state; medians per call, us;")
+    print("robots stepped by a group's one compiled call are timed whole, so their columns read nan):\n")
     print("| part | " + " | ".join(SCENARIOS) + " |")
     print("|---|" + "---|" * len(SCENARIOS))
 
@@ -487,6 +493,9 @@ def part1(repeats: int) -> None:
         t = splits[label]
         core = np.array(t.split["core"]) - np.median(t.split["noop12"])
         groups: dict[tuple[int, int], list[float]] = defaultdict(list)
+        if len(core) != len(t.all_iters):  # a group's call has no split pass
+            print(f"  {label}: - (stepped by a group's one compiled call)")
+            continue
         for c, (code, i, f) in zip(core, t.all_iters, strict=True):
             if code == 0:
                 groups[(i, f)].append(c)
