@@ -20,6 +20,7 @@ Shapes: ``x`` (12,), ``v_star`` (3,) m/s, ``p`` the kind's parameter vector, ``e
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ def _model_feedforward(x: Array, p: Array, u_ff: Array) -> None:
 def _hover_track(x: Array, v_star: Array, p: Array, eta_goal: Array, gain: Array, drag: Array, u: Array, u_ff: Array) -> None:
     """The hover tracker's (u, u_ff) into ``u`` and ``u_ff`` (module docstring)."""
     R = np.empty((3, 3))
-    rotation_zyx_into(x[3], x[4], x[5], R)
+    rotation_zyx_into(math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4]), math.cos(x[5]), math.sin(x[5]), R)
     Rt = R.T
     v1_ref = np.dot(Rt, v_star)
     _model_feedforward(x, p, u_ff)

@@ -37,11 +37,12 @@ _INERTIA = PARAMETERS.start("inertia_kg_m2", 3)
 
 
 @njit_inline
-def rotation_zyx_into(phi: float, theta: float, psi: float, R: Array) -> None:
-    """Body-to-world R = Rz(psi) Ry(theta) Rx(phi) into ``R`` (3, 3): the arithmetic of :func:`sdreapf.models.hexarotor.rotation_zyx`."""
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
+def rotation_zyx_into(cph: float, sph: float, cth: float, sth: float, cps: float, sps: float, R: Array) -> None:
+    """Body-to-world R = Rz(psi) Ry(theta) Rx(phi) into ``R`` (3, 3) from the cosines and sines of (phi, theta, psi).
+
+    The arithmetic of :func:`sdreapf.models.hexarotor.rotation_zyx`. The callers compute the six
+    once: most of them need them again (the Euler-rate maps).
+    """
     R[0, 0], R[0, 1], R[0, 2] = cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph
     R[1, 0], R[1, 1], R[1, 2] = sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph
     R[2, 0], R[2, 1], R[2, 2] = -sth, cth * sph, cth * cph
@@ -56,8 +57,9 @@ def _rotational(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     """
     cph, sph = math.cos(x[3]), math.sin(x[3])
     cth, sth = math.cos(x[4]), math.sin(x[4])
+    cps, sps = math.cos(x[5]), math.sin(x[5])
     R = np.empty((3, 3))
-    rotation_zyx_into(x[3], x[4], x[5], R)
+    rotation_zyx_into(cph, sph, cth, sth, cps, sps, R)
     W = np.zeros((3, 3))
     W[0, 0], W[0, 2] = 1.0, -sth
     W[1, 1], W[1, 2] = cph, cth * sph
@@ -175,7 +177,7 @@ def hover_point(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     :math:`B_p = [R R / m,\ 0]`. The products are ``np.dot`` (BLAS, as NumPy's ``@`` in the twin).
     """
     R = np.empty((3, 3))
-    rotation_zyx_into(x[3], x[4], x[5], R)
+    rotation_zyx_into(math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4]), math.cos(x[5]), math.sin(x[5]), R)
     mass, g = p[_MASS], p[_GRAVITY]
     v1 = x[6:9].copy()
     w = x[9:12]
