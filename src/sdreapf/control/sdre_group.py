@@ -42,7 +42,7 @@ from .. import accel
 from ..errors import InputError
 from ..models.base import Array
 from ..riccati.compiled import STEP_INFO
-from ..riccati.fast import FastCareSolver
+from ..riccati.fast import GAIN_OUT, FastCareSolver
 from .base import Controller, ControlOutput
 from .compiled_step import CompiledGroupStep, sdre_group_step_of
 from .group import Policy, RunContext
@@ -178,7 +178,7 @@ class SDREGroup(Policy):
         if batch:
             self._step(self._everyone if everyone else np.array(batch, dtype=np.int64), X, *self._fixed, *self._stacked, u, u_ff, info, codes)
         in_batch = None if everyone else set(batch)
-        gains = self._stacked[8] if batch else u
+        gains = self._stacked[GAIN_OUT] if batch else u
         code_of, info_of = codes.tolist(), info.tolist()
         k = 0
         try:

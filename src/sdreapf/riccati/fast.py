@@ -75,6 +75,10 @@ class _BlockSolution:
     norm_delta: float  # ||last Newton correction||_F (the forward-error estimate's numerator)
 
 
+GAIN_OUT = 8
+"""Position of ``gain_out`` (the last accepted gain, (m, n)) in a compiled warm state's ``arrays``."""
+
+
 class _CompiledState:
     """Warm-start arrays of the compiled path (layout of :func:`sdreapf.riccati.compiled.warm_core`); ``seeded`` False = no warm start."""
 
@@ -123,6 +127,7 @@ class _CompiledState:
         self._layout = (part, Rinv_parts)
         # in the order of the kernels' signatures; a new tuple whenever the arrays are new
         self.arrays = (self.ix, self.Rinv, self.Kst, self.Cst, self.states, self.settings, self.out, self.K_out, self.gain_out)
+        assert self.arrays[GAIN_OUT] is self.gain_out  # noqa: S101 - the position the group step reads
 
     def adopt(self, arrays: tuple[np.ndarray, ...]) -> None:
         """Keep the warm state in ``arrays`` from now on: e.g. one robot's rows of a team's stacked arrays (:class:`~sdreapf.control.sdre_group.SDREGroup`).
