@@ -27,6 +27,7 @@ from sdreapf.viz.figures import (
     sweep_category,
     sweep_figure,
 )
+from sdreapf.viz.style import MAX_LEGEND_AGENTS
 
 from .layout import box_corners_px, drawn_texts, inside, texts_outside
 
@@ -455,6 +456,30 @@ def test_sixteen_robots_stay_readable():
     assert len({ln.get_color() if isinstance(ln.get_color(), str) else tuple(ln.get_color()) for ln in lines}) == 16
     pos = positions_figure(run)
     assert len(pos.legends) == 1 and pos.legends[0]._ncols <= 8
+
+
+def test_a_team_named_by_a_colour_bar_is_laid_out_without_a_warning():
+    """Between the legend's limit and a big team, the colour bar shares the figure's grid (tight_layout warns otherwise: an error here)."""
+    n = MAX_LEGEND_AGENTS + 8
+    assert n <= figures.BIG_TEAM
+    run = hexarotor_run(n, q_active=tuple(range(n)))
+    for fig in (positions_figure(run), figures.q_figure(run)):
+        bars = [ax for ax in fig.axes if ax.get_ylabel() == "agent (scenario order)"]
+        assert len(bars) == 1 and bars[0].get_subplotspec() is not None
+        labels = [t.get_text() for t in bars[0].get_yticklabels()]
+        assert labels[0] == "uav1" and labels[-1] == f"uav{n}"
+        plt.close(fig)
+
+
+def test_a_long_note_of_coinciding_curves_is_summarized_to_fit_its_axes():
+    from sdreapf.viz.common import COINCIDE_NOTE_CHARS, coincide_note
+
+    assert coincide_note([["uav1", "uav2"]]) == "uav1 and uav2 coincide"
+    pairs = [[f"uav{k}", f"uav{k + 16}"] for k in range(1, 17)]
+    note = coincide_note(pairs)
+    assert len(note) <= COINCIDE_NOTE_CHARS and note.startswith("32 curves coincide in 16 groups (uav1 and uav17")
+    one = coincide_note([[f"uav{k}" for k in range(1, 33)]])
+    assert len(one) <= COINCIDE_NOTE_CHARS and one.startswith("32 curves coincide (uav1, uav2")
 
 
 # --- distance figure --------------------------------------------------------------------------

@@ -66,9 +66,20 @@ def coinciding(series: Mapping[str, np.ndarray], rtol: float = COINCIDE_RTOL) ->
     return [g for g in groups if len(g) > 1]
 
 
+COINCIDE_NOTE_CHARS = 72
+"""The longest note of coinciding curves that fits inside a figure's axes at 8 pt; a longer one is summarized."""
+
+
 def coincide_note(groups: list[list[str]]) -> str:
-    """E.g. ``uav1 and uav2 coincide``."""
-    return "; ".join((" and ".join(g) if len(g) == 2 else ", ".join(g[:-1]) + " and " + g[-1]) + " coincide" for g in groups)
+    """E.g. ``uav1 and uav2 coincide``; beyond :data:`COINCIDE_NOTE_CHARS`, ``12 curves coincide in 5 groups (uav1 and uav2, ...)``."""
+    named = [" and ".join(g) if len(g) == 2 else ", ".join(g[:-1]) + " and " + g[-1] for g in groups]
+    note = "; ".join(f"{g} coincide" for g in named)
+    if len(note) <= COINCIDE_NOTE_CHARS:
+        return note
+    curves = sum(len(g) for g in groups)
+    head = f"{curves} curves coincide" + (f" in {len(groups)} groups" if len(groups) > 1 else "")
+    first = named[0] if len(head) + len(named[0]) + 9 <= COINCIDE_NOTE_CHARS else f"{groups[0][0]}, {groups[0][1]}"
+    return f"{head} ({first}, ...)" if len(groups) > 1 or first != named[0] else f"{head} ({first})"
 
 
 # --- distances --------------------------------------------------------------------------------

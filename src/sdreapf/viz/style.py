@@ -69,11 +69,19 @@ def legend_below(fig: Figure, handles: Sequence[Artist], labels: Sequence[str], 
     return float(min(0.5, box.height / fig.bbox.height + 0.01))
 
 
+def _name_ticks(bar: Any, agents: Sequence[str]) -> None:
+    """Label about six of a colour bar's agents by name, at their colours (the first and the last among them)."""
+    ticks = np.unique(np.linspace(0, len(agents) - 1, min(len(agents), 6)).round().astype(int))
+    bar.set_ticks(list(ticks), labels=[agents[i] for i in ticks])
+    bar.minorticks_off()
+
+
 def agent_key(fig: Figure, axes: Sequence[Any], agents: Sequence[str], colors: Sequence[Any], lw: float, extra: Sequence[tuple[Any, str]] = ()) -> float:
     """Name the agents by colour under the axes (and ``extra`` (handle, label) entries); return the figure fraction taken.
 
     Up to :data:`MAX_LEGEND_AGENTS` agents: one legend (:func:`legend_below`). More: a colour bar
-    in scenario order, beside ``axes`` (subplots, so that ``tight_layout`` still applies) or, when
+    in scenario order, beside ``axes`` (one subplot, or a column of subplots laid out again in a
+    grid with the bar, so that ``tight_layout`` still applies) or, when
     ``axes`` is empty (figures laid out by hand), horizontal under everything, above the legend
     of the ``extra`` entries.
     """
@@ -83,21 +91,28 @@ def agent_key(fig: Figure, axes: Sequence[Any], agents: Sequence[str], colors: S
         return legend_below(fig, handles, labels, ncols=len(labels) if len(labels) <= 6 else 8)
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.gridspec import GridSpec
 
     frac = legend_below(fig, [h for h, _ in extra], [lab for _, lab in extra]) if extra else 0.0
     mappable = ScalarMappable(BoundaryNorm(np.arange(len(agents) + 1) - 0.5, len(agents)), ListedColormap(list(colors)))
     if axes:
-        bar = fig.colorbar(mappable, ax=list(axes), pad=0.02, fraction=0.03)
+        # the bar's axes come from a grid, as the plots' do, so that tight_layout lays both out
+        if len(axes) == 1:
+            bar = fig.colorbar(mappable, ax=axes[0], use_gridspec=True, pad=0.02, fraction=0.03)
+        else:  # a column of plots: a grid of two columns, the plots in the first, the bar along the second
+            grid = GridSpec(len(axes), 2, figure=fig, width_ratios=(1.0, 0.03))
+            for row, ax in enumerate(axes):
+                ax.set_subplotspec(grid[row, 0])
+            bar = fig.colorbar(mappable, cax=fig.add_subplot(grid[:, 1]))
         bar.set_label("agent (scenario order)")
+        _name_ticks(bar, agents)
         return frac
     renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
     bar_h = 10.0 / fig.bbox.height  # 10 px high, ticks and the label under it
     cax = fig.add_axes((0.3, frac + 0.01, 0.4, bar_h))
     bar = fig.colorbar(mappable, cax=cax, orientation="horizontal")
     bar.set_label("agent (scenario order)", fontsize=8)
-    ticks = np.unique(np.linspace(0, len(agents) - 1, min(len(agents), 6)).round().astype(int))
-    bar.set_ticks(list(ticks), labels=[agents[i] for i in ticks])
-    bar.minorticks_off()
+    _name_ticks(bar, agents)
     cax.tick_params(labelsize=7)
     below = cax.get_tightbbox(renderer)
     shift = max(0.0, frac + 0.01 - below.y0 / fig.bbox.height) if below is not None else 0.0
