@@ -183,6 +183,17 @@ def test_the_swarm_memory_run_records_every_kth_sample_in_a_child_process():
     assert len([line for line in table if line.startswith("| ")]) == 2 + 2 and stand_in["note"] in table  # headers and rows: the 100 robots, the swarm
 
 
+def test_the_swarm_memory_run_can_fly_to_its_end_and_says_so():
+    from sdreapf.experiments.bench_memory import swarm_memory, swarm_memory_table
+
+    whole = swarm_memory(t_final_s=0.05, agents=9, record_every=5, reports=None)
+    assert whole["whole_run"] and whole["status"] == "completed" and whole["samples_run"] == 11  # samples 0, 5, ..., 50
+    assert isinstance(whole["contact_rows"], int) and whole["contact_rows"] >= 0 and whole["loop_wall_s"] > 0
+    assert "| whole (completed, loop " in swarm_memory_table(whole)[2]
+    stopped = swarm_memory(t_final_s=0.05, agents=9, record_every=5, reports=0)
+    assert not stopped["whole_run"] and "| stopped early (record allocated) |" in swarm_memory_table(stopped)[2]
+
+
 def test_unknown_parts_are_refused(capsys):
     with pytest.raises(SystemExit) as info:
         main(["bench", "--parts", "scaling,nope"])

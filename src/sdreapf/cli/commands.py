@@ -394,6 +394,10 @@ def bench(
     big_team_t_final: Annotated[float, typer.Option("--team-t-final", min=0.001, help="Simulated s of the 100-robot circle-swap (its scenario: 10).")] = 1.0,
     study_runs: Annotated[int, typer.Option("--study-runs", min=1, help="Runs of the random-encounters study per process count.")] = 8,
     memory_t_final: Annotated[float, typer.Option("--memory-t-final", min=0.001, help="Simulated s of the 100-robot run whose memory is measured.")] = 10.0,
+    swarm_memory_whole: Annotated[
+        bool,
+        typer.Option("--swarm-memory-whole", help="Run the memory part's 1,089-robot swarm to its end (minutes), not only until its record is allocated."),
+    ] = False,
 ) -> None:
     """Benchmark the fast path: per solve, end to end, scaling to 1,089 robots, every method, studies, compile, waiting, memory; print tables, write JSON."""
     import json
@@ -437,6 +441,7 @@ def bench(
             study_runs=study_runs,
             memory_t_final_s=memory_t_final,
             methods_t_final_s=METHODS_T_FINAL_S,
+            swarm_memory_whole=swarm_memory_whole,
         )
     for line in format_tables(report):
         out_console.print(line, markup=False)

@@ -126,6 +126,7 @@ def run_benchmark(
     swarm_t_final_s: float | None = None,
     methods_agents: int = 16,
     methods_t_final_s: float | None = None,
+    swarm_memory_whole: bool = False,
 ) -> dict[str, Any]:
     """Run the chosen parts; ``t_final_s`` shortens the end-to-end runs (None: the scenarios' own).
 
@@ -134,7 +135,9 @@ def run_benchmark(
     None: 1,089 (:data:`~.bench_scaling.SWARM_AGENTS`) when the sweep reaches 128 robots, else
     the sweep's largest size (a short sweep, as ``--quick`` makes, gets a swarm row of its scale).
     The methods part flies ``methods_agents`` robots for ``methods_t_final_s`` (None:
-    ``team_t_final_s``), ``min(repeats, 3)`` rounds.
+    ``team_t_final_s``), ``min(repeats, 3)`` rounds. ``swarm_memory_whole`` runs the memory
+    part's swarm to its end (minutes: the contact log grows with the contacts) instead of stopping
+    it once its record is allocated.
     """
     unknown = sorted(set(parts) - set(PARTS))
     if unknown:
@@ -174,7 +177,7 @@ def run_benchmark(
         report["user"] = user_wait(repeats=min(repeats, 3))
     if "memory" in parts:
         report["memory"] = memory(memory_t_final_s, big_team)
-        report["memory"]["swarm"] = swarm_memory(memory_t_final_s, swarm)
+        report["memory"]["swarm"] = swarm_memory(memory_t_final_s, swarm, reports=None if swarm_memory_whole else 2)
     report["bench_wall_s"] = time.perf_counter() - started
     return report
 

@@ -36,11 +36,13 @@ before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 calls = []
 def stop(fraction):
     calls.append(fraction)
-    if len(calls) > {reports}:
+    if {reports} is not None and len(calls) > {reports}:
         raise KeyboardInterrupt
 result = built.simulate(progress=stop, recording=Recording(pairs={pairs}, every={every}, contacts={contacts}))
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({{"peak_before_kb": before, "peak_kb": after, "status": result.status.value, "samples": result.n_samples}}))
+contacts = result.contacts.n_rows if result.contacts is not None else 0
+print(json.dumps({{"peak_before_kb": before, "peak_kb": after, "status": result.status.value, "samples": result.n_samples, "contact_rows": contacts,
+                  "loop_wall_s": result.wall_time_s}}))
 """
 
 
@@ -70,7 +72,7 @@ def memory(t_final_s: float = 10.0, agents: int = 100, reports: int = 2) -> dict
     }
 
 
-def _probe(scenario: str, agents: int, t_final_s: float, reports: int, pairs: bool | None, every: int | None, contacts: bool = False) -> dict[str, Any]:
+def _probe(scenario: str, agents: int, t_final_s: float, reports: int | None, pairs: bool | None, every: int | None, contacts: bool = False) -> dict[str, Any]:
     """What the probe process reports: its peak RSS (kB) before and after the run, the status and the samples run."""
     code = _MEMORY_PROBE.format(scenario=scenario, agents=agents, t=t_final_s, reports=reports, pairs=pairs, every=every, contacts=contacts)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=3600, check=True)
@@ -79,12 +81,13 @@ def _probe(scenario: str, agents: int, t_final_s: float, reports: int, pairs: bo
 
 
 def swarm_memory(
-    t_final_s: float = 10.0, agents: int = SWARM_AGENTS, record_every: int = 10, reports: int = 2, scenario: str = SWARM_SCENARIO
+    t_final_s: float = 10.0, agents: int = SWARM_AGENTS, record_every: int = 10, reports: int | None = 2, scenario: str = SWARM_SCENARIO
 ) -> dict[str, Any]:
     """Peak RSS of a fresh process running ``agents`` robots of ``scenario`` for ``t_final_s`` (culled; every ``record_every``-th sample, every contact).
 
     ``scenario`` falls back to ``circle-swap`` (same robots and record, ``note`` says so) while
-    it is not installed. Stopped after ``reports`` progress reports as :func:`memory` is; the
+    it is not installed. Stopped after ``reports`` progress reports as :func:`memory` is (None:
+    the whole run, its contact log included; ``contact_rows`` says how many it logged); the
     recorder's estimate of the thinned record and of the full-rate one are beside it.
     """
     ran = scenario if swarm_available(scenario) else "circle-swap"
@@ -100,7 +103,10 @@ def swarm_memory(
         "record_every": every,
         "contacts_logged": True,
         "samples_run": probe["samples"],
+        "whole_run": reports is None,
         "status": probe["status"],
+        "contact_rows": probe["contact_rows"],
+        "loop_wall_s": probe["loop_wall_s"],
         "peak_rss_bytes": probe["peak_kb"] * 1024,  # Linux reports kB
         "peak_rss_before_run_bytes": probe["peak_before_kb"] * 1024,
         "record_bytes_estimate": thinned,
@@ -128,13 +134,21 @@ def memory_table(r: dict[str, Any]) -> list[str]:
     ]
 
 
+def _run_kind(r: dict[str, Any]) -> str:
+    """Whether the swarm ran to its end or was stopped once its record was allocated (older reports: stopped)."""
+    if r.get("whole_run"):
+        return f"whole ({r['status']}, loop {r['loop_wall_s']:.0f} s)"
+    return "stopped early (record allocated)"
+
+
 def swarm_memory_table(r: dict[str, Any]) -> list[str]:
     """The one-row markdown table of :func:`swarm_memory` (MB = 1e6 bytes), its note if any, and a blank line."""
     return [
-        "| swarm | agents | simulated s (record allocated) | every k-th sample | samples run | peak RSS MB before the run | peak RSS MB "
+        "| swarm | agents | simulated s | run | every k-th sample | samples run | contact rows | peak RSS MB before the run | peak RSS MB "
         "| record MB (estimate) | full-rate record MB (estimate) |",
-        "|---|---|---|---|---|---|---|---|---|",
-        f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {r['record_every']} | {r['samples_run']} | {_mb(r['peak_rss_before_run_bytes'])} "
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| {r['scenario']} | {r['agents']} | {r['simulated_s']:g} | {_run_kind(r)} | {r['record_every']} | {r['samples_run']} "
+        f"| {r.get('contact_rows', '-')} | {_mb(r['peak_rss_before_run_bytes'])} "
         f"| {_mb(r['peak_rss_bytes'])} | {_mb(r['record_bytes_estimate'])} | {_mb(r['record_bytes_full_rate'])} |",
         "",
         *([r["note"], ""] if "note" in r else []),
