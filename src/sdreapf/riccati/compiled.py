@@ -160,9 +160,11 @@ def _mm(A: Array, B: Array, C: Array) -> None:
 
 @njit
 def _fro(M: Array) -> float:
+    r""":math:`\|M\|_F` of a 2-d array, the squares added row by row (as over ``M.ravel()``, without the reshape that a ravel calls)."""
     acc = 0.0
-    for v in M.ravel():
-        acc += v * v
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            acc += M[i, j] * M[i, j]
     return math.sqrt(acc)
 
 
@@ -317,12 +319,19 @@ def _lyapunov_eigen_in(res: Array, V: Array, Vinv: Array, D: Array, delta: Array
             for j in range(n):
                 delta[i, j] = 0.5 * (full[i, j] + full[j, i])
         return
+    # P = R V. R is real: numba's product would promote it to complex and add the terms 0 * Im(V)
+    # and 0 * Re(V), exact zeros (V finite: a refused eigenbasis is never stored) that change no sum
+    # starting from +0; the two real sums below are the same roundings with half the flops.
     for k in range(n):
         for j in range(n):
-            acc = 0j
+            acc_re = 0.0
+            acc_im = 0.0
             for r in range(n):
-                acc += res[k, r] * V[r, j]
-            P[k, j] = acc
+                x = res[k, r]
+                v = V[r, j]
+                acc_re += x * v.real
+                acc_im += x * v.imag
+            P[k, j] = complex(acc_re, acc_im)
     # M = D o (V^T R V); V^T R V is symmetric
     for i in range(n):
         for j in range(i, n):
@@ -433,9 +442,11 @@ def _block(
             break
         stalled = normalized > contraction * previous and (normalized > ROUNDING_FLOOR or residual_only)
         exact = state[0] == 0.0 or stalled or (ratio > CHORD_CONTRACTION and not residual_only)
-        for i in range(n):
-            for j in range(n):
-                A_cl[i, j] = A[i, j] - SK[i, j]
+        first_chord = not exact and previous_chord != previous_chord
+        if exact or first_chord:  # the closed loop is read by a factorization and a first chord step's drift only
+            for i in range(n):
+                for j in range(n):
+                    A_cl[i, j] = A[i, j] - SK[i, j]
         if exact:
             values, vectors = np.linalg.eig(A_cl.astype(np.complex128))
             inverse = np.linalg.inv(vectors)
