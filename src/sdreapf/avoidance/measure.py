@@ -182,8 +182,8 @@ class SceneBuilder:
             best = self._closest
             _pair_matrices_entry(sc.points, self._radius_sum, sc.centre, sc.surface, best)
             sc._closest_at = sc._closest_centre_at = k
-            sc._closest = best.item(0), int(best.item(1)), int(best.item(2))
-            sc._closest_centre = best.item(3), int(best.item(4)), int(best.item(5))
+            surface, i, j, centre, ci, cj = best.tolist()  # one conversion of the six
+            sc._closest, sc._closest_centre = (surface, int(i), int(j)), (centre, int(ci), int(cj))
         else:
             pairwise_centre(sc.points, sc.centre)
             if self.spheres_only:

@@ -174,8 +174,10 @@ class ModelCapabilities:
     * ``sdc_blocks``: the independent blocks of the SDC form (default None: detected by the solver);
     * ``compiled_kernels``: its compiled kernels with their parameters (:class:`~sdreapf.models.compiled.BoundKernels`;
       default None), from which the SDRE controller generates its compiled control step;
+    * ``period_kernels``: the kernels whose RK4 is the model's control period (default
+      ``compiled_kernels``; None for a model whose period is its own, e.g. a physics engine's);
     * ``compiled_rk4``: ``(x, u, dt, substeps) -> x_next``, a compiled RK4 control period (default:
-      the one of ``compiled_kernels``, None without them);
+      the one of ``period_kernels``, None without them);
     * ``with_compiled(enabled)``: the same model with its compiled kernels switched on or off
       (default: the model itself).
 
@@ -195,9 +197,18 @@ class ModelCapabilities:
         return None
 
     @property
+    def period_kernels(self) -> BoundKernels | None:
+        """The compiled kernels whose RK4 is this model's control period (default ``compiled_kernels``).
+
+        A model whose period is its own (a physics engine's step) while it declares kernels for its
+        controller declares None here: the team loop then steps it with its own ``compiled_rk4``.
+        """
+        return self.compiled_kernels
+
+    @property
     def compiled_rk4(self) -> Callable[[Array, Array, float, int], Array] | None:
-        """A compiled RK4 control period ``(x, u, dt, substeps) -> x_next``, or None."""
-        kernels = self.compiled_kernels
+        """A compiled RK4 control period ``(x, u, dt, substeps) -> x_next``, or None (default: the RK4 of ``period_kernels``)."""
+        kernels = self.period_kernels
         return None if kernels is None else kernels.rk4
 
     def with_compiled(self, enabled: bool) -> Self:
@@ -223,3 +234,8 @@ def sdc_blocks_of(model: object) -> SDCBlocks | None:
 def compiled_rk4_of(model: object) -> Callable[[Array, Array, float, int], Array] | None:
     """The model's compiled RK4 control period, or None."""
     return model.compiled_rk4 if isinstance(model, ModelCapabilities) else None
+
+
+def period_kernels_of(model: object) -> BoundKernels | None:
+    """The kernels whose RK4 is the model's control period (:attr:`ModelCapabilities.period_kernels`), or None."""
+    return model.period_kernels if isinstance(model, ModelCapabilities) else None

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable, Sequence
 import numpy as np
 
 from .. import accel
-from ..models.base import Array, ModelCapabilities, compiled_rk4_of
+from ..models.base import Array, compiled_rk4_of, period_kernels_of
 from ..models.compiled import BoundKernels, ModelKernels
 from ..rk4 import Dynamics, rk4_period, rk4_step
 
@@ -116,13 +116,12 @@ def team_rk4_of(kernels: ModelKernels) -> TeamPeriodKernel:
 
 
 def _kernels_period(plant: object, state_size: int) -> BoundKernels | None:
-    """The plant's bound kernels when its control period is their compiled RK4 (the default ``compiled_rk4``) on states of its size, else None.
+    """The kernels whose RK4 is the plant's control period (:attr:`~sdreapf.models.base.ModelCapabilities.period_kernels`) on states of its size, else None.
 
-    A plant that declares a ``compiled_rk4`` of its own (a physics engine's step) keeps it.
+    A plant whose period is its own (a physics engine's step) declares None there and keeps its
+    own stepper.
     """
-    if not isinstance(plant, ModelCapabilities) or type(plant).compiled_rk4 is not ModelCapabilities.compiled_rk4:
-        return None
-    bound = plant.compiled_kernels
+    bound = period_kernels_of(plant)
     return bound if bound is not None and bound.kernels.state_size == state_size else None
 
 
@@ -195,6 +194,9 @@ class TeamStepper:
         team call that raises is undone and the step redone robot by robot, in order: exactly the
         per-robot path.
         """
+        whole = self._whole
+        if whole is not None:
+            return self._advance_whole(whole, states, inputs, errors)
         if not self.teams:
             return False, self._one_by_one(range(len(states)), states, inputs, errors)
         before = list(states)
@@ -208,6 +210,21 @@ class TeamStepper:
         if not self.single:
             return finite, "not finite"
         return False, self._one_by_one(self.single, states, inputs, errors)
+
+    def _advance_whole(self, team: _Team, states: list[Array], inputs: Sequence[Array], errors: tuple[type[BaseException], ...]) -> tuple[bool, str]:
+        """:meth:`advance` when one team is every robot, in order: :meth:`_advance_team` without the row lists (the same call, the same bits)."""
+        X = team.X
+        try:
+            if X is None or not all(map(operator.is_, states, team.views)):  # a state the team did not make: stack them again
+                X = np.ascontiguousarray(np.stack(states), dtype=np.float64)
+            team.U[:] = inputs  # one copy of the team's inputs (a ragged one raises, as a row's write does)
+            out = np.empty(team.shape)
+            bad = team.kernel(X, team.U, self.dt, self.substeps, team.P, out)
+        except errors:  # nothing was replaced yet: the step redone robot by robot
+            return False, self._one_by_one(range(len(states)), states, inputs, errors)
+        team.X, team.views = out, list(out)
+        states[:] = team.views
+        return bad == 0, "not finite"
 
     def _advance_team(self, team: _Team, states: list[Array], inputs: Sequence[Array]) -> bool:
         """One compiled call over the team's robots; whether every new state is finite."""

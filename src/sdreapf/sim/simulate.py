@@ -67,7 +67,7 @@ __all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "run_loo
 ProgressCallback = Callable[[float], None]
 
 STACKED_ROWS_MIN_AGENTS = 8
-"""From this many robots (of one shape, without outputs) a sample's states, inputs and feed-forwards are recorded in one write per series, not one per robot."""
+"""From this many robots (of one shape, without outputs) a sample's inputs and feed-forwards are recorded in one write per series (states: when stacked)."""
 
 _NO_OUTPUT = ControlOutput(np.zeros(0), np.zeros(0))
 """The placeholder of a robot whose policy has not stepped yet in a sample."""
@@ -257,6 +257,8 @@ class TeamLoop:
         self.stack_rows = self.rec.blocks and n >= STACKED_ROWS_MIN_AGENTS and not any(a.outputs is not None for a in agents)
         self.outputs: list[OutputMap | None] = [a.outputs for a in agents]
         self.has_obstacles = bool(world.obstacles)
+        self.finite_when_points_are = self.builder.spheres_only and not self.has_obstacles
+        """Spheres without obstacles: every distance is finite when the points are (measure then checks nothing more)."""
         self.events: list[str] = []
         self.first_collision: float | None = None
         self.controls: list[ControlOutput] = [_NO_OUTPUT] * n
@@ -340,7 +342,7 @@ class TeamLoop:
             self.scene = self.builder.measure(k, t_k, self.states)
         except NUMERICAL_ERRORS as exc:  # a model's collision point or geometry failed
             return RunStatus.NUMERICAL_FAILURE, f"measuring the scene failed at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
-        if self.scene.points_finite and self.scene.spheres_only and not self.has_obstacles:
+        if self.scene.points_finite and self.finite_when_points_are:
             return None  # spheres at finite points: every distance is finite
         return term.points_not_finite(self.scene) or term.distances_not_finite(self.scene)
 
@@ -388,22 +390,21 @@ class TeamLoop:
         r = rec.filled
         rec.t[r] = t_k
         rec.all_points[r] = scene.points
-        if self.stack_rows:  # a larger team of one shape: one write per series for the whole team
+        if self.channel_rows is not None:  # one shape: the channels in one write, the states in one when the team RK4 made them
+            rec.channel_block[:, r] = self.channel_rows
             stacked = self.stepper.stacked(states)
             rec.x_block[:, r] = stacked if stacked is not None else states
-            rec.channel_block[:, r] = self.channel_rows
             controls = self.controls
-            rec.u_block[:, r] = [c.u for c in controls]
-            rec.uff_block[:, r] = [c.u_ff for c in controls]
-        elif self.channel_rows is not None:  # one shape: the channels in one write
-            rec.channel_block[:, r] = self.channel_rows
-            for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
-                x_rows, u_rows, uff_rows, _, output_rows = sink
-                x_rows[r] = states[i]
-                u_rows[r] = control.u
-                uff_rows[r] = control.u_ff
-                if output_rows is not None:
-                    output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
+            if self.stack_rows:  # a larger team of one shape: one write per series for the whole team
+                rec.u_block[:, r] = [c.u for c in controls]
+                rec.uff_block[:, r] = [c.u_ff for c in controls]
+            else:
+                for i, (control, sink) in enumerate(zip(controls, self.sinks, strict=True)):
+                    _, u_rows, uff_rows, _, output_rows = sink
+                    u_rows[r] = control.u
+                    uff_rows[r] = control.u_ff
+                    if output_rows is not None:
+                        output_rows[r] = outputs[i](states[i], control.u)  # type: ignore[misc]
         else:
             for i, (control, sink) in enumerate(zip(self.controls, self.sinks, strict=True)):
                 x_rows, u_rows, uff_rows, channel_rows, output_rows = sink
@@ -419,8 +420,9 @@ class TeamLoop:
                 rec.centre[r] = centre
                 np.subtract(centre, scene.radius_sum[self.pair_i, self.pair_j], out=rec.surface[r])
             else:
-                scene.surface.take(self.flat_ij, out=rec.surface[r])
-                scene.centre.take(self.flat_ij, out=rec.centre[r])
+                # "clip": the indices are valid, and take then writes into the row without a buffered copy ("raise" makes one)
+                scene.surface.take(self.flat_ij, out=rec.surface[r], mode="clip")
+                scene.centre.take(self.flat_ij, out=rec.centre[r], mode="clip")
             if not (r and self.rule.fixed):  # a fixed rule's codes are those of sample 0: result() copies them to every row
                 rec.yields[r] = np.take(scene.yields, self.flat_ij) + 2 * np.take(scene.yields, self.flat_ji)
         elif len(self.agents) > 1:
