@@ -50,6 +50,7 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("riccati.compiled", "warm_solve"),
     ("avoidance.measure", "_pair_matrices"),
     ("avoidance.measure", "_masked_row_minima"),
+    ("avoidance.potentials", "team_q"),
     ("control.orca_lp", "_team"),
     ("control.orca_lp", "_knn"),
     ("models.allocation_kernels", "allocate"),
@@ -94,6 +95,8 @@ def _signatures() -> dict[tuple[str, str], Any]:
         ("riccati.compiled", "warm_solve"): warm,
         ("avoidance.measure", "_pair_matrices"): types.none(a2, a2, a2, a2, a1),
         ("avoidance.measure", "_masked_row_minima"): types.none(a2, a2, a2, a1),
+        # rows, nearest, closing, obstacle, obstacle closing, laws, against, coefs, q, guards (sdreapf.avoidance.weights.TeamCoefficients)
+        ("avoidance.potentials", "team_q"): i8(i1, a1, a1, a1, a1, a3, i2, a2, a2, i2),
         # positions, velocities, preferred, radii, max_speed, responsibility, neighbors, obstacle_centres, obstacle_radii,
         # obstacle_responsibility, neighbor_dist, time_horizon, time_step, head_on, out, status
         ("control.orca_lp", "_team"): types.none(a2, a2, a2, a1, a1, a2, i2, a3, a1, f8, f8, f8, f8, i8, a2, b1),

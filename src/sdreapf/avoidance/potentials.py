@@ -22,7 +22,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from .. import accel
 from ..errors import InputError
+
+LAW_FIELDS = 8
+"""Entries of a law's row in a team's law table (:meth:`AvoidanceLaw.table_row`, :func:`team_q`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +84,22 @@ class AvoidanceLaw:
         """Whether the closing speed enters q."""
         return self.velocity_gain_s_per_m > 0
 
+    def table_row(self) -> tuple[float, ...]:
+        """The law as :data:`LAW_FIELDS` numbers, for :func:`team_q`.
+
+        ``(power, gain, d_ref_m, switched, d_floor_m, q_max, velocity_gain_s_per_m, log_q_max)``, switched as 1 or 0.
+        """
+        return (
+            float(self.power),
+            float(self.gain),
+            float(self.d_ref_m),
+            1.0 if self.switched else 0.0,
+            float(self.d_floor_m),
+            float(self.q_max),
+            float(self.velocity_gain_s_per_m),
+            self.log_q_max,
+        )
+
     def q(self, d: float, closing_speed: float = 0.0) -> tuple[float, bool, bool]:
         """Return ``(q, floor_active, cap_active)`` for a distance d (m) and closing speed (m/s)."""
         floor_active = not d >= self.d_floor_m  # also NaN-safe: NaN counts as contact
@@ -91,3 +113,70 @@ class AvoidanceLaw:
                 return self.q_max, floor_active, True
             value *= factor
         return value, floor_active, cap_active
+
+
+@accel.njit
+def team_q(
+    rows: np.ndarray,
+    nearest: np.ndarray,
+    closing: np.ndarray,
+    obstacle: np.ndarray,
+    obstacle_closing: np.ndarray,
+    laws: np.ndarray,
+    against: np.ndarray,
+    coefs: np.ndarray,
+    q: np.ndarray,
+    guards: np.ndarray,
+) -> int:
+    r"""The coefficients :math:`c_{k,t} = L_t q_t(d, \dot s)` of many robots' weight terms at once, as :meth:`AvoidanceLaw.q` computes each.
+
+    Robot k reads row ``rows[k]`` of the scene's (N_team,) distances (m) and closing speeds (m/s):
+    ``nearest``/``closing`` for a term against robots, ``obstacle``/``obstacle_closing`` for one
+    against obstacles. ``laws`` (N, T, :data:`LAW_FIELDS`) holds each term's
+    :meth:`AvoidanceLaw.table_row`, ``against`` (N, T) its set (0 robots, 1 obstacles, -1 no term).
+    Writes ``coefs`` (N, T) (0 for an inactive term: infinite distance), ``q`` (N, 2) the
+    channels ``apf.q``, ``apf.obstacles`` (1 when inactive or absent) and ``guards`` (N, 2) the
+    floor and cap activations of this sample; returns their total. The same operations in the
+    same order as the scalar law, so the same bits.
+    """
+    total = 0
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        q[k, 0] = 1.0
+        q[k, 1] = 1.0
+        floors = 0
+        caps = 0
+        for t in range(against.shape[1]):
+            slot = against[k, t]
+            if slot < 0:
+                continue
+            if slot == 0:
+                d = nearest[i]
+                speed = closing[i]
+            else:
+                d = obstacle[i]
+                speed = obstacle_closing[i]
+            if d == math.inf:
+                coefs[k, t] = 0.0
+                continue
+            power, gain, d_ref, switched, d_floor, q_max, velocity_gain, log_q_max = laws[k, t]
+            floor_active = not d >= d_floor
+            ratio = (d_floor if floor_active else d) / d_ref
+            exponent = power if (switched != 0.0 and ratio >= 1.0) else -power
+            cap_active = exponent * math.log(ratio) > log_q_max
+            value = q_max if cap_active else ratio**exponent
+            if velocity_gain > 0 and speed > 0:
+                factor = 1.0 + velocity_gain * speed
+                if not factor * value <= q_max:
+                    value = q_max
+                    cap_active = True
+                else:
+                    value *= factor
+            floors += floor_active
+            caps += cap_active
+            q[k, slot] = value
+            coefs[k, t] = gain * value
+        guards[k, 0] = floors
+        guards[k, 1] = caps
+        total += floors + caps
+    return total

@@ -30,10 +30,11 @@ from typing import Literal
 
 import numpy as np
 
+from .. import accel
 from ..errors import InputError
 from ..models.base import Array
 from ..riccati.core import check_weights
-from .potentials import AvoidanceLaw
+from .potentials import LAW_FIELDS, AvoidanceLaw, team_q
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,6 +214,55 @@ class StateWeight:
         floor, cap = self.floor_activations, self.cap_activations
         Q = self.evaluate(nearest_distance_m, 0.0, obstacle_distance_m, 0.0, channels)
         return WeightSample(Q if Q is not self.Q0 else Q.copy(), float(channels[0]), self.floor_activations > floor, self.cap_activations > cap)
+
+
+class TeamCoefficients:
+    """:meth:`StateWeight.coefficients` of many weights in one call (:func:`~sdreapf.avoidance.potentials.team_q`): a team's twin of the per-robot method.
+
+    Parameters
+    ----------
+    weights
+        The robots' weights, in the team's order.
+    out
+        The coefficients' table (N, T), C-contiguous float64, T at least every weight's term count:
+        row k, entry t receives weight k's ``L_t q_t``; entries past a weight's terms are not written.
+
+    After :meth:`compute`, :attr:`q` (N, 2) holds each robot's ``apf.q`` and ``apf.obstacles``
+    (the first :attr:`channel_counts` [k] of them are its channels) and the weights' guard
+    counters include this sample's activations, as after each weight's :meth:`StateWeight.coefficients`.
+    """
+
+    def __init__(self, weights: Sequence[StateWeight], out: Array) -> None:
+        self.weights = tuple(weights)
+        N, T = len(self.weights), out.shape[1]
+        if out.shape[0] != N or out.dtype != np.float64 or not out.flags.c_contiguous or any(len(w.terms) > T for w in self.weights):
+            raise InputError("out", list(out.shape), f"must be a C-contiguous float64 table of {N} rows and at least every weight's term count")
+        laws = np.zeros((N, T, LAW_FIELDS))
+        against = np.full((N, T), -1, dtype=np.int64)
+        for k, weight in enumerate(self.weights):
+            for t, term in enumerate(weight.terms):
+                laws[k, t] = term.law.table_row()
+                against[k, t] = 0 if term.against == "agents" else 1
+        self._laws, self._against, self._out = laws, against, out
+        # the ahead-of-time export (every argument here and in compute is a C-contiguous array the package made), else the
+        # dispatcher itself: no stand-in's Python call at every sample
+        self._team_q = accel.dispatcher(accel.ahead_of_time("avoidance.potentials", "team_q", team_q))
+        self.q = np.ones((N, 2))
+        self.guards = np.zeros((N, 2), dtype=np.int64)
+        self.channel_counts = tuple(len(w.channel_names) for w in self.weights)
+        """Robot k's ``apf.*`` channels: the first ``channel_counts[k]`` entries of ``q[k]``."""
+
+    def compute(self, rows: np.ndarray, nearest: Array, closing: Array, obstacle: Array, obstacle_closing: Array) -> None:
+        """The coefficients of this sample into ``out``, the ``apf.*`` values into :attr:`q`, the guard activations onto each weight's counters.
+
+        Robot k reads entry ``rows[k]`` (int64) of the scene's (N_team,) distances (m) and closing
+        speeds (m/s); ``closing`` and ``obstacle_closing`` are read only by laws that use the closing speed.
+        """
+        if self._team_q(rows, nearest, closing, obstacle, obstacle_closing, self._laws, self._against, self._out, self.q, self.guards):
+            for weight, (floors, caps) in zip(self.weights, self.guards.tolist(), strict=True):  # Python ints, as the scalar law's flags add up
+                if floors or caps:
+                    weight.floor_activations += floors
+                    weight.cap_activations += caps
 
 
 def describe_terms(weight: StateWeight) -> Sequence[dict[str, object]]:

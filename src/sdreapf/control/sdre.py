@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +30,6 @@ from ..models.base import Array, ModelCapabilities, SDCModel, dimensions, sdc_fu
 from ..models.compiled import ModelKernels
 from ..riccati import compiled
 from ..riccati.core import CareSolver, RiccatiResult, ScipyCareSolver, check_weights, checked_problem, diagnose
-from ..riccati.fast import FastCareSolver
 from .base import ControllerReport, ControlOutput
 from .compiled_step import CompiledStep, sdre_step_of
 
@@ -170,7 +169,7 @@ class SDREController:
         if step is not None:
             self._kernel, self._kernel_params = step
             self._kernels = _declared_kernels(model)
-        self.stackable_solver: FastCareSolver | None = self.solver if isinstance(self.solver, FastCareSolver) else None
+        self.stackable_solver: CareSolver | None = self.solver if self.solver.stacks_compiled_warm_state else None
         """The solver when its compiled warm state can live in a group's stacked arrays (see :attr:`group_key`), else None."""
         self._warm_state = self.solver.compiled_warm_state
         self._goal_c = np.ascontiguousarray(goal)
@@ -337,6 +336,45 @@ class SDREController:
         except (ArithmeticError, ValueError, LookupError) as exc:  # a solver defect must end as a typed failure, never a traceback or a gain
             A_, B_, Q_, R_ = checked_problem(A, B, Q, self.R)
             raise diagnose(A_, B_, Q_, R_, self.solver.checks, f"{self.solver.name} raised {type(exc).__name__}: {exc}") from None
+
+
+def accept_compiled_team(
+    controllers: Sequence[SDREController],
+    rows: Sequence[int],
+    scene: Scene,
+    channels: Sequence[Array],
+    gains: Sequence[Array],
+    residuals: Sequence[float],
+    ratios: Sequence[float],
+    apf: Sequence[Sequence[float]],
+) -> None:
+    """:meth:`SDREController.accept_compiled` of every controller k, in order, after each one's compiled step returned OK: its bulk twin.
+
+    Controller k's channels are ``channels[rows[k]]``: its ``apf.*`` channels receive ``apf[k]``
+    first (the first one or two, as many as its weight has), then what :meth:`~SDREController.accept_compiled`
+    writes, from ``gains[k]``, ``residuals[k]`` and ``ratios[k]``. The same handshakes, tallies,
+    channels and events, with one Python loop instead of three calls per robot.
+    """
+    limit = SAMPLING_RATIO_LIMIT
+    for c, i, gain, residual, ratio, q in zip(controllers, rows, gains, residuals, ratios, apf, strict=True):
+        c.solver.compiled_step_done()
+        c._last_gain = gain
+        tally = c._tally
+        tally.solves += 1
+        tally.compiled += 1
+        if residual > tally.max_residual:
+            tally.max_residual = residual
+        row = channels[i]
+        slot = c._residual_slot
+        row[0] = q[0]
+        if slot > 1:
+            row[1] = q[1]
+        row[slot] = residual
+        if c.dt_s is not None:  # SDREController._sampling
+            if ratio > tally.max_ratio:
+                tally.max_ratio = ratio
+            if ratio > limit:
+                tally.undersampled_sample(scene, ratio)
 
 
 class _Tally:

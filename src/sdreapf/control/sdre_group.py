@@ -39,15 +39,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import accel
+from ..avoidance.weights import TeamCoefficients
 from ..errors import InputError
 from ..models.base import Array
 from ..riccati.compiled import STEP_INFO
-from ..riccati.fast import GAIN_OUT, FastCareSolver
+from ..riccati.core import CareSolver
+from ..riccati.fast import GAIN_OUT
 from .base import Controller, ControlOutput
 from .compiled_step import CompiledGroupStep, sdre_group_step_of
 from .group import Policy, RunContext
 from .plan import Made
-from .sdre import SDREController
+from .sdre import SDREController, accept_compiled_team
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -78,7 +80,7 @@ class SDREGroup(Policy):
         if len({id(s) for s in solvers}) != len(group):
             raise InputError("controllers", len(group), "each controller needs a solver of its own")
         self._controllers = group
-        self._solvers: tuple[FastCareSolver, ...] = tuple(s for s in solvers if s is not None)
+        self._solvers: tuple[CareSolver, ...] = tuple(s for s in solvers if s is not None)
         arguments = [c.step_arguments for c in group]
         args = [a for a in arguments if a is not None]  # all of them: a controller with a group key has a compiled step
         first = args[0]
@@ -99,6 +101,7 @@ class SDREGroup(Policy):
         self._coefs = np.zeros((N, terms))
         for k, c in enumerate(group):
             c.keep_coefficients_in(self._coefs[k, : c.coefficients.shape[0]])
+        self._team = TeamCoefficients([c.weight for c in group], self._coefs)
         self._fixed = (self._params, self._goals, self._Q0, self._weights, self._coefs, self._dt)  # the step's arguments after x, before the warm state
         self._uses_closing = any(c.weight.uses_closing_speed for c in group)
         self._x = np.zeros((N, n))
@@ -108,6 +111,7 @@ class SDREGroup(Policy):
         self._m = m
         self.rows: tuple[int, ...] = ()
         self._rows_of_scene: slice | np.ndarray = slice(0, 0)
+        self._scene_rows = np.zeros(0, dtype=np.int64)
         self.names: tuple[str, ...] = ()
         self._current = 0
         self._drop_layout()
@@ -124,6 +128,7 @@ class SDREGroup(Policy):
         self.rows = rows
         consecutive = rows == tuple(range(rows[0], rows[0] + len(rows)))
         self._rows_of_scene = slice(rows[0], rows[0] + len(rows)) if consecutive else np.asarray(rows, dtype=np.int64)
+        self._scene_rows = np.asarray(rows, dtype=np.int64)
         self.names = tuple(context.names[i] for i in rows)
         for c in self._controllers:
             c.reset()
@@ -135,6 +140,7 @@ class SDREGroup(Policy):
         self._stacked: tuple[np.ndarray, ...] = ()
         self._held: list[tuple[np.ndarray, ...] | None] = [None] * len(self._controllers)  # the views robot k's solver keeps
         self._seen: list[tuple[np.ndarray, ...] | None] = [None] * len(self._controllers)  # arrays found not to fit the layout
+        self._gains: list[Array | None] = [None] * len(self._controllers)  # robot k's gain_out: a view its solver keeps (what its own step passes)
 
     def _adopt(self, k: int, arrays: tuple[np.ndarray, ...]) -> bool:
         """Give robot k's solver views of row k of the stacked warm state (laid out from its arrays if there is none); False if its layout differs."""
@@ -144,6 +150,7 @@ class SDREGroup(Policy):
             self._layout = layout
             self._stacked = (arrays[0].copy(), *(np.zeros((N, *a.shape), dtype=a.dtype) for a in arrays[1:]))
             self._held = [None] * N
+            self._gains = [None] * N
         elif layout != self._layout:
             self._seen[k] = arrays
             return False
@@ -153,12 +160,17 @@ class SDREGroup(Policy):
         assert solver_state is not None  # noqa: S101 - the caller found it seeded
         solver_state.adopt(views)
         self._held[k] = solver_state.arrays
+        self._gains[k] = solver_state.arrays[GAIN_OUT]
         return True
 
     def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
         """Every robot's input of this sample: the coefficients, one compiled call, then each robot's OK or continuation, in order."""
         rows, group, solvers, held = self.rows, self._controllers, self._solvers, self._held
-        team_coefficients(group, self._rows_of_scene, rows, scene, channels, self._uses_closing)
+        nearest = scene.nearest
+        if self._uses_closing:  # the closing speeds are computed on first use: only then
+            self._team.compute(self._scene_rows, nearest, scene.nearest_closing, scene.nearest_obstacle, scene.nearest_obstacle_closing)
+        else:
+            self._team.compute(self._scene_rows, nearest, nearest, scene.nearest_obstacle, nearest)
         shape, f8, X = self._shape, np.float64, self._x
         batch: list[int] = []
         for k, i in enumerate(rows):
@@ -172,11 +184,21 @@ class SDREGroup(Policy):
                     continue  # a layout unlike the group's: the robot's own compiled step
                 X[k] = x
                 batch.append(k)
-        u, u_ff = np.empty((2, len(group), self._m))  # new rows at every sample: each output keeps its own
+        uu = np.empty((2, len(group), self._m))  # new rows at every sample: each output keeps its own
+        u, u_ff = uu
         info, codes = self._info, self._codes
         everyone = len(batch) == len(group)
         if batch:
             self._step(self._everyone if everyone else np.array(batch, dtype=np.int64), X, *self._fixed, *self._stacked, u, u_ff, info, codes)
+        apf = self._team.q.tolist()
+        if everyone and not any(codes.tolist()):  # every robot's compiled step said OK: the accepts in one loop
+            accept_compiled_team(group, rows, scene, channels, self._gains, info[:, 0].tolist(), info[:, 4].tolist(), apf)  # type: ignore[arg-type]
+            for i, u_k, u_ff_k in zip(rows, u, u_ff, strict=True):
+                outputs[i] = ControlOutput(u_k, u_ff_k)
+            return
+        # the apf.* channels of every robot first, as the per-robot coefficients write them
+        for i, q, count in zip(rows, apf, self._team.channel_counts, strict=True):
+            channels[i][:count] = q[:count]
         in_batch = None if everyone else set(batch)
         gains = self._stacked[GAIN_OUT] if batch else u
         code_of, info_of = codes.tolist(), info.tolist()

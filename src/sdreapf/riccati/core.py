@@ -419,6 +419,10 @@ class CompiledWarmState(Protocol):
         """The gain :math:`G_K` (m, n) of the last accepted compiled solve, rewritten only by the next one."""
         ...
 
+    def adopt(self, arrays: tuple[np.ndarray, ...]) -> None:
+        """Keep the warm state in ``arrays`` (same order, shapes and dtypes as :attr:`arrays`) from now on, their contents first copied in."""
+        ...
+
 
 class CareSolver(abc.ABC):
     """A CARE solver that may keep state (e.g. a warm start) between calls.
@@ -449,6 +453,14 @@ class CareSolver(abc.ABC):
     @property
     def supports_compiled_step(self) -> bool:
         """Whether :meth:`compiled_warm_state` can ever offer a warm state (False: never, the caller need not ask)."""
+        return False
+
+    @property
+    def stacks_compiled_warm_state(self) -> bool:
+        """Whether a caller may keep this solver's warm state in rows of its own stacked arrays (:meth:`CompiledWarmState.adopt`; False here).
+
+        What a group of controllers stepped by one compiled call needs (:class:`~sdreapf.control.sdre_group.SDREGroup`).
+        """
         return False
 
     def compiled_warm_state(self) -> CompiledWarmState | None:

@@ -389,6 +389,11 @@ class FastCareSolver(CareSolver):
         """True with the compiled path (``compiled`` and numba available)."""
         return self.use_compiled
 
+    @property
+    def stacks_compiled_warm_state(self) -> bool:
+        """True with the compiled path: its warm state can live in a group's stacked arrays (:meth:`_CompiledState.adopt`)."""
+        return self.use_compiled
+
     def compiled_warm_state(self) -> _CompiledState | None:
         """The compiled path's warm-start arrays when a compiled warm solve can run now, else None.
 
