@@ -39,6 +39,7 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("models.hexarotor_kernels", "hover_team_rk4"),
     ("models.hexarotor_kernels", "hover_sdc"),
     ("models.hexarotor_kernels", "hover_point"),
+    ("models.hexarotor_kernels", "hover_point_team"),
     ("models.hexarotor_kernels", "hover_orca_hover_track"),
     ("models.hexarotor_kernels", "hover_lqr_step"),
     ("models.planar_arm_kernels", "arm_lqr_step"),
@@ -82,6 +83,8 @@ def _signatures() -> dict[tuple[str, str], Any]:
         ("models.hexarotor_kernels", "hover_team_rk4"): team_rk4,
         ("models.hexarotor_kernels", "hover_sdc"): sdc,
         ("models.hexarotor_kernels", "hover_point"): types.Tuple((a1, a1, a1, a2))(a1, a1),
+        # which robots, X, params, P, V, A0, Bp (sdreapf.models.kind.StackedPointReader)
+        ("models.hexarotor_kernels", "hover_point_team"): types.none(i1, a2, a2, a2, a2, a2, a3),
         # x, v_star, p, eta_goal, gain, drag, u, u_ff (sdreapf.control.orca_kernels)
         ("models.hexarotor_kernels", "hover_orca_hover_track"): types.none(a1, a1, a1, a1, a2, a1, a1, a1),
         # x, p, goal, gain, u, u_ff (sdreapf.control.lqr_kernels)

@@ -41,21 +41,26 @@ regulator fly through it). Channel ``apf_force.magnitude`` = :math:`\|a_{rep}\|`
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, replace
 from functools import partial
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import accel
 from ..errors import InputError
 from ..models.base import Array, Plant
 from ..models.geometry import Obstacle
-from ..models.kind import PointReader
+from ..models.kind import PointReader, StackedPointReader, TeamPointReader
 from ..models.kinematics import point_dynamics
 from . import apf_force_kernels as _kernels
 from .base import Controller, ControllerReport, ControlOutput
+from .group import Policy, RunContext
+from .plan import Made
+from .sdre import SDREController
+from .sdre_group import SDREGroup
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -132,6 +137,10 @@ class APFForceController:
     point
         ``x -> PointDynamics`` of the robot's reference point (its kind's
         :meth:`~sdreapf.models.kind.RobotKind.point_reader`); None: the numerical default of ``model``.
+    team_point
+        The compiled team twin of ``point`` (its kind's :meth:`~sdreapf.models.kind.RobotKind.team_point_reader`
+        of ``model``: the same numbers), with which an :class:`APFForceGroup` reads its robots' B_p
+        in one call; None (and without ``point``): robot by robot through ``point``.
     compiled
         Step on the compiled kernels of :mod:`.apf_force_kernels` (the same arithmetic as the numpy
         reference, which ``False`` runs); None: when numba is available (:data:`sdreapf.accel.AVAILABLE`).
@@ -147,12 +156,14 @@ class APFForceController:
         obstacles: Sequence[Obstacle] = (),
         point: PointReader | None = None,
         *,
+        team_point: TeamPointReader | None = None,
         compiled: bool | None = None,
     ) -> None:
         self.nominal = nominal
         self.compiled = accel.AVAILABLE if compiled is None else bool(compiled)
         self.model = model
         self.point: PointReader = point if point is not None else partial(point_dynamics, model)
+        self.team_point = team_point if point is not None else None  # the twin of a reader given, never of the numerical default
         self.params = params if params is not None else APFForceParams()
         self.obstacles = tuple(obstacles)
         self.goal = nominal.goal
@@ -166,6 +177,9 @@ class APFForceController:
     def reset(self) -> None:
         """Reset the nominal controller and the counters."""
         self.nominal.reset()
+        self._reset_counts()
+
+    def _reset_counts(self) -> None:
         self._active = self._capped = 0
         self._max = 0.0
 
@@ -259,3 +273,238 @@ class APFForceController:
             counts={**inner.counts, "active_samples": self._active, "capped_samples": self._capped},
             maxima={**inner.maxima, "max_magnitude_m_s2": self._max},
         )
+
+
+_PENDING = ControlOutput(np.zeros(0), np.zeros(0))
+"""Marks the rows of :class:`APFForceGroup`'s scratch outputs that the nominal group has not stepped (yet)."""
+
+
+def group_key(force: APFForceController, nominal: SDREController) -> Hashable | None:
+    """What the APF-force controllers that one :class:`APFForceGroup` steps share; None: this one is stepped alone.
+
+    ``nominal`` is ``force``'s nominal controller as its maker knows it (an SDRE regulator): its
+    :attr:`~sdreapf.control.sdre.SDREController.group_key` when the force runs on the compiled
+    kernels and the nominal can be stepped in an :class:`~sdreapf.control.sdre_group.SDREGroup`.
+    The method declares it on the robot's :class:`~sdreapf.control.group.PerRobot` policy when
+    the controller is not wrapped (e.g. in input limits); :func:`grouped` then joins the robots of one key.
+    """
+    if force.nominal is not nominal or not force.compiled:
+        return None
+    key = nominal.group_key
+    return None if key is None else ("apf-force", key)
+
+
+class APFForceGroup(Policy):
+    r"""APF-force controllers of robots whose nominal SDREs share a compiled step, stepped together.
+
+    At every sample, for the robots k of the group (scene rows :math:`i_k`, in the group's order):
+
+    1. every robot's capped demand :math:`a_{rep,k}` in one compiled call
+       (:func:`~.apf_force_kernels.team_demand`; with obstacles the pairs' call, each robot's
+       obstacle demands, then the caps' call, as :meth:`APFForceController.demand` orders them);
+    2. :math:`B_{p,k}` of the pushed robots (:math:`a_{rep,k} \ne 0`) at their states: in one compiled
+       call when every robot's controller has a team reader of one kernel
+       (:attr:`APFForceController.team_point`, :class:`~sdreapf.models.kind.StackedPointReader`),
+       else by each pushed robot's point reader;
+    3. every nominal input :math:`u_{nom,k}` by one :class:`~sdreapf.control.sdre_group.SDREGroup`;
+    4. :math:`u_k = u_{nom,k} + B_{p,k}^{+} a_{rep,k}` of the pushed robots in one compiled call
+       (:func:`~.apf_force_kernels.team_add_inputs`); the channel, the counters.
+
+    Each step is the per-robot :meth:`APFForceController.step`'s arithmetic on the same numbers:
+    every recorded series and report is the per-robot path's (:class:`~sdreapf.control.group.PerRobot`
+    policies, the reference twin), bit for bit. A nominal that fails ends the sample at its robot,
+    as the per-robot policies in this order end it: the robots before it have their force (counts,
+    channel), the ones after it were never stepped (the SDRE group takes back their weights' counts).
+    A point reader that raises or gives a non-finite :math:`B_p` makes the sample the per-robot
+    path's, robot by robot (its error then names the robot). Each robot's ``Agent.controller``
+    stays its :class:`APFForceController` (goal, channels, report), its ``Agent.policy`` this group.
+
+    Parameters
+    ----------
+    controllers
+        The robots' controllers, in the group's order: each on the compiled kernels, its nominal an
+        :class:`~sdreapf.control.sdre.SDREController`, all with one :func:`group_key` (not None).
+    """
+
+    kind = APFForceController.kind
+    range_m = math.inf  # every robot reacts to every other one: it reads every pair
+
+    def __init__(self, controllers: Sequence[APFForceController]) -> None:
+        forces = tuple(controllers)
+        if not forces:
+            raise InputError("controllers", 0, "an apf-force group needs at least one controller")
+        nominals = [cast(SDREController, f.nominal) for f in forces]  # the maker declared each key from its nominal SDRE (group_key)
+        keys = [group_key(f, n) for f, n in zip(forces, nominals, strict=True)]
+        if keys[0] is None or any(k != keys[0] for k in keys):
+            raise InputError("controllers", [str(k) for k in keys], "must share one apf_force.group_key (compiled, the nominal SDREs in one SDRE group)")
+        self._forces = forces
+        self._nominals = SDREGroup(nominals)
+        N = len(forces)
+        self._stacked = StackedPointReader.of([f.team_point for f in forces])
+        self._points = np.zeros((3, N, 0))  # the team reader's P, V, A0 (not used here), sized with B_p
+        self._params = np.array([[f.params.gain_m4_s2, f.params.d0_m, f.params.d_floor_m, f.params.max_accel_m_s2] for f in forces], dtype=np.float64)
+        self._obstacles = any(f.params.obstacles and f.obstacles for f in forces)
+        self._slots = [f._slot for f in forces]
+        self._sizes = np.zeros(N)
+        self._capped = np.zeros(N, dtype=np.bool_)
+        self._totals = np.zeros((N, 0))  # (N, dim) and the stacked B_p (N, dim, m): sized at the first step
+        self._Bp = np.zeros((N, 0, 0))
+        self._u_nom = np.zeros((N, 0))
+        self.rows: tuple[int, ...] = ()
+        self.names: tuple[str, ...] = ()
+        self._scene_rows = np.zeros(0, dtype=np.int64)
+        self._nominal_out: list[ControlOutput] = []
+        self._alone: int | None = None  # the robot being stepped alone (the per-robot path of a sample), for blame()
+
+    @property
+    def controllers(self) -> tuple[Controller, ...]:
+        """The APF-force controllers, in the group's order (each robot's ``Agent.controller``)."""
+        return self._forces
+
+    def reset(self, context: RunContext, rows: tuple[int, ...]) -> None:
+        """Reset the nominal group (controllers, solvers, stacked warm state) and every force's counters."""
+        if len(rows) != len(self._forces):
+            raise InputError("rows", list(rows), f"the apf-force group has {len(self._forces)} robots")
+        self._nominals.reset(context, rows)
+        for f in self._forces:
+            f._reset_counts()
+        self.rows = rows
+        self.names = tuple(context.names[i] for i in rows)
+        self._scene_rows = np.asarray(rows, dtype=np.int64)
+        self._nominal_out = [_PENDING] * (max(rows) + 1)
+        self._alone = None
+
+    def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """Every robot's input of this sample (class docstring): the demands, the B_p, the nominal group, the inputs."""
+        forces, rows = self._forces, self.rows
+        self._alone = None
+        points = accel.float64_c(scene.points)
+        surface = accel.float64_c(scene.surface)
+        N, dim = len(forces), points.shape[1]
+        totals, sizes, capped = self._totals, self._sizes, self._capped
+        if totals.shape[1] != dim:
+            self._totals = totals = np.zeros((N, dim))
+        if self._obstacles:  # the obstacles' demands come between the pairs' and the cap, as in demand()
+            _kernels.team_pairs(self._scene_rows, points, surface, self._params, totals)
+            for k, i in enumerate(rows):
+                forces[k]._add_obstacles(i, scene, totals[k])
+            _kernels.team_cap(totals, self._params, sizes, capped)
+        else:
+            _kernels.team_demand(self._scene_rows, points, surface, self._params, totals, sizes, capped)
+        size_of = sizes.tolist()
+        pushed_rows = np.flatnonzero(sizes)  # the pushed robots (a_rep != 0), ascending
+        pushed = pushed_rows.tolist()
+        if pushed and not (self._read_Bp if self._stacked is None else self._read_Bp_stacked)(pushed, pushed_rows, states, dim):
+            self._one_by_one(scene, states, channels, outputs)
+            return
+        done = self._nominal_out
+        for i in rows:
+            done[i] = _PENDING
+        try:
+            self._nominals.step(scene, states, channels, done)
+        except BaseException:
+            # the sample ends at the robot whose nominal failed: the ones before it get their force, as per-robot policies in this order give it
+            stepped = [k for k, i in enumerate(rows) if done[i] is not _PENDING]
+            reached = [k for k in pushed if done[rows[k]] is not _PENDING]
+            self._finish(stepped, reached, np.array(reached, dtype=np.int64), size_of, channels, outputs)
+            raise
+        self._finish(range(N), pushed, pushed_rows, size_of, channels, outputs)
+
+    def _read_Bp(self, pushed: list[int], pushed_rows: NDArray[np.int64], states: Sequence[Array], dim: int) -> bool:
+        """Fill ``_Bp[k]`` of the pushed robots from their point readers; False if a reader raised or gave another shape or a non-finite B_p."""
+        forces, rows, Bp = self._forces, self.rows, self._Bp
+        try:
+            for k in pushed:
+                B = forces[k].point(states[rows[k]]).Bp
+                if Bp.shape[1:] != B.shape:
+                    if Bp.shape[1] or B.ndim != 2 or B.shape[0] != dim:
+                        return False
+                    self._Bp = Bp = np.zeros((len(forces), *B.shape))  # the first B_p: every robot of the group has the nominal's inputs
+                    self._u_nom = np.zeros((len(forces), B.shape[1]))
+                Bp[k] = B
+        except Exception:  # noqa: BLE001 - the per-robot path raises it again, at its robot
+            return False
+        return bool(_kernels.all_finite(Bp, pushed_rows))
+
+    def _read_Bp_stacked(self, pushed: list[int], pushed_rows: NDArray[np.int64], states: Sequence[Array], dim: int) -> bool:
+        """:meth:`_read_Bp` by the team reader, in one call: the same rows, the same numbers (the readers' team twin)."""
+        stacked, rows, Bp = cast(StackedPointReader, self._stacked), self.rows, self._Bp  # step() chose this path for a group with one
+        if stacked.dim != dim:  # as a reader's B_p of another shape
+            return False
+        if Bp.shape[1:] != (dim, stacked.inputs):  # the first B_p, as _read_Bp sizes it
+            N = len(self._forces)
+            self._Bp = Bp = np.zeros((N, dim, stacked.inputs))
+            self._u_nom = np.zeros((N, stacked.inputs))
+            self._points = np.zeros((3, N, dim))
+        X = stacked.X
+        try:
+            for k in pushed:
+                X[k] = states[rows[k]]
+        except Exception:  # noqa: BLE001 - a state of another shape: the per-robot path raises it again, at its robot
+            return False
+        P, V, A0 = self._points
+        stacked.read(pushed_rows, P, V, A0, Bp)
+        return bool(_kernels.all_finite(Bp, pushed_rows))
+
+    def _finish(
+        self,
+        stepped: Sequence[int],
+        pushed: list[int],
+        pushed_rows: NDArray[np.int64],
+        size_of: list[float],
+        channels: Sequence[Array],
+        outputs: list[ControlOutput],
+    ) -> None:
+        """Outputs, channels and counters of the robots in ``stepped`` (nominal outputs in the scratch list), ``pushed`` (and ``pushed_rows``) among them."""
+        forces, rows, slots, done = self._forces, self.rows, self._slots, self._nominal_out
+        u = self._u_nom  # read below only for pushed robots: then the new inputs
+        if pushed:
+            u_nom, Bp = self._u_nom, self._Bp
+            for k in pushed:
+                u_nom[k] = done[rows[k]].u
+            u = np.empty_like(u_nom)  # new rows at every sample: each output keeps its own
+            _kernels.team_add_inputs(pushed_rows, Bp, self._totals, _kernels.lstsq_rcond(Bp[0]), u_nom, u)
+        capped_of = self._capped.tolist()
+        for k in stepped:
+            i = rows[k]
+            size = size_of[k]
+            channels[i][slots[k]] = size
+            out = done[i]
+            if size == 0.0:
+                outputs[i] = out
+            else:
+                forces[k]._count(size, capped_of[k])
+                outputs[i] = ControlOutput(u[k], out.u_ff)
+
+    def _one_by_one(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """The sample by each robot's own :meth:`APFForceController.step`, in order (the per-robot path)."""
+        for k, i in enumerate(self.rows):
+            self._alone = k
+            outputs[i] = self._forces[k].step(i, states[i], scene, channels[i])
+        self._alone = None
+
+    def blame(self) -> str:
+        """The controller of the robot being stepped, as for a per-robot policy."""
+        if self._alone is not None:
+            return f"the controller of {self.names[self._alone]}"
+        return self._nominals.blame()
+
+
+def grouped(made: Made) -> Made:
+    """The pairs (controller, policy) of robots made one at a time, the APF-force controllers of one :func:`group_key` in one :class:`APFForceGroup`.
+
+    A pair whose policy declares a :attr:`~sdreapf.control.group.Policy.group_key` (the method
+    declares :func:`group_key` when the controller is not wrapped) joins the group of its key, in
+    the pairs' order; any other pair is kept as it is.
+    """
+    keys: dict[Hashable, list[int]] = {}
+    for k, (_, policy) in enumerate(made):
+        key = policy.group_key
+        if key is not None:
+            keys.setdefault(key, []).append(k)
+    out = list(made)
+    for members in keys.values():
+        group = APFForceGroup([cast(APFForceController, made[k][0]) for k in members])
+        for k in members:
+            out[k] = (made[k][0], group)
+    return tuple(out)

@@ -14,6 +14,11 @@ and the ``np.linalg.lstsq`` of its step), in the same order:
   LAPACK's ``gelsd`` (numba's ``np.linalg.lstsq``, the routine NumPy's ``lstsq`` calls) with
   NumPy's default cut-off ``rcond`` = eps max(dim, m) (given by the caller).
 
+* the team kernels of :class:`~sdreapf.control.apf_force.APFForceGroup`, one call per sample for
+  all its robots, each robot's row by the functions above in the same order:
+  :func:`team_demand` (or :func:`team_pairs` and :func:`team_cap`, with obstacle demands between
+  them) and :func:`team_add_inputs`; per-robot parameters in ``params`` (N, 4) (:data:`TEAM_PARAMETERS`).
+
 Shapes: ``points`` (N, dim) m, ``surface`` (N,) m (robot i's row of the scene's surface
 distances), ``total`` (dim,) m/s^2 (written), ``Bp`` (dim, m), ``u_nom`` and ``u_out`` (m,).
 Without numba these are the plain Python functions (the controller then runs its numpy twin).
@@ -103,3 +108,58 @@ def add_input(Bp: Array, a: Array, rcond: float, u_nom: Array, u_out: Array) -> 
 def lstsq_rcond(Bp: Any) -> float:
     """NumPy's default cut-off of ``np.linalg.lstsq(Bp, a, rcond=None)``: eps max(rows, columns)."""
     return _EPS * max(Bp.shape)
+
+
+TEAM_PARAMETERS = 4
+"""Columns of the team kernels' ``params`` (N, 4): k_rep (m^4/s^2), d_0 (m), d_floor (m), a_max (m/s^2) of each robot."""
+
+
+@accel.njit
+def team_pairs(rows: NDArray[np.int64], points: Array, surface: Array, params: Array, totals: Array) -> None:
+    """:func:`pair_demand` of every robot k at scene row ``rows[k]`` into ``totals[k]`` (N, dim), on its own ``params[k]`` (before the cap).
+
+    ``surface`` (N_scene, N_scene) m is the scene's whole surface-distance matrix (robot i reads its row i).
+    """
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        pair_demand(i, points, surface[i], params[k, 0], params[k, 1], params[k, 2], totals[k])
+
+
+@accel.njit
+def team_cap(totals: Array, params: Array, sizes: Array, capped: NDArray[np.bool_]) -> None:
+    """:func:`cap_demand` of every row of ``totals`` (N, dim) at its ``params[k, 3]``: ``sizes[k]`` its norm after, ``capped[k]`` whether it was scaled."""
+    for k in range(totals.shape[0]):
+        sizes[k], capped[k] = cap_demand(totals[k], params[k, 3])
+
+
+@accel.njit
+def team_demand(rows: NDArray[np.int64], points: Array, surface: Array, params: Array, totals: Array, sizes: Array, capped: NDArray[np.bool_]) -> None:
+    """:func:`demand` of every robot (:func:`team_pairs` then :func:`team_cap`, robot by robot): the same arithmetic as one call per robot."""
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        pair_demand(i, points, surface[i], params[k, 0], params[k, 1], params[k, 2], totals[k])
+        sizes[k], capped[k] = cap_demand(totals[k], params[k, 3])
+
+
+@accel.njit
+def all_finite(Bp: Array, members: NDArray[np.int64]) -> bool:
+    """Whether every entry of ``Bp[k]`` (N, dim, m) is finite for every k in ``members``."""
+    for k in members:
+        for r in range(Bp.shape[1]):
+            for c in range(Bp.shape[2]):
+                if not math.isfinite(Bp[k, r, c]):
+                    return False
+    return True
+
+
+@accel.njit
+def team_add_inputs(members: NDArray[np.int64], Bp: Array, totals: Array, rcond: float, u_nom: Array, u_out: Array) -> None:
+    """:func:`add_input` of every robot k in ``members``: ``u_out[k]`` = ``u_nom[k]`` + lstsq(``Bp[k]``, ``totals[k]``, rcond).
+
+    ``Bp`` (N, dim, m), ``totals`` (N, dim), ``u_nom`` and ``u_out`` (N, m); the other rows are not read or written.
+    numba's ``lstsq`` copies ``Bp[k]`` to Fortran order as it does a (dim, m) array of its own: the same LAPACK call, the same bits.
+    """
+    for k in members:
+        delta = np.linalg.lstsq(Bp[k], totals[k], rcond)[0]
+        for c in range(u_out.shape[1]):
+            u_out[k, c] = u_nom[k, c] + delta[c]

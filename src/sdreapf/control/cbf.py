@@ -129,13 +129,36 @@ hover model at level attitude :math:`a_0` holds the drag :math:`-(D/m) v`, so a 
 lowers :math:`|a|`); where the barrier rows are feasible the gap stays within one sample's
 :math:`\sqrt3\,a_{max}\Delta t^2` of :math:`D_s` (measured: :math:`-6\cdot10^{-7}` m on circle swaps).
 
-**Compiled path**: with numba installed, the rows of every sample (pairs, own rows, each robot's
-QP or the team's) and the projections of the answers are built by the kernels of
-:mod:`.cbf_kernels` into arrays made once per column layout, the bounds clipped for DAQP in the
-same pass; one DAQP call per robot (decentralized) or per team (centralized) remains in Python.
-The numpy code of :class:`_Team` is the reference twin (``_Team.compiled = False``; it runs
-without numba): the same arithmetic in the same order, so the same QPs and inputs bit for bit
-(tests/test_cbf_kernels.py).
+**Compiled path**: three paths give the same numbers (``_Team.path``), the first available by default:
+
+* ``"native"`` (numba, and the daqp release whose C structs :mod:`.daqp_native` binds): the rows
+  as below, then every QP of the sample (each robot's own, or the team's) with its relaxed
+  re-solve and the unpadding in ONE compiled call (:func:`.cbf_kernels.decentralized_answers`,
+  :func:`.cbf_kernels.centralized_answers`) that calls DAQP's C entry ``daqp_quadprog`` as
+  ``daqp.solve`` does; the nominals, when the policy is given them as one
+  :class:`~.sdre_group.SDREGroup` (:func:`nominal_group`: SDRE regulators of one group key, as
+  the scenario factory makes them), are stepped by it (one compiled call for the team) before the
+  QPs. In the decentralized mode the nominal inputs do not depend on any robot's QP, so taking
+  all nominals first changes no number; a nominal that fails at robot k leaves what the
+  per-robot order leaves (the robots before k filtered and counted). ``max_qp_time_us`` is then
+  DAQP's own setup and solve time (its profiling clock) instead of a clock around ``daqp.solve``.
+  While this module's ``solve_qp`` is not :func:`.qp.solve_qp` (a test's spy, another solver),
+  the QPs go through it on the compiled path.
+* ``"compiled"`` (numba): the rows of every sample (pairs, own rows, each robot's QP or the
+  team's) and the projections of the answers are built by the kernels of :mod:`.cbf_kernels`
+  into arrays made once per column layout, the bounds clipped for DAQP in the same pass; one
+  ``daqp.solve`` per robot (decentralized) or per team (centralized) in Python, each nominal
+  stepped by itself (``_Team.compiled = True`` chooses it).
+* ``"numpy"``: the numpy code of :class:`_Team`, the reference twin (``_Team.compiled = False``;
+  it runs without numba).
+
+On the compiled paths the point dynamics of a team whose robots are of one kind with a compiled
+team reader (:meth:`~sdreapf.models.kind.RobotKind.team_point_reader`, the hexarotor's) are read
+in one call per sample (:class:`~sdreapf.models.kind.StackedPointReader`), straight into the rows'
+arrays: the numbers of each robot's own reader, bit for bit; otherwise robot by robot.
+
+The same arithmetic in the same order, so the same QPs, inputs and records bit for bit
+(tests/test_cbf_kernels.py, tests/test_cbf_native.py).
 
 Channels: ``cbf.status``, ``cbf.h_min`` (smallest barrier value of the robot's pair and obstacle
 barriers at the sample, m/s, before the filter acts: negative means the previous step left the safe
@@ -151,6 +174,7 @@ relaxed and infeasible samples from ``qp_relaxed``, ``qp_fallbacks`` and ``qp_in
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Literal
@@ -162,19 +186,24 @@ from .. import accel
 from ..errors import ControlFailure, InputError
 from ..models.base import Array, SDCModel, dimensions
 from ..models.geometry import GroundObstacle, Obstacle, SphereObstacle
-from ..models.kind import PlantKind, PointReader, RobotKind
+from ..models.kind import PlantKind, PointReader, RobotKind, StackedPointReader, TeamPointReader
 from ..models.kinematics import PointDynamics
 from . import cbf_kernels as kernels
+from . import daqp_native
+from . import qp as _qp
 from .base import Controller, ControllerReport, ControlOutput
 from .group import GroupPolicy, RunContext
 from .limits import InputLimits
 from .qp import ActuatorPolytope, QPSolution, require_daqp, solve_qp
+from .sdre import SDREController
+from .sdre_group import SDREGroup
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from .plan import Made, MethodContext, RobotPlan
 
 IntArray = NDArray[np.intp]
+Path = Literal["native", "compiled", "numpy"]
 Mode = Literal["decentralized", "centralized"]
 Cost = Literal["nominal-R", "identity"]
 Braking = Literal["actuators", "alpha-sum"]
@@ -295,6 +324,9 @@ class _Team:
     range), then ``own``: one per obstacle, the speed row, ``dim`` acceleration rows and, when some
     robot of the team has actuator limits (:meth:`configure`), ``r_act`` actuator rows (the team's
     largest count; zero rows with infinite bounds for a robot without limits).
+
+    ``stacked``: the robots' point dynamics in one call (the team twin of ``readers``, with one
+    column of ``B_p`` per input of every robot), or None: each robot's reader.
     """
 
     def __init__(
@@ -308,12 +340,15 @@ class _Team:
         costs: Sequence[Array],
         params: CBFParams,
         obstacles: Sequence[Obstacle],
+        stacked: StackedPointReader | None = None,
     ) -> None:
         self.readers, self.params, self.obstacles = tuple(readers), params, list(obstacles)
         self.radii = np.asarray(radii_m, dtype=np.float64)
         self.n = len(self.readers)
         self.sizes = list(sizes)
         self.m_max = max(self.sizes)
+        # the team reader writes Bp[:, :, :m] of every robot: it serves a team whose robots all have its m inputs
+        self.stacked = stacked if stacked is not None and stacked.X.shape[0] == self.n and all(m == stacked.inputs for m in self.sizes) else None
         self.u_lower = [np.full(m, -np.inf) if lim is None else np.asarray(lim.lower) for m, lim in zip(self.sizes, limits, strict=True)]
         self.u_upper = [np.full(m, np.inf) if lim is None else np.asarray(lim.upper) for m, lim in zip(self.sizes, limits, strict=True)]
         self.H = list(costs)
@@ -329,10 +364,23 @@ class _Team:
         self.pair_alpha: float | Array = params.alpha_sum_m_s2
         self.obstacle_alpha: float | Array = params.alpha_sum_m_s2 / 2.0
         self.excess = np.zeros(self.n)  # each robot's last answer's distance outside its polytope, before the clip (actuator units)
-        self.compiled = accel.AVAILABLE
-        """The switch: True runs the compiled rows and projections (:mod:`.cbf_kernels`), False the numpy reference (the same numbers)."""
+        self.path: Path = "native" if daqp_native.AVAILABLE else "compiled" if accel.AVAILABLE else "numpy"
+        """The switch (module docstring, *Compiled path*): ``"native"``, ``"compiled"`` or ``"numpy"`` (the reference); the same numbers on each."""
         self._layout_version = 0  # bumped by every new column layout: the compiled path's buffers follow it
         self._buffers_of: tuple[int, int] | None = None  # (layout version, dim) of the compiled path's buffers
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the rows are built by :mod:`.cbf_kernels` (``path`` is not ``"numpy"``).
+
+        Setting it chooses ``"compiled"`` (True: the compiled rows, every QP through
+        :func:`~.qp.solve_qp`) or ``"numpy"`` (False: the reference).
+        """
+        return self.path != "numpy"
+
+    @compiled.setter
+    def compiled(self, value: bool) -> None:
+        self.path = "compiled" if value else "numpy"
 
     def configure(self, kinds: Sequence[RobotKind]) -> None:
         """The actuators of the run's robots (``kinds``, the team's order): each robot's polytope, braking and the barriers' braking.
@@ -371,6 +419,10 @@ class _Team:
 
     def measure(self, scene: Scene, states: Sequence[Array]) -> None:
         """Point dynamics of every robot (``states``, the team's order), every barrier and every robot's rows at this sample."""
+        stacked = self.stacked
+        if stacked is not None and self.path != "numpy":
+            self._measure_stacked(scene, stacked, states)
+            return
         dyn = [read(x) for read, x in zip(self.readers, states, strict=True)]
         if self.compiled:
             self._measure_compiled(scene, dyn)
@@ -524,6 +576,20 @@ class _Team:
         for i, d in enumerate(dyn):
             P[i], V[i], A0[i] = d.p, d.v, d.a0
             Bp[i, :, : self.sizes[i]] = d.Bp
+        self._rows_compiled(scene, dim)
+
+    def _measure_stacked(self, scene: Scene, stacked: StackedPointReader, states: Sequence[Array]) -> None:
+        """:meth:`_measure_compiled` with every robot's point dynamics by the team reader: one call, into the same arrays."""
+        dim = stacked.dim
+        if self._buffers_of is None or self._buffers_of[1] != dim:
+            self._point_buffers(dim)
+        stacked.X[:] = states  # made float64 as each robot's reader makes its state
+        stacked.read(stacked.everyone, self._P, self._V, self._A0, self._Bp)  # Bp's padding column (the last) stays zero
+        self._rows_compiled(scene, dim)
+
+    def _rows_compiled(self, scene: Scene, dim: int) -> None:
+        """The compiled rest of :meth:`measure` once the point arrays hold this sample's point dynamics."""
+        P, V, A0, Bp = self._P, self._V, self._A0, self._Bp
         self.P, self.V, self.A0, self.Bp, self.dim = P, V, A0, Bp, dim
         if self._used is None:  # a new run's actuators (configure): the layout from scratch
             self._every_input = np.array([not diag or poly is not None for diag, poly in zip(self.diagonal, self.polytopes, strict=True)])
@@ -573,8 +639,28 @@ class _Team:
         self._ext, self._z, self._f = np.zeros(self.m_max + 1), np.zeros(k), np.zeros((n, k))
         self._U, self._Z, self._f_team = np.zeros((n, self.m_max)), np.zeros((n, k)), np.zeros(n * k)
         self._counts = np.zeros(n, dtype=np.intp)
+        self._native_buffers(n + r_own)
         self._team_rows(4 * n)
         self._buffers_of = (self._layout_version, dim)
+
+    def _native_buffers(self, rows: int) -> None:
+        """The native path's arrays: the input limits (N, m_max), each robot's answer, the decentralized relaxed QP (``rows`` rows per robot)."""
+        n = self.n
+        self._u_lo, self._u_hi = np.full((n, self.m_max), -np.inf), np.full((n, self.m_max), np.inf)
+        for i, (lo, hi) in enumerate(zip(self.u_lower, self.u_upper, strict=True)):
+            self._u_lo[i, : lo.shape[0]], self._u_hi[i, : hi.shape[0]] = lo, hi
+        self._diagonal = np.array(self.diagonal, dtype=bool)
+        self._status, self._active, self._flag = (np.zeros(n, dtype=np.intp) for _ in range(3))
+        self._slack, self._seconds = np.zeros(n), np.zeros(n)
+        if self.params.mode == "decentralized":
+            self._relaxed_buffers(self.k, rows)
+
+    def _relaxed_buffers(self, size: int, rows: int) -> None:
+        """The relaxed QP's arrays (``size`` variables and the slack, up to ``rows`` rows) and DAQP's workspace of the native path."""
+        wide = size + 1
+        self._H_w, self._f_w, self._A_w = np.zeros((wide, wide)), np.zeros(wide), np.zeros((rows, wide))
+        self._upper_w, self._lower_w = np.zeros(wide + rows), np.zeros(wide + rows)
+        self._work = daqp_native.Workspace(wide, wide + rows)
 
     def _team_rows(self, pairs: int) -> None:
         """The centralized QP's arrays for up to ``pairs`` pair rows (grown when more pairs are in range)."""
@@ -584,6 +670,8 @@ class _Team:
         self._upper_team, self._lower_team = np.zeros(n * k + rows), np.zeros(n * k + rows)
         self._soft_team = np.concatenate([np.tile(self.own_soft, n), np.ones(rows - n * r_own)])
         self._first, self._second = np.zeros(rows, dtype=np.intp), np.zeros(rows, dtype=np.intp)
+        if self.params.mode == "centralized":
+            self._relaxed_buffers(n * k, rows)
 
     # --- solving ------------------------------------------------------------------------------
 
@@ -692,6 +780,54 @@ class _Team:
             answers.append(_Answer(self.inside(i, v), status, int(counts[i]), slack, sol))
         return answers
 
+    def answers_native(self, u_noms: Sequence[Array]) -> Array:
+        """The QPs of the first ``len(u_noms)`` robots (decentralized; all of them: centralized) through DAQP's C entry (:mod:`.daqp_native`).
+
+        Returns the inputs (N, m_max) before the actuator polytope (robot i's first ``sizes[i]``
+        entries; not for a FALLBACK); each robot's status, active count, slack, exit flag and
+        DAQP's time are in ``_status``, ``_active``, ``_slack``, ``_flag``, ``_seconds``. The same
+        arithmetic as :meth:`solve_one` and :meth:`solve_all` on the compiled rows.
+        """
+        n, w = self.n, self.params.relaxation_weight
+        U = self._U
+        for i, u in enumerate(u_noms):
+            U[i, : u.shape[0]] = u
+        u_out = np.empty((n, self.m_max))  # a new one per sample: each output keeps its own row
+        if self.params.mode == "centralized":
+            r_own = self.own_A.shape[1]
+            while True:
+                pairs = kernels.team_problem(
+                    self.H_r, U, self._sizes, self.idx, self.own_A, self.own_lower, self.own_upper, self.z_lower, self.z_upper,
+                    self.normal, self.c, self.near, self.G, self.A0, self._ext, self._Z, self._f_team,
+                    self._A_team, self._upper_team, self._lower_team, self._first, self._second,
+                )  # fmt: skip
+                if pairs >= 0:
+                    break
+                self._team_rows(2 * -pairs)
+            work = self._work
+            status, flag, slack, seconds = kernels.centralized_answers(
+                self.H_team, self._f_team, self._A_team, n * r_own + pairs, self._upper_team, self._lower_team, self._soft_team, w,
+                U, self._sizes, self.idx, self.real, self._u_lo, self._u_hi, self._first, self._second,
+                self._H_w, self._f_w, self._A_w, self._upper_w, self._lower_w,
+                work.problem, work.result, work.settings, work.sense, work.z, work.lam, u_out, self._active,
+            )  # fmt: skip
+            self._status[:], self._flag[:], self._slack[:], self._seconds[:] = status, flag, slack, seconds
+            if status == FALLBACK:
+                self._active[:] = 0
+            return u_out
+        for i, u in enumerate(u_noms):
+            if not self.diagonal[i]:  # numpy's product (BLAS's order), as the compiled path's
+                self._f[i] = self.H_r[i] @ -self.padded(i, u)
+        work = self._work
+        kernels.decentralized_answers(
+            len(u_noms), self.H_r, self._diagonal, self._f, U, self._sizes, self.idx, self.real, self._u_lo, self._u_hi,
+            self.dec_A, self.dec_upper, self.dec_lower, self.dec_soft, w, self._ext, self._z,
+            self._H_w, self._f_w, self._A_w, self._upper_w, self._lower_w,
+            work.problem, work.result, work.settings, work.sense, work.z, work.lam,
+            u_out, self._status, self._active, self._slack, self._flag, self._seconds,
+        )  # fmt: skip
+        return u_out
+
     def _solve(
         self, H: Array, f: Array, A: Array, upper: Array, lower: Array, soft: Array, clipped: bool = False
     ) -> tuple[Array | None, int, float, QPSolution]:
@@ -747,19 +883,22 @@ class _CBFTally:
         self.events: list[str] = []
 
     def add(self, t: float, answer: _Answer, h_min: float, qp_time_s: float, excess: float) -> None:
+        self.count(t, answer.status, answer.slack, answer.solution.exitflag, h_min, qp_time_s, excess)
+
+    def count(self, t: float, status: int, slack: float, exitflag: int, h_min: float, qp_time_s: float, excess: float) -> None:
         self.solves += 1
         self.max_time_s = max(self.max_time_s, qp_time_s)
         self.max_excess = max(self.max_excess, excess)
         if h_min < 0.0:
             self.h_negative += 1
-        if answer.status == RELAXED:
+        if status == RELAXED:
             if not self.relaxed:
-                self.events.append(f"CBF-QP infeasible at t = {t:.6g} s: barrier rows relaxed by {answer.slack:.3g} m/s^2")
+                self.events.append(f"CBF-QP infeasible at t = {t:.6g} s: barrier rows relaxed by {slack:.3g} m/s^2")
             self.relaxed += 1
-            self.max_slack = max(self.max_slack, answer.slack)
-        elif answer.status == FALLBACK:
+            self.max_slack = max(self.max_slack, slack)
+        elif status == FALLBACK:
             if not self.fallbacks:
-                self.events.append(f"CBF-QP relaxation failed at t = {t:.6g} s (DAQP exit flag {answer.solution.exitflag}): maximum braking")
+                self.events.append(f"CBF-QP relaxation failed at t = {t:.6g} s (DAQP exit flag {exitflag}): maximum braking")
             self.fallbacks += 1
 
 
@@ -781,7 +920,7 @@ class CBFPolicy(GroupPolicy):
 
     range_m = math.inf  # every pair: the barriers of CBFParams.range_m are decided from the measured gaps
 
-    def __init__(self, nominals: Sequence[Controller], team: _Team) -> None:
+    def __init__(self, nominals: Sequence[Controller], team: _Team, group: SDREGroup | None = None) -> None:
         super().__init__("cbf-qp", [nom.goal for nom in nominals], [(*nom.channel_names, *CHANNELS) for nom in nominals])
         self.nominals = tuple(nominals)
         self.params = team.params
@@ -789,6 +928,10 @@ class CBFPolicy(GroupPolicy):
         self._slots = [len(nom.channel_names) for nom in self.nominals]
         self._scratch = [np.empty(slot) for slot in self._slots]  # the nominals' channels of a centralized step
         self._tallies = [_CBFTally() for _ in self.nominals]
+        if group is not None and (len(group.controllers) != len(self.nominals) or not all(map(operator.is_, group.controllers, self.nominals))):
+            raise InputError("group", len(group.controllers), "an SDRE group of the nominals must hold exactly the nominals, in their order")
+        self._group = group
+        self._group_channels: list[Array] = []  # the group's channel rows of a centralized step, by scene row
 
     def start(self, context: RunContext) -> None:
         """Take the control period (the braking fallback's) and the robots' actuators (their kinds), reset the nominal controllers and the counts.
@@ -800,8 +943,15 @@ class CBFPolicy(GroupPolicy):
         """
         self._team.dt_s = context.dt_s
         self._team.configure([context.kinds[i] for i in self.rows])
-        for nominal in self.nominals:
-            nominal.reset()
+        if self._group is not None:
+            self._group.reset(context, self.rows)  # each nominal's reset, and the group's own state
+            by_row = [np.empty(0)] * (max(self.rows) + 1)  # indexed by scene row, as the group writes them
+            for k, i in enumerate(self.rows):
+                by_row[i] = np.empty(self._slots[k] + len(CHANNELS))
+            self._group_channels = by_row
+        else:
+            for nominal in self.nominals:
+                nominal.reset()
         self._tallies = [_CBFTally() for _ in self.nominals]
 
     def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
@@ -812,7 +962,9 @@ class CBFPolicy(GroupPolicy):
             raise ControlFailure("control_failure", why)
         mine = [states[i] for i in rows]
         team.measure(scene, mine)
-        if self.params.mode == "centralized":
+        if team.path == "native" and solve_qp is _qp.solve_qp:  # a replaced solve_qp (a spy, another solver) takes every QP
+            self._step_native(scene, states, mine, channels, outputs)
+        elif self.params.mode == "centralized":
             nominal = [nom.step(i, x, scene, scratch) for i, x, nom, scratch in zip(rows, mine, self.nominals, self._scratch, strict=True)]
             answers = team.solve_all([out.u for out in nominal])
             for k, i in enumerate(rows):
@@ -822,6 +974,65 @@ class CBFPolicy(GroupPolicy):
             for k, i in enumerate(rows):
                 out = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])
                 outputs[i] = self._filtered(k, channels[i], scene.t, out, team.solve_one(k, out.u))
+
+    def _step_native(self, scene: Scene, states: Sequence[Array], mine: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+        """:meth:`step` on the native path: the nominals (one :class:`~.sdre_group.SDREGroup` call when they form one), then every QP in one compiled call.
+
+        What a failing nominal (robot k) leaves is the per-robot order's: decentralized, the robots
+        before k have their filtered inputs, channels and counts; centralized, no robot has.
+        """
+        rows, group = self.rows, self._group
+        nominal = [_NOT_STEPPED] * len(states)
+        if self.params.mode == "centralized":
+            if group is not None:
+                group.step(scene, states, self._group_channels, nominal)
+                scratch = [self._group_channels[i] for i in rows]
+            else:
+                for k, i in enumerate(rows):
+                    nominal[i] = self.nominals[k].step(i, mine[k], scene, self._scratch[k])
+                scratch = self._scratch
+            self._finish_native(scene.t, channels, outputs, nominal, len(rows))
+            for k, i in enumerate(rows):
+                slot = self._slots[k]
+                channels[i][:slot] = scratch[k][:slot]
+            return
+        try:
+            if group is not None:
+                group.step(scene, states, channels, nominal)
+            else:
+                for k, i in enumerate(rows):
+                    nominal[i] = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])
+        except BaseException:
+            done = 0
+            while done < len(rows) and nominal[rows[done]] is not _NOT_STEPPED:
+                done += 1
+            if done:  # the robots stepped before the failure are filtered, as in the per-robot order
+                self._finish_native(scene.t, channels, outputs, nominal, done)
+            raise
+        self._finish_native(scene.t, channels, outputs, nominal, len(rows))
+
+    def _finish_native(self, t: float, channels: Sequence[Array], outputs: list[ControlOutput], nominal: list[ControlOutput], count: int) -> None:
+        """The QPs of the first ``count`` robots (:meth:`_Team.answers_native`), then their outputs, ``cbf.*`` channels and counts."""
+        team, rows, slots, tallies, polytopes = self._team, self.rows, self._slots, self._tallies, self._team.polytopes
+        outs = [nominal[i] for i in rows[:count]]
+        u_out = team.answers_native([out.u for out in outs])
+        status, active, slack = team._status.tolist(), team._active.tolist(), team._slack.tolist()
+        flag, seconds, h_min, sizes = team._flag.tolist(), team._seconds.tolist(), team.h_min.tolist(), team.sizes
+        team.qp_time_s = seconds[count - 1]
+        for k in range(count):
+            i, out, s = rows[k], outs[k], status[k]
+            if s == FALLBACK:
+                u = team._fallback(k, out.u)
+            else:
+                u = u_out[k, : sizes[k]]
+                if polytopes[k] is not None:
+                    u = team.inside(k, u)
+            row, slot = channels[i], slots[k]
+            row[slot] = s
+            row[slot + 1] = h_min[k]
+            row[slot + 2] = active[k]
+            tallies[k].count(t, s, slack[k], flag[k], h_min[k], seconds[k], float(team.excess[k]))
+            outputs[i] = ControlOutput(u, out.u_ff)
 
     def _filtered(self, k: int, channels: Array, t: float, nominal: ControlOutput, answer: _Answer) -> ControlOutput:
         """Robot k's ``cbf.*`` channels and counts of this sample; its output."""
@@ -850,6 +1061,21 @@ class CBFPolicy(GroupPolicy):
         return ControllerReport(kind=self.kind, counts=counts, maxima=maxima, breakdown=inner.breakdown, events=(*inner.events, *t.events))
 
 
+_NOT_STEPPED = ControlOutput(np.zeros(0), np.zeros(0))
+"""Marks a robot whose nominal has not given its output (yet) in the native step."""
+
+
+def nominal_group(nominals: Sequence[SDREController]) -> SDREGroup | None:
+    """One :class:`~.sdre_group.SDREGroup` of SDRE nominals when they share a group key (each with a solver of its own), else None."""
+    sdre = list(nominals)
+    keys = [controller.group_key for controller in sdre]
+    if not keys or keys[0] is None or any(key != keys[0] for key in keys):
+        return None
+    if len({id(controller.stackable_solver) for controller in sdre}) != len(sdre):
+        return None  # a solver shared between robots cannot have one row of the group's warm state each
+    return SDREGroup(sdre)
+
+
 def _cost_matrix(field: str, weight: Array | None, m: int, cost: Cost) -> Array:
     """H of one robot: its input weight R (m, m) for ``cost = "nominal-R"`` (the identity without one), else the identity."""
     if cost != "nominal-R" or weight is None:
@@ -869,8 +1095,10 @@ def _policy(
     weights: Sequence[Array | None],
     params: CBFParams,
     obstacles: Sequence[Obstacle],
+    team_readers: Sequence[TeamPointReader | None] = (),
+    group: SDREGroup | None = None,
 ) -> CBFPolicy:
-    """The checked policy (see :func:`cbf_team` for what is checked)."""
+    """The checked policy (see :func:`cbf_team` for what is checked); ``team_readers``: each robot's compiled team reader, if any (or none given)."""
     require_daqp()
     n = len(nominals)
     if n < 1:
@@ -887,7 +1115,8 @@ def _policy(
             raise InputError(f"limits[{i}]", lim.size, f"has {lim.size} entries, the model has {m} inputs")
     costs = [_cost_matrix(f"input_weights[{i}]", w, m, params.cost) for i, (w, m) in enumerate(zip(weights, sizes, strict=True))]
     goals = [nominal.goal for nominal in nominals]
-    return CBFPolicy(nominals, _Team(readers, models, goals, sizes, radii_m, limits, costs, params, obstacles))
+    stacked = StackedPointReader.of(team_readers) if len(team_readers) == n else None
+    return CBFPolicy(nominals, _Team(readers, models, goals, sizes, radii_m, limits, costs, params, obstacles, stacked), group)
 
 
 def cbf_team(
@@ -900,6 +1129,7 @@ def cbf_team(
     obstacles: Sequence[Obstacle] = (),
     input_weights: Sequence[Array | None] | None = None,
     kinds: Sequence[RobotKind] | None = None,
+    group: SDREGroup | None = None,
 ) -> CBFPolicy:
     """The CBF-QP filter of a team built by hand, around each robot's nominal controller.
 
@@ -927,22 +1157,26 @@ def cbf_team(
         Each robot's :class:`~sdreapf.models.kind.RobotKind`, whose declared point dynamics the
         rows use (the hexarotor's are analytic); None: the numerical default of every model
         (:func:`~sdreapf.models.kinematics.point_dynamics`).
+    group
+        The nominals stepped together, when they are SDRE regulators that can be
+        (:func:`nominal_group` of them: one :class:`~.sdre_group.SDREGroup`); None: one by one.
 
     Raises
     ------
     InputError
         Lengths that differ, a radius that is not finite and >= 0, limits or an input weight of
-        the wrong size, or daqp not installed.
+        the wrong size, a group that is not of the nominals, or daqp not installed.
     """
     if kinds is not None and len(kinds) != len(models):
         raise InputError("kinds", len(kinds), f"must have one entry per model ({len(models)})")
     weights: Sequence[Array | None] = input_weights if input_weights is not None else [None] * len(nominals)
     given = kinds if kinds is not None else [PlantKind(model) for model in models]  # the numerical default of a bare model
     readers = [kind.point_reader(model) for kind, model in zip(given, models, strict=True)]
-    return _policy(nominals, models, readers, radii_m, limits, weights, params, obstacles)
+    team_readers = [kind.team_point_reader(model) for kind, model in zip(given, models, strict=True)]
+    return _policy(nominals, models, readers, radii_m, limits, weights, params, obstacles, team_readers, group)
 
 
-def cbf_group(nominals: Sequence[Controller], robots: Sequence[RobotPlan], params: CBFParams, context: MethodContext) -> Made:
+def cbf_group(nominals: Sequence[SDREController], robots: Sequence[RobotPlan], params: CBFParams, context: MethodContext) -> Made:
     """The factory of ``controller.kind = "cbf-qp"`` (:mod:`~sdreapf.control.registry`): one policy over ``robots``.
 
     Each robot's rows use its kind's point dynamics of its design model, its limits, its radius and
@@ -960,6 +1194,7 @@ def cbf_group(nominals: Sequence[Controller], robots: Sequence[RobotPlan], param
             raise InputError(f"models[{k}]", robot.kind.label, "cbf-qp needs a robot that is one sphere at its reference point")
         radii.append(robot.radius_m)
     readers = [robot.kind.point_reader(robot.design) for robot in robots]
+    team_readers = [robot.kind.team_point_reader(robot.design) for robot in robots]
     models, limits, weights = [r.design for r in robots], [r.limits for r in robots], [r.R for r in robots]
-    policy = _policy(nominals, models, readers, radii, limits, weights, params, context.obstacles)
+    policy = _policy(nominals, models, readers, radii, limits, weights, params, context.obstacles, team_readers, nominal_group(nominals))
     return tuple((member, policy) for member in policy.members)

@@ -24,6 +24,13 @@ cost, and the actuator polytope's ``T u`` and ``M a``. They go through BLAS, who
 known, so the kernels compute the first only for a diagonal H (each entry is then one product
 and the order cannot matter) and leave the polytope's projection to numpy
 (:meth:`sdreapf.control.qp.ActuatorPolytope.project`).
+
+**The QPs** (the native path, :mod:`sdreapf.control.daqp_native`): :func:`decentralized_answers`
+(every robot's own QP, one call per sample) and :func:`centralized_answers` (the team's, after
+:func:`team_problem`) call DAQP's C entry with the settings and sense flags ``daqp.solve`` uses,
+re-solve a QP without a solution relaxed (:func:`solve_relaxing`, ``_Team._solve``) and unpad the
+answers, into buffers made once per layout; the fallback and the polytope's projection stay in
+numpy. tests/test_cbf_native.py asserts the same runs, bit for bit, as through ``daqp.solve``.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ from numpy.typing import NDArray
 
 from .. import accel
 from ..models.base import Array
+from .daqp_native import Bytes, Senses, Words, quadprog
 from .qp import INFINITY
 
 IntArray = NDArray[np.intp]
@@ -479,3 +487,136 @@ def team_active(multipliers: Array, real: BoolArray, first: IntArray, second: In
         for a in range(k):
             if real[i, a] and multipliers[i * k + a] != 0.0:
                 counts[i] += 1
+
+
+# --- the QPs through DAQP's C entry (sdreapf.control.daqp_native): the filter's whole step after its rows --------
+
+SOLVED, RELAXED, FALLBACK = 0, 1, 2
+"""The statuses of :mod:`sdreapf.control.cbf` (repeated so that the kernels read no other file)."""
+
+
+@accel.njit
+def solve_relaxing(
+    H: Array, f: Array, A: Array, size: int, rows: int, upper: Array, lower: Array, soft: Array, weight: float,
+    H_r: Array, f_r: Array, A_r: Array, upper_r: Array, lower_r: Array,
+    problem: Words, result: Words, settings: Bytes, sense: Senses, z: Array, lam: Array,
+) -> tuple[int, int, float, float]:  # fmt: skip
+    r"""``_Team._solve``: the hard QP, and if it has no solution the relaxed one; (status, DAQP's last exit flag, slack, DAQP's time in s).
+
+    H (size, size), f (size,), A (>= rows, size), bounds (size + rows,) as DAQP takes them. The
+    relaxed QP has one more variable :math:`\delta` (last): ``H_r`` (size + 1, size + 1) =
+    diag(H, w), ``f_r`` = (f, 0), row r of ``A_r`` (A_r's buffer may hold more rows) = (A_r, -soft_r), bounds
+    :math:`0 \le \delta \le` INFINITY (np.clip of inf). The answer is z[:size] and the multipliers
+    lam[:size + rows] (the slack's bound multiplier taken out, as the reference's ``np.delete``);
+    the slack (RELAXED) z[size], 0 when SOLVED, nan for FALLBACK.
+    """
+    flag, solved, seconds = quadprog(H, f, A, size, rows, upper, lower, problem, result, settings, sense, z, lam)
+    if solved:
+        return SOLVED, flag, 0.0, seconds
+    wide = size + 1
+    for a in range(wide):
+        for b in range(wide):
+            H_r[a, b] = 0.0
+    for a in range(size):
+        for b in range(size):
+            H_r[a, b] = H[a, b]
+        f_r[a] = f[a]
+        upper_r[a] = upper[a]
+        lower_r[a] = lower[a]
+    H_r[size, size] = weight
+    f_r[size] = 0.0
+    upper_r[size] = INFINITY
+    lower_r[size] = 0.0
+    for r in range(rows):
+        for b in range(size):
+            A_r[r, b] = A[r, b]
+        A_r[r, size] = -soft[r]
+        upper_r[wide + r] = upper[size + r]
+        lower_r[wide + r] = lower[size + r]
+    flag, solved, more = quadprog(H_r, f_r, A_r, wide, rows, upper_r, lower_r, problem, result, settings, sense, z, lam)
+    seconds += more
+    if not solved:
+        return FALLBACK, flag, math.nan, seconds
+    for c in range(size, size + rows):
+        lam[c] = lam[c + 1]
+    return RELAXED, flag, z[size], seconds
+
+
+@accel.njit_inline
+def _unpadded_into(u_nom: Array, lower: Array, upper: Array, idx: IntArray, real: BoolArray, z: Array, u: Array) -> None:
+    """:func:`unpadded` into u (m,): clip(u_nom, lower, upper), then u[idx[a]] = z[a] at every real column a."""
+    for a in range(u.shape[0]):
+        value = u_nom[a]
+        if not math.isnan(value):
+            value = value if value > lower[a] else lower[a]
+            value = value if value < upper[a] else upper[a]
+        u[a] = value
+    for a in range(idx.shape[0]):
+        if real[a]:
+            u[idx[a]] = z[a]
+
+
+@accel.njit
+def decentralized_answers(
+    count: int, H_r: Array, diagonal: BoolArray, F: Array, U: Array, sizes: IntArray, idx: IntArray, real: BoolArray,
+    u_lower: Array, u_upper: Array, dec_A: Array, dec_upper: Array, dec_lower: Array, dec_soft: Array, weight: float,
+    ext: Array, z_pad: Array, H_w: Array, f_w: Array, A_w: Array, upper_w: Array, lower_w: Array,
+    problem: Words, result: Words, settings: Bytes, sense: Senses, z: Array, lam: Array,
+    u_out: Array, status: IntArray, active: IntArray, slack: Array, flag: IntArray, seconds: Array,
+) -> None:  # fmt: skip
+    """The first ``count`` robots' own QPs (``_Team.solve_one``, every robot in order), in place.
+
+    F (N, k): the cost f = H @ -z of each robot, computed here when ``diagonal[i]`` (else given:
+    numpy's product, whose order is BLAS's). U (N, m_max): the nominal inputs; ``u_lower``,
+    ``u_upper`` (N, m_max): the input limits. Per robot: its input (``u_out[i, :sizes[i]]``, not
+    for a FALLBACK), status, active rows and real bounds, slack, DAQP's last exit flag and time.
+    """
+    k = idx.shape[1]
+    rows = dec_A.shape[1]
+    for i in range(count):
+        m = sizes[i]
+        f = F[i]
+        if diagonal[i]:
+            diagonal_cost(H_r[i], U[i, :m], idx[i], ext, z_pad, f)
+        s, e, d, t = solve_relaxing(
+            H_r[i], f, dec_A[i], k, rows, dec_upper[i], dec_lower[i], dec_soft, weight,
+            H_w, f_w, A_w, upper_w, lower_w, problem, result, settings, sense, z, lam,
+        )  # fmt: skip
+        status[i], flag[i], slack[i], seconds[i] = s, e, d, t
+        active[i] = 0
+        if s == FALLBACK:
+            continue
+        n_active = 0
+        for a in range(k):
+            if real[i, a] and lam[a] != 0.0:
+                n_active += 1
+        for r in range(k, k + rows):
+            if lam[r] != 0.0:
+                n_active += 1
+        active[i] = n_active
+        _unpadded_into(U[i, :m], u_lower[i, :m], u_upper[i, :m], idx[i], real[i], z, u_out[i, :m])
+
+
+@accel.njit
+def centralized_answers(
+    H: Array, f: Array, A: Array, rows: int, upper: Array, lower: Array, soft: Array, weight: float,
+    U: Array, sizes: IntArray, idx: IntArray, real: BoolArray, u_lower: Array, u_upper: Array, first: IntArray, second: IntArray,
+    H_w: Array, f_w: Array, A_w: Array, upper_w: Array, lower_w: Array,
+    problem: Words, result: Words, settings: Bytes, sense: Senses, z: Array, lam: Array,
+    u_out: Array, active: IntArray,
+) -> tuple[int, int, float, float]:  # fmt: skip
+    """The team's QP (``_Team.solve_all`` after :func:`team_problem`); (status, DAQP's last exit flag, slack, time), the inputs and counts in place.
+
+    Every robot's input ``u_out[i, :sizes[i]]`` and active rows and real bounds ``active`` (N,),
+    unless FALLBACK. H (N k, N k), f (N k,), A (>= rows, N k), bounds (N k + rows,) clipped.
+    """
+    n, k = idx.shape
+    size = n * k
+    s, e, d, t = solve_relaxing(H, f, A, size, rows, upper, lower, soft, weight, H_w, f_w, A_w, upper_w, lower_w, problem, result, settings, sense, z, lam)
+    if s == FALLBACK:
+        return s, e, d, t
+    team_active(lam[: size + rows], real, first[:rows], second[:rows], active)
+    for i in range(n):
+        m = sizes[i]
+        _unpadded_into(U[i, :m], u_lower[i, :m], u_upper[i, :m], idx[i], real[i], z[i * k : (i + 1) * k], u_out[i, :m])
+    return s, e, d, t

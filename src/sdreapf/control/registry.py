@@ -136,11 +136,26 @@ def _lqr(robot: RobotPlan, params: Any, context: MethodContext) -> Controller:
     return LQRController(robot.design, robot.goal, robot.Q0, robot.R, solver=ScipyCareSolver(context.checks))
 
 
-def _apf_force(robot: RobotPlan, params: Any, context: MethodContext) -> Controller:
-    from .apf_force import APFForceController
+def _apf_force(robots: Sequence[RobotPlan], params: Any, context: MethodContext) -> Made:
+    """Each robot's APF-force controller (clipped to its limits) on a :class:`PerRobot` that declares its group key when it is not wrapped."""
+    from . import apf_force
 
-    nominal = sdre_of(robot, context, avoidance=robot.nominal_avoidance)
-    return APFForceController(nominal, robot.design, params, context.obstacles, point=robot.kind.point_reader(robot.design))
+    out = []
+    for robot in robots:
+        nominal = sdre_of(robot, context, avoidance=robot.nominal_avoidance)
+        point, team_point = robot.kind.point_reader(robot.design), robot.kind.team_point_reader(robot.design)
+        force = apf_force.APFForceController(nominal, robot.design, params, context.obstacles, point=point, team_point=team_point)
+        controller = limited(force, robot.limits)
+        key = apf_force.group_key(force, nominal) if controller is force else None
+        out.append((controller, PerRobot(controller, _reads_every_pair(params), group_key=key)))
+    return tuple(out)
+
+
+def _apf_force_together(made: Made) -> Made:
+    """The APF-force robots of one group key stepped together (:class:`~sdreapf.control.apf_force.APFForceGroup`)."""
+    from .apf_force import grouped as apf_force_grouped
+
+    return apf_force_grouped(made)
 
 
 def _cbf_qp(robots: Sequence[RobotPlan], params: Any, context: MethodContext) -> Made:
@@ -230,7 +245,8 @@ register(Method("lqr", per_robot(_lqr, _reads_nothing_beyond_the_rule), regulato
 register(
     Method(
         "apf-force",
-        per_robot(_apf_force, _reads_every_pair),
+        _apf_force,
+        together=_apf_force_together,
         section="apf_force",
         params=_apf_force_params,
         point_dynamics=True,

@@ -69,7 +69,7 @@ from .actuators import Actuation, ActuatorModel, ActuatorSettings, SensorNoise, 
 from .base import Array, ModelCapabilities, OutputMap, Plant, SDCModel, StateGroup, christoffel_coriolis
 from .compiled import BoundKernels
 from .geometry import Geometry, SphereAtPoint
-from .kind import Drawing, PointReader, ReferencePoint, RobotKind, TeamPoints
+from .kind import Drawing, PointReader, ReferencePoint, RobotKind, TeamPointReader, TeamPoints
 from .kinematics import PointDynamics
 from .mechanical import InverseDynamicsBlocks, inverse_dynamics_blocks
 from .mechanism import Inertia, Mechanism
@@ -477,6 +477,15 @@ def _team_reader(design: SDCModel) -> TeamPoints:
     return team_centres
 
 
+def _hover_team_reader(design: SDCModel) -> TeamPointReader | None:
+    # the compiled reader's team twin (hexarotor_kernels.hover_point_team): None when the design's kernels are off, as _hover_reader then reads numpy
+    bound = cast(HexarotorHover, design).compiled_kernels
+    if bound is None:
+        return None
+    kernel = accel.dispatcher(hexarotor_kernels.HOVER.ahead_of_time("hover_point_team", hexarotor_kernels.hover_point_team))
+    return TeamPointReader(kernel, bound.params, hexarotor_kernels.HOVER.state_size, 3, hexarotor_kernels.HOVER_POINT_INPUTS)
+
+
 @final
 class HexarotorKind(RobotKind):
     """The tilted hexarotor: the hover SDC design, the hover or rigid-body plant, a protective sphere, six rotors.
@@ -550,8 +559,8 @@ class HexarotorKind(RobotKind):
 
     @property
     def points(self) -> tuple[ReferencePoint, ...]:
-        """The centre, with the hover model's analytic point dynamics and the vectorized team reader."""
-        return (ReferencePoint("centre", self._plant.collision_point, _hover_reader, _team_reader),)
+        """The centre, with the hover model's analytic point dynamics, the vectorized team reader and the compiled team point dynamics."""
+        return (ReferencePoint("centre", self._plant.collision_point, _hover_reader, _team_reader, _hover_team_reader),)
 
     @property
     def actuation(self) -> Actuation:

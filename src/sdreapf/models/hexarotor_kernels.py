@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..accel import njit, njit_inline
 from .base import Array
@@ -34,6 +35,8 @@ _MASS = PARAMETERS.index("mass_kg")
 _GRAVITY = PARAMETERS.index("gravity_m_s2")
 _DRAG = PARAMETERS.start("drag_kg_per_s", 3)
 _INERTIA = PARAMETERS.start("inertia_kg_m2", 3)
+
+IndexArray = NDArray[np.int64]
 
 
 @njit_inline
@@ -168,32 +171,65 @@ def hover_feedforward(x: Array, p: Array, u_ff: Array) -> None:
     u_ff[3] = u_ff[4] = u_ff[5] = 0.0
 
 
+HOVER_POINT_INPUTS = 6
+"""m of the hover model's point dynamics: :math:`B_p` has six columns (force, then the torques' zero columns)."""
+
+
+@njit_inline  # into hover_point and hover_point_team: one robot's arithmetic, written once
+def hover_point_into(x: Array, p: Array, R: Array, v1: Array, inner: Array, RR: Array, P: Array, V: Array, A0: Array, Bp: Array) -> None:
+    r"""One robot's centre dynamics into ``P``, ``V``, ``A0`` (3,) and ``Bp[:, :6]`` (3, >= 6); ``R``, ``RR`` (3, 3), ``v1``, ``inner`` (3,) are scratch.
+
+    The formulas of :func:`sdreapf.models.hexarotor.hover_point_dynamics` (its reference twin):
+    :math:`v = R\upsilon_1`, :math:`a_0 = R(\upsilon_2\times\upsilon_1 - D\upsilon_1/m) - g R e_3`,
+    :math:`B_p = [R R / m,\ 0]`. The products are ``np.dot`` into the outputs (BLAS, as NumPy's ``@`` in the twin).
+    Columns of ``Bp`` past the sixth are not written.
+    """
+    rotation_zyx_into(math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4]), math.cos(x[5]), math.sin(x[5]), R)
+    mass, g = p[_MASS], p[_GRAVITY]
+    v1[0], v1[1], v1[2] = x[6], x[7], x[8]
+    w0, w1, w2 = x[9], x[10], x[11]
+    inner[0] = (w1 * v1[2] - w2 * v1[1]) - (p[_DRAG] * v1[0]) / mass
+    inner[1] = (w2 * v1[0] - w0 * v1[2]) - (p[_DRAG + 1] * v1[1]) / mass
+    inner[2] = (w0 * v1[1] - w1 * v1[0]) - (p[_DRAG + 2] * v1[2]) / mass
+    np.dot(R, inner, A0)
+    for i in range(3):
+        A0[i] -= g * R[i, 2]
+    np.dot(R, R, RR)
+    for i in range(3):
+        for j in range(3):
+            Bp[i, j] = RR[i, j] / mass
+        for j in range(3, HOVER_POINT_INPUTS):
+            Bp[i, j] = 0.0
+        P[i] = x[i]
+    np.dot(R, v1, V)
+
+
 @njit
 def hover_point(x: Array, p: Array) -> tuple[Array, Array, Array, Array]:
     r"""The centre's position, velocity and :math:`\ddot p = a_0 + B_p u` under the hover model: (p (3,), v (3,), a0 (3,), Bp (3, 6)).
 
-    The formulas of :func:`sdreapf.models.hexarotor.hover_point_dynamics` (its reference twin):
-    :math:`v = R\upsilon_1`, :math:`a_0 = R(\upsilon_2\times\upsilon_1 - D\upsilon_1/m) - g R e_3`,
-    :math:`B_p = [R R / m,\ 0]`. The products are ``np.dot`` (BLAS, as NumPy's ``@`` in the twin).
+    :func:`hover_point_into` into new arrays (the reference twin:
+    :func:`sdreapf.models.hexarotor.hover_point_dynamics`); :func:`hover_point_team` is its team twin.
     """
-    R = np.empty((3, 3))
-    rotation_zyx_into(math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4]), math.cos(x[5]), math.sin(x[5]), R)
-    mass, g = p[_MASS], p[_GRAVITY]
-    v1 = x[6:9].copy()
-    w = x[9:12]
-    inner = np.empty(3)
-    inner[0] = (w[1] * v1[2] - w[2] * v1[1]) - (p[_DRAG] * v1[0]) / mass
-    inner[1] = (w[2] * v1[0] - w[0] * v1[2]) - (p[_DRAG + 1] * v1[1]) / mass
-    inner[2] = (w[0] * v1[1] - w[1] * v1[0]) - (p[_DRAG + 2] * v1[2]) / mass
-    a0 = np.dot(R, inner)
-    for i in range(3):
-        a0[i] -= g * R[i, 2]
-    Bp = np.zeros((3, 6))
-    RR = np.dot(R, R)
-    for i in range(3):
-        for j in range(3):
-            Bp[i, j] = RR[i, j] / mass
-    return x[0:3].copy(), np.dot(R, v1), a0, Bp
+    P, V, A0 = np.empty(3), np.empty(3), np.empty(3)
+    Bp = np.empty((3, HOVER_POINT_INPUTS))
+    hover_point_into(x, p, np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3)), P, V, A0, Bp)
+    return P, V, A0, Bp
+
+
+@njit
+def hover_point_team(which: IndexArray, X: Array, params: Array, P: Array, V: Array, A0: Array, Bp: Array) -> None:
+    r"""The centre dynamics of the robots ``which`` (K,) of a team in one call: :func:`hover_point` of each, into the rows of the outputs.
+
+    For every k in ``which``: ``P[k], V[k], A0[k]`` (3,) and ``Bp[k, :, :6]`` from the state ``X[k]``
+    (12,) and the parameters ``params[k]`` (8,) (:data:`PARAMETERS`); the other rows, and the columns of
+    ``Bp`` (N, 3, >= 6) past the sixth, are not written. The arithmetic of :func:`hover_point`
+    (:func:`hover_point_into`), with its scratch made once per call: no array per robot.
+    """
+    R, RR = np.empty((3, 3)), np.empty((3, 3))
+    v1, inner = np.empty(3), np.empty(3)
+    for k in which:
+        hover_point_into(X[k], params[k], R, v1, inner, RR, P[k], V[k], A0[k], Bp[k])
 
 
 HOVER = ModelKernels(__name__, "hover", 12, 6, PARAMETERS, sdc=hover_sdc, feedforward=hover_feedforward, f=hover_f)

@@ -10,8 +10,10 @@ of the package would otherwise find out (by the model's class, a capability prob
   ``"joints"``, ...);
 * one or more named **reference points** :math:`p = h(x)` (shape (dim,), m), each with its point
   dynamics :math:`\ddot p = a_0(x) + B_p(x) u` (analytic where the kind knows it, the checked
-  numerical default of :mod:`.kinematics` otherwise). The first point is the one the avoidance
-  measures (the plant's ``collision_point``);
+  numerical default of :mod:`.kinematics` otherwise), optionally with a compiled team twin
+  (:class:`TeamPointReader`: many robots' point dynamics in one call, read by a
+  :class:`StackedPointReader`). The first point is the one the avoidance measures (the plant's
+  ``collision_point``);
 * the **collision shapes** (:class:`~.geometry.Geometry`) on those points or on links;
 * the **actuation** (:class:`~.actuators.Actuation`): the map from the plant's actuator commands a (k,)
   (rotor thrusts, joint torques) to the generalized inputs :math:`u = M a` (m,) of the SDC model,
@@ -31,13 +33,14 @@ objects, so that every user model keeps working unchanged.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from types import MappingProxyType
 from typing import Any, final
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
 from .actuators import Actuation, ActuatorModel, ActuatorSettings, SensorNoise
@@ -51,6 +54,10 @@ PointReader = Callable[[Array], PointDynamics]
 
 TeamPoints = Callable[[Array], tuple[Array, Array]]
 """``X (N, n) -> (positions (N, dim) m, velocities (N, dim) m/s)``: one reference point of N robots of one kind at once."""
+
+TeamPointKernel = Callable[[NDArray[np.int64], Array, Array, Array, Array, Array, Array], None]
+"""``(which (K,) int64, X (N, n), params (N, p), P (N, dim), V (N, dim), A0 (N, dim), Bp (N, dim, >= m)) -> None``: a compiled kernel
+that writes the point dynamics of the robots ``which`` into their rows of the outputs (:class:`TeamPointReader`)."""
 
 DEFAULT_ARRIVAL_TOLERANCE_M = 0.05
 """Arrival tolerance of a kind that declares none (m): a robot has arrived when its reference point stays within it of the goal point."""
@@ -91,12 +98,86 @@ class ReferencePoint:
     team
         ``design -> TeamPoints``: positions and velocities of many robots of this kind at once (the
         same numbers as ``dynamics`` row by row), or None.
+    team_dynamics
+        ``design -> TeamPointReader | None``: the compiled team twin of ``dynamics`` (the same
+        numbers, bit for bit, for many robots in one call), None for a design without it; None:
+        the kind has none.
     """
 
     name: str
     position: Callable[[Array], Array]
     dynamics: Callable[[SDCModel], PointReader] | None = None
     team: Callable[[SDCModel], TeamPoints] | None = None
+    team_dynamics: Callable[[SDCModel], TeamPointReader | None] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class TeamPointReader:
+    r"""A reference point's dynamics :math:`\ddot p = a_0(x) + B_p(x) u` of many robots in one compiled call: the team twin of a :data:`PointReader`.
+
+    Robots whose readers share ``kernel`` (and so its sizes) are read together by a
+    :class:`StackedPointReader`: their states stacked into X (N, n), their ``params`` into (N, p).
+    Row k of the outputs is, bit for bit, what robot k's :meth:`RobotKind.point_reader` gives at ``X[k]``.
+
+    Attributes
+    ----------
+    kernel
+        The compiled :data:`TeamPointKernel`.
+    params
+        This design's parameter vector (p,) float64, as the kernel reads it.
+    state_size, dim, inputs
+        n, the point's dimension dim and m (``Bp``'s columns that the kernel writes).
+    """
+
+    kernel: TeamPointKernel
+    params: Array
+    state_size: int
+    dim: int
+    inputs: int
+
+
+def _one_kernel(readers: Sequence[TeamPointReader]) -> bool:
+    """Whether every reader has the first one's kernel and sizes."""
+    first = readers[0]
+    return all(r.kernel is first.kernel and (r.state_size, r.dim, r.inputs) == (first.state_size, first.dim, first.inputs) for r in readers)
+
+
+@final
+class StackedPointReader:
+    """The point dynamics of a team whose robots' :class:`TeamPointReader` share one kernel: one compiled call per sample.
+
+    Fill the rows of :attr:`X` (N, n) with the robots' states (its rows are the readers' order),
+    then :meth:`read`.
+
+    Raises
+    ------
+    ValueError
+        No readers, or readers of different kernels or sizes.
+    """
+
+    def __init__(self, readers: Sequence[TeamPointReader]) -> None:
+        if not readers:
+            raise ValueError("a stacked point reader needs at least one robot")
+        if not _one_kernel(readers):
+            raise ValueError("the robots' team point readers differ: they cannot be read in one call")
+        first = readers[0]
+        self.kernel = first.kernel
+        self.state_size, self.dim, self.inputs = first.state_size, first.dim, first.inputs
+        self.params = np.ascontiguousarray(np.stack([np.asarray(r.params, dtype=np.float64) for r in readers]))
+        self.X = np.zeros((len(readers), first.state_size))
+        self.everyone = np.arange(len(readers), dtype=np.int64)
+
+    @staticmethod
+    def of(readers: Sequence[TeamPointReader | None]) -> StackedPointReader | None:
+        """The stacked reader of ``readers`` when every robot has a team reader and they share one kernel and sizes; else None."""
+        given = [r for r in readers if r is not None]
+        if not given or len(given) != len(readers) or not _one_kernel(given):
+            return None
+        return StackedPointReader(given)
+
+    def read(self, which: NDArray[np.int64], P: Array, V: Array, A0: Array, Bp: Array) -> None:
+        """Rows ``which`` (K,) int64 of P, V, A0 (N, dim) and of ``Bp[:, :, :m]`` (N, dim, >= m), C-contiguous float64, from the rows of :attr:`X`."""
+        self.kernel(which, self.X, self.params, P, V, A0, Bp)
 
 
 @dataclass(frozen=True)
@@ -213,6 +294,11 @@ class RobotKind(ABC):
     def team_points(self, design: SDCModel, point: int = 0) -> TeamPoints | None:
         """The vectorized positions and velocities of reference point ``point``, or None."""
         declared = self.points[point].team
+        return declared(design) if declared is not None else None
+
+    def team_point_reader(self, design: SDCModel, point: int = 0) -> TeamPointReader | None:
+        """The compiled team twin of :meth:`point_reader` (:class:`TeamPointReader`), or None: the kind (or this design) has none."""
+        declared = self.points[point].team_dynamics
         return declared(design) if declared is not None else None
 
     # --- real flight (sdreapf.models.actuators, sdreapf.sim.realism) ---------------------------
@@ -496,6 +582,10 @@ class ActuatedKind(RobotKind):
     def team_points(self, design: SDCModel, point: int = 0) -> TeamPoints | None:
         """The base kind's."""
         return self.base.team_points(design, point)
+
+    def team_point_reader(self, design: SDCModel, point: int = 0) -> TeamPointReader | None:
+        """The base kind's."""
+        return self.base.team_point_reader(design, point)
 
     def actuators(self, settings: ActuatorSettings | None = None) -> ActuatorModel:
         """The base kind's."""
