@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pytest
 
+from sdreapf.config.build import BuiltScenario
 from sdreapf.config.scenario import build, load_scenario
 from sdreapf.errors import InputError
 from sdreapf.models import aerial_manipulator as am
@@ -294,8 +295,8 @@ def test_the_pillar_run_clears_the_pillar_and_arrives() -> None:
 SPHERES = ["agents.am1.params.collision_geometry=sphere", "agents.am2.params.collision_geometry=sphere"]
 
 
-def test_orca_flies_it_with_the_floating_base_tracker_without_tumbling() -> None:
-    """ORCA's point tracker let the bodies tumble (diverged at 0.28 s): the declared floating-base LQR keeps them level; they pass and arrive."""
+def _orca_built() -> BuiltScenario:
+    """aerial-manipulators flown by ORCA around the enclosing spheres, with its trackers checked: the declared floating-base LQR, stable."""
     from sdreapf.control.orca import FLOATING_BASE_LQR, FloatingBaseVelocityTracker
 
     assert am.AerialManipulatorKind().velocity_tracker == FLOATING_BASE_LQR
@@ -303,6 +304,18 @@ def test_orca_flies_it_with_the_floating_base_tracker_without_tumbling() -> None
     policy = built.agents[0].policy
     assert all(isinstance(t, FloatingBaseVelocityTracker) for t in policy.trackers)
     assert all(t.spectral_abscissa < 0 for t in policy.trackers)
+    return built
+
+
+def test_orca_gets_the_declared_floating_base_tracker_and_it_is_stable() -> None:
+    """The default run's share of the flight below: what ORCA is built with (the flight itself is a whole scenario)."""
+    _orca_built()
+
+
+@pytest.mark.slow  # the whole scenario; the test above checks the trackers it is built with by default
+def test_orca_flies_it_with_the_floating_base_tracker_without_tumbling() -> None:
+    """ORCA's point tracker let the bodies tumble (diverged at 0.28 s): the declared floating-base LQR keeps them level; they pass and arrive."""
+    built = _orca_built()
     result = built.simulate()
     summary = summarize(result, "aerial-manipulators")
     assert summary.complete and not summary.collision and summary.arrived_all

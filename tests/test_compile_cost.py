@@ -30,6 +30,7 @@ print(json.dumps(counts))
 """
 
 
+@pytest.mark.slow  # compiles every kernel of paper-uav just in time in a fresh interpreter (about a minute)
 def test_paper_uav_compiles_each_kernel_once() -> None:
     # In a fresh interpreter: other tests of this session call kernels with other signatures.
     import json

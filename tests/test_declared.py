@@ -22,6 +22,8 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "sdreapf"
 
@@ -119,18 +121,24 @@ def scan(src: Path = PACKAGE) -> dict[str, list[str]]:
     return out
 
 
-def test_no_isinstance_on_a_concrete_model_or_controller_class():
-    found = scan()["isinstance"]
+@pytest.fixture(scope="module")
+def package_findings() -> dict[str, list[str]]:
+    """The package's scan, made once for the three rules (each full scan parses every file three times)."""
+    return scan()
+
+
+def test_no_isinstance_on_a_concrete_model_or_controller_class(package_findings):
+    found = package_findings["isinstance"]
     assert not found, found
 
 
-def test_no_capability_probes():
-    found = scan()["probes"]
+def test_no_capability_probes(package_findings):
+    found = package_findings["probes"]
     assert not found, found
 
 
-def test_no_model_name_compared_outside_its_module():
-    found = scan()["model names"]
+def test_no_model_name_compared_outside_its_module(package_findings):
+    found = package_findings["model names"]
     assert not found, found
 
 

@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
+@pytest.mark.slow  # the whole example script (two runs); the scenario-file test below flies the same robots by default
 def test_double_integrator_script_avoids_with_apf_and_collides_without():
     proc = subprocess.run([sys.executable, str(EXAMPLES / "double_integrators.py")], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr

@@ -99,6 +99,7 @@ def test_the_shipped_study_files_plan(tmp_path):
     assert len(smoke) == 8
 
 
+@pytest.mark.slow  # plans the 3,200 runs of the full benchmark study
 def test_the_partial_benchmark_files_plan_runs_of_the_200_seed_study():
     # docs/benchmarks.md's random-encounter tables come from these files; the full study must keep their rows
     def plan(name):
@@ -172,6 +173,7 @@ def test_a_run_is_built_once_in_the_process_that_planned_it(tmp_path, monkeypatc
 # --- executors -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # three whole studies, one on a local Dask cluster that starts its own worker processes
 def test_rows_are_identical_in_process_on_a_pool_and_on_a_dask_local_cluster(tmp_path, capsys):
     pytest.importorskip("distributed")
     path = tiny(tmp_path)
