@@ -76,3 +76,30 @@ def write_dedented(folder: Path, body: str, name: str) -> Path:
     path = folder / name
     path.write_text(textwrap.dedent(body), encoding="utf-8")
     return path
+
+
+RUN_AGENT_SERIES = ("states", "inputs", "feedforward", "points", "channels", "outputs")
+"""Each robot's recorded series of a :class:`~sdreapf.sim.trajectory.SimulationResult` (its ``AgentTrace`` fields)."""
+
+RUN_TEAM_SERIES = ("distances", "centre_distances", "yields", "obstacle_distances", "nearest_distances", "nearest_robot", "yielded_to")
+"""The team's recorded series of a :class:`~sdreapf.sim.trajectory.SimulationResult`."""
+
+
+def assert_same_run(a, b) -> None:
+    """Two runs with the same status, message, events, reports and every recorded series bit for bit (NaN equal to NaN)."""
+    assert a.status is b.status and a.message == b.message and a.n_samples == b.n_samples
+    assert np.array_equal(a.t, b.t)
+    assert a.events == b.events
+    for x, y in zip(a.agents, b.agents, strict=True):
+        for field in RUN_AGENT_SERIES:
+            u, v = getattr(x, field), getattr(y, field)
+            assert (u is None) == (v is None), field
+            if u is not None:
+                assert np.array_equal(u, v, equal_nan=True), (x.name, field)
+        assert x.report == y.report, x.name
+    assert a.pairs == b.pairs and a.first_collision_s == b.first_collision_s and a.closest == b.closest
+    for series in RUN_TEAM_SERIES:
+        u, v = getattr(a, series), getattr(b, series)
+        assert (u is None) == (v is None), series
+        if u is not None:
+            assert np.array_equal(u, v, equal_nan=True), series

@@ -24,9 +24,9 @@ from sdreapf.control.registry import METHODS
 from sdreapf.control.sdre_group import SDREGroup
 from sdreapf.errors import InputError, RiccatiError, RiccatiFailure
 
-needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
+from .helpers import assert_same_run
 
-SERIES = ("states", "inputs", "feedforward", "points", "channels", "outputs")
+needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
 
 
 def _without_team_readers(factory):
@@ -67,25 +67,6 @@ def _groups(built):
     return list({id(a.policy): a.policy for a in built.agents if isinstance(a.policy, APFForceGroup)}.values())
 
 
-def _assert_identical(a, b):
-    assert a.status is b.status and a.message == b.message and a.n_samples == b.n_samples
-    assert np.array_equal(a.t, b.t)
-    assert a.events == b.events
-    for x, y in zip(a.agents, b.agents, strict=True):
-        for field in SERIES:
-            u, v = getattr(x, field), getattr(y, field)
-            assert (u is None) == (v is None), field
-            if u is not None:
-                assert np.array_equal(u, v, equal_nan=True), (x.name, field)
-        assert x.report == y.report, x.name
-    assert a.pairs == b.pairs and a.first_collision_s == b.first_collision_s and a.closest == b.closest
-    for series in ("distances", "centre_distances", "yields", "obstacle_distances", "nearest_distances", "nearest_robot", "yielded_to"):
-        u, v = getattr(a, series), getattr(b, series)
-        assert (u is None) == (v is None), series
-        if u is not None:
-            assert np.array_equal(u, v, equal_nan=True), series
-
-
 @needs_numba
 @pytest.mark.parametrize(
     ("name", "overrides"),
@@ -112,7 +93,7 @@ def test_a_group_run_is_the_per_robot_run_bit_for_bit(monkeypatch, name, overrid
     monkeypatch.setattr(apf_force._kernels, "team_add_inputs", counting)
     ours, theirs = ours_built.simulate(), theirs_built.simulate()
     assert ours.status.value == "completed", ours.message
-    _assert_identical(ours, theirs)
+    assert_same_run(ours, theirs)
     assert calls and sum(calls) == sum(a.report.counts["active_samples"] for a in ours.agents) > 0  # every push went through the team call
 
 
@@ -147,7 +128,7 @@ def test_declined_solves_held_gains_and_a_stopping_failure_match_the_per_robot_p
     _failing_continuations(ours_built, fail_every)
     _failing_continuations(theirs_built, fail_every)
     ours, theirs = ours_built.simulate(), theirs_built.simulate()
-    _assert_identical(ours, theirs)
+    assert_same_run(ours, theirs)
     if policy == "hold":
         assert ours.status.value == "completed" and sum(a.report.counts["held_gains"] for a in ours.agents) > 0
     else:
@@ -176,7 +157,7 @@ def test_a_failing_point_reader_ends_the_run_as_on_the_per_robot_path(monkeypatc
 
         victim.point = defective
     ours, theirs = ours_built.simulate(), theirs_built.simulate()
-    _assert_identical(ours, theirs)
+    assert_same_run(ours, theirs)
     assert ours.status.value == "numerical_failure" and ours_built.agents[5].name in ours.message, ours.message
 
 

@@ -22,9 +22,9 @@ from sdreapf.control.sdre_group import SDREGroup, grouped
 from sdreapf.errors import InputError, RiccatiError, RiccatiFailure
 from sdreapf.riccati import compiled
 
-needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
+from .helpers import assert_same_run
 
-SERIES = ("states", "inputs", "feedforward", "points", "channels", "outputs")
+needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
 
 
 def _pair(name, overrides):
@@ -37,19 +37,6 @@ def _pair(name, overrides):
 
 def _groups(built):
     return list({id(a.policy): a.policy for a in built.agents if isinstance(a.policy, SDREGroup)}.values())
-
-
-def _assert_identical(a, b):
-    assert a.status is b.status and a.message == b.message and a.n_samples == b.n_samples
-    assert np.array_equal(a.t, b.t)
-    assert a.events == b.events
-    for x, y in zip(a.agents, b.agents, strict=True):
-        for field in SERIES:
-            u, v = getattr(x, field), getattr(y, field)
-            assert (u is None) == (v is None), field
-            if u is not None:
-                assert np.array_equal(u, v, equal_nan=True), (x.name, field)
-        assert x.report == y.report, x.name
 
 
 @needs_numba
@@ -79,7 +66,7 @@ def test_a_group_run_is_the_per_robot_run_bit_for_bit(name, overrides):
     groups[0]._step = counting
     ours, theirs = group_built.simulate(), reference.simulate()
     assert ours.status.value == "completed", ours.message
-    _assert_identical(ours, theirs)
+    assert_same_run(ours, theirs)
     assert calls and sum(calls) >= 0.9 * len(group_built.agents) * len(calls)  # the compiled group call stepped (nearly) every robot
     if "generator.agents=8" in overrides:  # the encounter makes warm solves decline: the continuation ran in the group too
         methods = [a.report.breakdown["methods"] for a in ours.agents]
@@ -162,7 +149,7 @@ def test_declines_held_gains_failures_and_new_layouts_match_the_per_robot_path(p
     theirs, ours = reference.simulate(), group_built.simulate()
     # the same declines happened, robot by robot (a run that stops at a robot's failure: the group's call had already tried the robots after it)
     assert logs[0] and logs[1][: len(logs[0])] == logs[0] and len(logs[1]) - len(logs[0]) < (len(group_built.agents) if policy == "stop" else 1)
-    _assert_identical(ours, theirs)
+    assert_same_run(ours, theirs)
     if policy == "hold" and fail_every:
         assert ours.status.value == "completed" and all(a.report.counts["held_gains"] > 0 for a in ours.agents)
     if policy == "stop" and fail_every:
