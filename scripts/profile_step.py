@@ -344,6 +344,8 @@ def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bo
             stack.enter_context(instance_wrapped(policy, "step", lambda fn: timed(tally, "controller.step", fn)))
             if isinstance(policy, SDREGroup):  # the group's one compiled call per sample (a private attribute: this is a profiler)
                 policy._step = group_kernel_wrapper(tally, policy._step)  # noqa: SLF001
+                # the group's q(d) coefficients of every robot in one call (TeamCoefficients), in place of each weight's own
+                stack.enter_context(instance_wrapped(policy._team, "compute", lambda fn: timed(tally, "weights", fn)))  # noqa: SLF001
         for agent in built.agents:
             c = agent.controller
             if agent.policy is None:
@@ -375,7 +377,7 @@ def phase_table(t: Tally, wall: float, agent_steps: int) -> list[tuple[str, floa
     rows = [
         ("scene: distances, culling (excl. responsibility)", s["scene"] - s["responsibility"]),
         ("responsibility rule", s["responsibility"]),
-        ("weights: q(d) coefficients (Python)", s["weights"]),
+        ("weights: q(d) coefficients (a group's one call, or each robot's)", s["weights"]),
         ("compiled step kernel (Q(x), SDC, warm solve, feedback)", s["kernel"]),
         ("fallback / cold solves (Python path, incl. its Q, SDC)", fallback),
         ("controller Python around the kernel", s["controller.step"] - s["weights"] - s["kernel"] - fallback),
