@@ -103,3 +103,17 @@ def assert_same_run(a, b) -> None:
         assert (u is None) == (v is None), series
         if u is not None:
             assert np.array_equal(u, v, equal_nan=True), series
+
+
+def without_team_readers(factory):
+    """An apf-force method factory whose forces have no team point reader: a group then reads each robot's own reader."""
+    from sdreapf.control.apf_force import APFForceController
+
+    def made(robots, params, context):
+        out = factory(robots, params, context)
+        for controller, _ in out:
+            if isinstance(controller, APFForceController):
+                controller.team_point = None
+        return out
+
+    return made

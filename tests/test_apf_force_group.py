@@ -24,22 +24,9 @@ from sdreapf.control.registry import METHODS
 from sdreapf.control.sdre_group import SDREGroup
 from sdreapf.errors import InputError, RiccatiError, RiccatiFailure
 
-from .helpers import assert_same_run
+from .helpers import assert_same_run, without_team_readers
 
 needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
-
-
-def _without_team_readers(factory):
-    """The method's factory with every force's team point reader taken away: the group reads each robot's own reader."""
-
-    def made(robots, params, context):
-        out = factory(robots, params, context)
-        for controller, _ in out:
-            if isinstance(controller, APFForceController):
-                controller.team_point = None
-        return out
-
-    return made
 
 
 def _built(monkeypatch, name, overrides, *, together, team_readers=True):
@@ -50,7 +37,7 @@ def _built(monkeypatch, name, overrides, *, together, team_readers=True):
     method = METHODS["apf-force"]  # the method groups its robots; without its ``together`` each stays on its PerRobot
     chosen = method if together else dataclasses.replace(method, together=None)
     if not team_readers:
-        chosen = dataclasses.replace(chosen, factory=_without_team_readers(method.factory))
+        chosen = dataclasses.replace(chosen, factory=without_team_readers(method.factory))
     with monkeypatch.context() as m:
         m.setitem(METHODS, "apf-force", chosen)
         return build(load_scenario(name, ["controller.kind=apf-force", *overrides]))

@@ -24,6 +24,8 @@ from sdreapf.models.hexarotor import HexarotorHover, HexarotorKind, HexarotorPar
 from sdreapf.models.kind import PlantKind, StackedPointReader, TeamPointReader
 from tests.test_cbf_native import assert_same_bits
 
+from .helpers import without_team_readers
+
 needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
 
 SCALE = np.array([5, 5, 5, 0.5, 0.5, 3, 3, 3, 3, 2, 2, 2], dtype=float)
@@ -213,14 +215,7 @@ def _apf_run(monkeypatch, name, overrides, *, team):
     """The scenario flown by apf-force in its groups; ``team``: as the method makes it (each force with its kind's team reader), else without them."""
     method = METHODS["apf-force"]  # as registered, each force has its kind's team reader
 
-    def without_team_readers(robots, params, context):
-        made = method.factory(robots, params, context)
-        for controller, _ in made:
-            if isinstance(controller, APFForceController):
-                controller.team_point = None
-        return made
-
-    chosen = method if team else dataclasses.replace(method, factory=without_team_readers)
+    chosen = method if team else dataclasses.replace(method, factory=without_team_readers(method.factory))
     with monkeypatch.context() as m:
         m.setitem(METHODS, "apf-force", chosen)
         built = build(load_scenario(name, ["controller.kind=apf-force", *overrides]))

@@ -749,13 +749,11 @@ class _Team:
         Z = z.reshape(n, k)
         return [_Answer(self.unpadded(i, u, Z[i]), status, int(per_robot[i]), slack, sol) for i, u in enumerate(u_noms)]
 
-    def _solve_all_compiled(self, u_noms: Sequence[Array]) -> list[_Answer]:
-        """:meth:`solve_all` through :mod:`.cbf_kernels`."""
-        n, k, r_own = self.n, self.k, self.own_A.shape[1]
-        size = n * k
-        U = self._U
-        for i, u in enumerate(u_noms):
-            U[i, : u.shape[0]] = u
+    def _team_problem(self, U: Array) -> int:
+        """The centralized QP's f, rows and bounds of this sample from the nominal inputs U (N, m_max) (:func:`.cbf_kernels.team_problem`); its pair rows.
+
+        The row buffers grow (:meth:`_team_rows`) until the sample's pair rows fit.
+        """
         while True:
             pairs = kernels.team_problem(
                 self.H_r, U, self._sizes, self.idx, self.own_A, self.own_lower, self.own_upper, self.z_lower, self.z_upper,
@@ -763,9 +761,17 @@ class _Team:
                 self._A_team, self._upper_team, self._lower_team, self._first, self._second,
             )  # fmt: skip
             if pairs >= 0:
-                break
+                return int(pairs)
             self._team_rows(2 * -pairs)
-        rows = n * r_own + pairs
+
+    def _solve_all_compiled(self, u_noms: Sequence[Array]) -> list[_Answer]:
+        """:meth:`solve_all` through :mod:`.cbf_kernels`."""
+        n, k, r_own = self.n, self.k, self.own_A.shape[1]
+        size = n * k
+        U = self._U
+        for i, u in enumerate(u_noms):
+            U[i, : u.shape[0]] = u
+        rows = n * r_own + self._team_problem(U)
         z, status, slack, sol = self._solve(
             self.H_team, self._f_team, self._A_team[:rows], self._upper_team[: size + rows], self._lower_team[: size + rows], self._soft_team[:rows], True
         )
@@ -795,15 +801,7 @@ class _Team:
         u_out = np.empty((n, self.m_max))  # a new one per sample: each output keeps its own row
         if self.params.mode == "centralized":
             r_own = self.own_A.shape[1]
-            while True:
-                pairs = kernels.team_problem(
-                    self.H_r, U, self._sizes, self.idx, self.own_A, self.own_lower, self.own_upper, self.z_lower, self.z_upper,
-                    self.normal, self.c, self.near, self.G, self.A0, self._ext, self._Z, self._f_team,
-                    self._A_team, self._upper_team, self._lower_team, self._first, self._second,
-                )  # fmt: skip
-                if pairs >= 0:
-                    break
-                self._team_rows(2 * -pairs)
+            pairs = self._team_problem(U)
             work = self._work
             status, flag, slack, seconds = kernels.centralized_answers(
                 self.H_team, self._f_team, self._A_team, n * r_own + pairs, self._upper_team, self._lower_team, self._soft_team, w,

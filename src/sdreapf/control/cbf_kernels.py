@@ -361,15 +361,7 @@ def diagonal_cost(H: Array, u: Array, idx: IntArray, ext: Array, z: Array, f: Ar
 def unpadded(u_nom: Array, lower: Array, upper: Array, idx: IntArray, real: BoolArray, z: Array) -> Array:
     """One robot's input (``_Team.unpadded`` before the polytope): clip(u_nom, lower, upper) with u[idx[a]] = z[a] at every real column a."""
     u = np.empty(u_nom.shape[0])
-    for a in range(u.shape[0]):  # np.clip: (x > lo ? x : lo) then (. < hi ? . : hi), nan kept: the same zero signs
-        value = u_nom[a]
-        if not math.isnan(value):
-            value = value if value > lower[a] else lower[a]
-            value = value if value < upper[a] else upper[a]
-        u[a] = value
-    for a in range(idx.shape[0]):
-        if real[a]:
-            u[idx[a]] = z[a]
+    _unpadded_into(u_nom, lower, upper, idx, real, z, u)
     return u
 
 
@@ -545,7 +537,7 @@ def solve_relaxing(
 @accel.njit_inline
 def _unpadded_into(u_nom: Array, lower: Array, upper: Array, idx: IntArray, real: BoolArray, z: Array, u: Array) -> None:
     """:func:`unpadded` into u (m,): clip(u_nom, lower, upper), then u[idx[a]] = z[a] at every real column a."""
-    for a in range(u.shape[0]):
+    for a in range(u.shape[0]):  # np.clip: (x > lo ? x : lo) then (. < hi ? . : hi), nan kept: the same zero signs
         value = u_nom[a]
         if not math.isnan(value):
             value = value if value > lower[a] else lower[a]

@@ -20,8 +20,8 @@ reset, a broken partition) it has arrays of its own again, which the group notic
 group's, leaves to the robot's own compiled step.
 
 Everything around the compiled call is the per-robot controller's own code: the coefficients
-(:meth:`~sdreapf.avoidance.weights.StateWeight.coefficients`, or :func:`team_coefficients`, its
-twin over the group), the handling of an OK (:meth:`~sdreapf.control.sdre.SDREController.accept_compiled`),
+(:class:`~sdreapf.avoidance.weights.TeamCoefficients`, the twin over the group of each weight's
+:meth:`~sdreapf.avoidance.weights.StateWeight.coefficients`), the handling of an OK (:meth:`~sdreapf.control.sdre.SDREController.accept_compiled`),
 and of a declined solve (:meth:`~sdreapf.control.sdre.SDREController.continue_declined`: the
 solver's continuation, the failure policy, the tallies). A robot the compiled call cannot take
 (no warm start yet, another layout, a state that is not C-contiguous float64) is stepped by
@@ -110,7 +110,6 @@ class SDREGroup(Policy):
         self._everyone = np.arange(N, dtype=np.int64)
         self._m = m
         self.rows: tuple[int, ...] = ()
-        self._rows_of_scene: slice | np.ndarray = slice(0, 0)
         self._scene_rows = np.zeros(0, dtype=np.int64)
         self.names: tuple[str, ...] = ()
         self._current = 0
@@ -126,8 +125,6 @@ class SDREGroup(Policy):
         if len(rows) != len(self._controllers):
             raise InputError("rows", list(rows), f"the sdre group has {len(self._controllers)} robots")
         self.rows = rows
-        consecutive = rows == tuple(range(rows[0], rows[0] + len(rows)))
-        self._rows_of_scene = slice(rows[0], rows[0] + len(rows)) if consecutive else np.asarray(rows, dtype=np.int64)
         self._scene_rows = np.asarray(rows, dtype=np.int64)
         self.names = tuple(context.names[i] for i in rows)
         for c in self._controllers:
@@ -200,7 +197,7 @@ class SDREGroup(Policy):
         for i, q, count in zip(rows, apf, self._team.channel_counts, strict=True):
             channels[i][:count] = q[:count]
         in_batch = None if everyone else set(batch)
-        gains = self._stacked[GAIN_OUT] if batch else u
+        gains = self._gains  # robot k's gain_out, as its own compiled step hands it over (set for every robot of the batch)
         code_of, info_of = codes.tolist(), info.tolist()
         k = 0
         try:
@@ -210,7 +207,7 @@ class SDREGroup(Policy):
                 if everyone or k in in_batch:  # type: ignore[operator]
                     if code_of[k] == 0:
                         row = info_of[k]
-                        controller.accept_compiled(scene, channels[i], gains[k], row[0], row[4])
+                        controller.accept_compiled(scene, channels[i], gains[k], row[0], row[4])  # type: ignore[arg-type]  # set: k is in the batch
                         outputs[i] = ControlOutput(u[k], u_ff[k])
                     else:
                         outputs[i] = controller.continue_declined(i, states[i], scene, channels[i])
@@ -225,28 +222,6 @@ class SDREGroup(Policy):
     def blame(self) -> str:
         """The controller of the robot being stepped, as for a per-robot policy."""
         return f"the controller of {self.names[self._current]}" if self.names else "the sdre group"
-
-
-def team_coefficients(
-    controllers: Sequence[SDREController], rows_of_scene: slice | np.ndarray, rows: Sequence[int], scene: Scene, channels: Sequence[Array], uses_closing: bool
-) -> None:
-    """Each controller's weight coefficients and ``apf.*`` channels of this sample, as its :meth:`~sdreapf.control.sdre.SDREController.step` computes them.
-
-    ``rows[k]`` is controller k's row of the scene, ``rows_of_scene`` the same as an index of the
-    scene's arrays (a slice or int64 indices); the closing speeds are read only when some weight
-    uses them (they are computed on first use).
-    """
-    nearest = scene.nearest[rows_of_scene].tolist()
-    obstacle = scene.nearest_obstacle[rows_of_scene].tolist()
-    closing = obstacle_closing = nearest  # read only by weights that use the closing speeds, and then set below
-    if uses_closing:
-        closing, obstacle_closing = scene.nearest_closing[rows_of_scene].tolist(), scene.nearest_obstacle_closing[rows_of_scene].tolist()
-    for k, c in enumerate(controllers):
-        weight = c.weight
-        if weight.uses_closing_speed:
-            weight.coefficients(nearest[k], closing[k], obstacle[k], obstacle_closing[k], channels[rows[k]], c.coefficients)
-        else:
-            weight.coefficients(nearest[k], 0.0, obstacle[k], 0.0, channels[rows[k]], c.coefficients)
 
 
 def _uncount(controller: SDREController, i: int, scene: Scene) -> None:
