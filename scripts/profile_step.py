@@ -15,7 +15,10 @@ loop's own Python. The compiled step is wrapped where a controller takes it: the
 :func:`sdreapf.control.sdre.compiled_step_of` is replaced while the scenario is built, and only
 then. A second, "split" pass replays inside every kernel call the SDC kernel and the warm solve
 (``warm_core``) on copies of the warm state, to divide the kernel's time. Plain runs
-(:func:`~sdreapf.sim.simulate.simulate`, unwrapped) are interleaved with the wrapped ones.
+(:func:`~sdreapf.sim.simulate.simulate`, unwrapped: in fused segments where the team allows it,
+:mod:`sdreapf.sim.segment`, and once more sample by sample, ``fused=False``) are interleaved with
+the wrapped ones; the wrapped runs are always sample by sample (the steps they time are the
+Python steps a fused segment replaces).
 Part 2 times the solve's parts in compiled loops and reference matrix products (the solver's
 private compiled helpers, which have no public name).
 """
@@ -324,13 +327,18 @@ def drive(built: BuiltScenario, tally: Tally) -> SimulationResult:
     return loop.result(status, message, clock() - started, built.world)
 
 
-def run(scenario_name: str, overrides: list[str], *, instrument: bool, split: bool = False) -> tuple[Tally, float, int, int, SimulationResult]:
-    """One run of the scenario, plain (:func:`~sdreapf.sim.simulate.simulate`) or timed (:func:`drive`); returns (tally, wall s, agents, steps, result)."""
+def run(
+    scenario_name: str, overrides: list[str], *, instrument: bool, split: bool = False, fused: bool = True
+) -> tuple[Tally, float, int, int, SimulationResult]:
+    """One run of the scenario, plain (:func:`~sdreapf.sim.simulate.simulate`, in fused segments where it can unless not ``fused``) or timed (:func:`drive`).
+
+    Returns (tally, wall s, agents, steps, result).
+    """
     scenario = load_scenario(scenario_name, overrides)
     tally = Tally()
     if not instrument:
         built = build(scenario)
-        result = built.simulate()
+        result = built.simulate(fused=fused)
         return tally, result.wall_time_s, len(built.agents), samples_run(result), result
     with compiled_step_wrapped(lambda kernel, _: kernel_wrapper(tally, kernel, split)):
         built = build(scenario)
@@ -397,6 +405,7 @@ def part1(repeats: int) -> None:
     for name, overrides in SCENARIOS.values():
         warm_up_kernels(load_scenario(name, overrides))
     plain: dict[str, list[float]] = defaultdict(list)
+    by_sample: dict[str, list[float]] = defaultdict(list)
     wrapped: dict[str, list[tuple[Tally, float, int]]] = defaultdict(list)
     splits: dict[str, Tally] = {}
     with single_blas_thread():
@@ -404,17 +413,25 @@ def part1(repeats: int) -> None:
             for label, (name, overrides) in SCENARIOS.items():
                 _, wall, n, steps, _ = run(name, overrides, instrument=False)
                 plain[label].append(1e6 * wall / (n * steps))
+                _, wall, n, steps, _ = run(name, overrides, instrument=False, fused=False)
+                by_sample[label].append(1e6 * wall / (n * steps))
                 tally, wall, n, steps, _ = run(name, overrides, instrument=True)
                 wrapped[label].append((tally, wall, n * steps))
         for label, (name, overrides) in SCENARIOS.items():
             splits[label] = run(name, overrides, instrument=True, split=True)[0]
     base = min(plain["paper-uav"])
-    print(f"| scenario | plain us/agent-step (best of {repeats}) | ratio to paper-uav | wrapped us/agent-step (best) |")
-    print("|---|---|---|---|")
+    print(
+        f"| scenario | plain us/agent-step (best of {repeats}; fused segments where the team allows) | ratio to paper-uav "
+        "| plain, sample by sample (fused=False) | wrapped us/agent-step (best; sample by sample) |"
+    )
+    print("|---|---|---|---|---|")
     for label in SCENARIOS:
         best = min(wrapped[label], key=lambda r: r[1])
         every = ", ".join(f"{v:.1f}" for v in plain[label])
-        print(f"| {label} | {min(plain[label]):.1f} (all: {every}) | {min(plain[label]) / base:.2f} | {1e6 * best[1] / best[2]:.1f} |")
+        print(
+            f"| {label} | {min(plain[label]):.1f} (all: {every}) | {min(plain[label]) / base:.2f} | {min(by_sample[label]):.1f} "
+            f"| {1e6 * best[1] / best[2]:.1f} |"
+        )
     print()
     tables = {}
     for label in SCENARIOS:

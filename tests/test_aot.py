@@ -218,3 +218,28 @@ def test_ahead_of_time_group_step_gives_the_jit_bits(scenario, module, name):
     assert np.all(jit_args[-1] == 0)  # every robot's warm solve was accepted
     for a, b in zip(jit_args, aot_args, strict=True):
         assert np.array_equal(a, b)  # outputs, codes and the stacked warm state alike
+
+
+@needs_aot
+def test_ahead_of_time_fused_segment_gives_the_jit_run():
+    """paper-uav with the exported fused segment and with its just-in-time kernel: the same run, bit for bit."""
+    from sdreapf.config.scenario import build, load_scenario
+    from sdreapf.models.hexarotor_kernels import HOVER
+    from sdreapf.sim import segment
+
+    from .helpers import assert_same_run
+
+    exported = segment.segment_kernel_of(HOVER, HOVER)
+    jitted = accel.dispatcher(accel.kernel("sdreapf.sim.segment", "hover_hover_team_segment"))
+    assert exported is not jitted
+
+    def run():
+        return build(load_scenario("paper-uav", ["simulation.t_final_s=0.5"])).simulate()
+
+    ours = run()
+    segment._generated[(HOVER, HOVER)] = jitted
+    try:
+        theirs = run()
+    finally:
+        segment._generated[(HOVER, HOVER)] = exported
+    assert_same_run(ours, theirs)

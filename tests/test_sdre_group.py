@@ -146,7 +146,8 @@ def test_declines_held_gains_failures_and_new_layouts_match_the_per_robot_path(p
         return adopt(k, arrays)
 
     group._adopt = counting
-    theirs, ours = reference.simulate(), group_built.simulate()
+    # sample by sample: the declines are injected into the group's own compiled call (fused segments have their own test, test_segment.py)
+    theirs, ours = reference.simulate(), group_built.simulate(fused=False)
     # the same declines happened, robot by robot (a run that stops at a robot's failure: the group's call had already tried the robots after it)
     assert logs[0] and logs[1][: len(logs[0])] == logs[0] and len(logs[1]) - len(logs[0]) < (len(group_built.agents) if policy == "stop" else 1)
     assert_same_run(ours, theirs)

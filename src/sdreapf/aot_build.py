@@ -55,6 +55,7 @@ EXPORTS: tuple[tuple[str, str], ...] = (
     ("control.orca_lp", "_team"),
     ("control.orca_lp", "_knn"),
     ("models.allocation_kernels", "allocate"),
+    ("sim.segment", "hover_hover_team_segment"),
 )
 
 
@@ -105,7 +106,28 @@ def _signatures() -> dict[tuple[str, str], Any]:
         ("control.orca_lp", "_team"): types.none(a2, a2, a2, a1, a1, a2, i2, a3, a1, f8, f8, f8, f8, i8, a2, b1),
         ("control.orca_lp", "_knn"): types.none(a2, f8, i2),  # positions, neighbor_dist, out
         ("models.allocation_kernels", "allocate"): a1(a1, a2),  # u (6,), table (15, 6) -> rotor thrusts (6,)
+        ("sim.segment", "hover_hover_team_segment"): _segment_signature(types),
     }
+
+
+def _segment_signature(types: Any) -> Any:
+    """The signature of a fused team segment (:func:`sdreapf.sim.segment._segment`, in its argument order)."""
+    f8, i8, b = types.float64, types.int64, types.boolean
+    a1, a2, a3 = (types.Array(f8, d, "C") for d in (1, 2, 3))
+    i1, i2, j2 = types.Array(i8, 1, "C"), types.Array(i8, 2, "C"), types.Array(types.int32, 2, "C")
+    a3_readonly, c3 = types.Array(f8, 3, "C", readonly=True), types.Array(types.complex128, 3, "C")
+    loop = (i8, i8, i8, i8, f8, f8, i8)  # k0, k_end, every, r0, dt, 1/dt, substeps
+    plant = (a2, a2, a2, a2)  # X, W0, W1, P
+    scene = (a2,) * 9 + (a1,) * 5  # points, centre, surface (twice), radius sums, mask, masked; nearest, closing, obstacle, obstacle closing, closest
+    b2 = types.Array(b, 2, "C")
+    rule = (i8, a2, b2, b2, f8, f8, b2, a1)  # kind, goal points, close, lower, range, hysteresis, yields, goal distances
+    flags = (b, b, f8, f8, b, i8)  # centre distance, closing speeds, contact and collision distances, track, record mode
+    # the group's step arguments after the states (p, goal, Q0, weights, coefs, dt, ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out)
+    group = (a2, a2, a3, a3_readonly, a2, f8, i1, a2, a3, c3, a3, a2, a3, a3, a3)
+    # rows, laws, against, q, guards, u, u_ff, info, codes, residual slots, ratio limits, maxima, guard sums, channels
+    team = (i1, a3, i2, a2, i2, a2, a2, a2, i1, i1, a1, a2, i2, a2)
+    record = (a1, a3, a3, a3, a3, a3, i1, i1, a2, a2, types.Array(types.int8, 2, "C"), a2, a2, j2, j2)
+    return types.none(*loop, *plant, *scene, *rule, *flags, *group, *team, *record, a1, i1)
 
 
 def compiler() -> Any:
@@ -144,8 +166,13 @@ def _generate_model_steps() -> None:
         steps.sdre_group_step_of(kernels)
         integrators.team_rk4_of(kernels)
         lqr.lqr_step_of(kernels)
+    # the fused team segment of hexarotor teams flying the hover plant (sdreapf.sim.segment)
+    hover = vars(importlib.import_module(f"{__package__}.models.hexarotor_kernels"))["HOVER"]
+    importlib.import_module(f"{__package__}.sim.segment").segment_kernel_of(hover, hover)
     # ORCA's hover tracker: the hexarotor's only
-    importlib.import_module(f"{__package__}.control.orca_kernels").hover_tracker_of(vars(importlib.import_module(f"{__package__}.models.hexarotor_kernels"))["HOVER"])
+    importlib.import_module(f"{__package__}.control.orca_kernels").hover_tracker_of(
+        vars(importlib.import_module(f"{__package__}.models.hexarotor_kernels"))["HOVER"]
+    )
 
 
 def extension() -> Any:

@@ -154,6 +154,31 @@ class SceneBuilder:
             sc._written = sc._previous_written = _EMPTY_INDEX
             sc.yields.fill(False)
 
+    def fused_buffers(self) -> tuple[Array, ...]:
+        """The buffers a fused segment of the team loop fills in place (:mod:`sdreapf.sim.segment`), in its argument order.
+
+        The scene's ``points, centre, surface`` of this sample and of the previous one (the
+        segment writes them in turn, as :meth:`measure` swaps them; :meth:`Scene.after_fused`),
+        the sums of radii, the yield mask (0 where i yields to j, inf elsewhere), the masked
+        avoidance distances, ``nearest``, its closing speed, ``nearest_obstacle`` and its closing speed.
+        """
+        sc = self.scene
+        return (
+            sc.points,
+            sc.centre,
+            sc.surface,
+            sc._previous_points,
+            sc._previous_centre,
+            sc._previous_surface,
+            self._radius_sum,
+            self._mask,
+            sc._masked,
+            sc.nearest,
+            sc._nearest_closing,
+            sc.nearest_obstacle,
+            sc._nearest_obstacle_closing,
+        )
+
     def measure(self, k: int, t: float, states: Sequence[Array]) -> Scene:
         """Fill and return the scene at sample k, time t (s); points may be non-finite (the loop checks)."""
         sc = self.scene

@@ -49,11 +49,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
+from .scene import _squared_norms
 
-if TYPE_CHECKING:  # the scene imports this module; a rule only reads and fills its arrays
+if TYPE_CHECKING:  # a rule only reads and fills the scene's arrays
     from .scene import Scene
 
 RULES = ("static", "priority", "farther-yields")
+
+FUSED_FIXED, FUSED_FARTHER_YIELDS, FUSED_PRIORITY = 0, 1, 2
+"""The rules a fused segment of the team loop (:mod:`sdreapf.sim.segment`) assigns in compiled code, as each
+rule's :meth:`~ResponsibilityRule.assign` does on every pair (:attr:`ResponsibilityRule.fused_kind`)."""
 
 
 class ResponsibilityRule(abc.ABC):
@@ -65,6 +70,17 @@ class ResponsibilityRule(abc.ABC):
 
     supports_pairs: bool = False
     """True when :meth:`assign_pairs` is implemented (the scene may then cull far pairs)."""
+
+    fused_kind: int = -1
+    """How a fused segment of the team loop assigns this rule in compiled code (:data:`FUSED_FIXED`, ...; -1: it cannot)."""
+
+    def fused_state(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(close (N, N) bool, lower (N, N) bool, range_m, hysteresis_m)``: the arrays a fused segment updates in place and reads.
+
+        The default (a fixed rule) has nothing to update: empty arrays and zeros.
+        """
+        empty = np.zeros((0, 0), dtype=bool)
+        return empty, empty, 0.0, 0.0
 
     @property
     def range_m(self) -> float:
@@ -92,6 +108,7 @@ class StaticRule(ResponsibilityRule):
 
     name = "static"
     fixed = True
+    fused_kind = FUSED_FIXED
 
     def __init__(self, responsible: Sequence[int], n_agents: int) -> None:
         self.matrix = np.zeros((n_agents, n_agents), dtype=bool)
@@ -141,6 +158,16 @@ class _CloseRule(ResponsibilityRule):
         self._close = np.zeros((n_agents, n_agents), dtype=bool)
         self._close_i = self._close_j = self._set_i = self._set_j = np.zeros(0, dtype=np.intp)
 
+    def fused_state(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(close, lower, range_m, hysteresis_m)``: the last sample's close pairs (a fused segment updates them in place), who ranks lower, the distances."""
+        if self._close is None:
+            raise RuntimeError("the rule has not been reset for a run")
+        return self._close, self._lower_rank(), self.close_range_m, self.hysteresis_m
+
+    def _lower_rank(self) -> np.ndarray:
+        """(N, N) bool: i ranks lower than j (:class:`PriorityRule`); others: not read."""
+        return np.zeros((0, 0), dtype=bool)
+
     def _update_close(self, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         """Return (close now, close at the previous sample)."""
         was = self._close if self._close is not None else np.zeros_like(scene.yields)
@@ -177,11 +204,15 @@ class PriorityRule(_CloseRule):
     """Of a close pair, the robot of lower priority yields."""
 
     name = "priority"
+    fused_kind = FUSED_PRIORITY
 
     def __init__(self, rank: Sequence[int], range_m: float = math.inf, hysteresis_m: float = 0.05) -> None:
         super().__init__(range_m, hysteresis_m)
         r = np.asarray(rank)
-        self._lower = r[:, None] > r[None, :]
+        self._lower = np.ascontiguousarray(r[:, None] > r[None, :])
+
+    def _lower_rank(self) -> np.ndarray:
+        return self._lower
 
     def assign(self, scene: Scene) -> None:
         """Y = close and lower rank."""
@@ -199,6 +230,7 @@ class FartherYieldsRule(_CloseRule):
     """Of a close pair, the robot farther from its goal yields (with hysteresis)."""
 
     name = "farther-yields"
+    fused_kind = FUSED_FARTHER_YIELDS
 
     def reset(self, n_agents: int) -> None:
         """No pair is close, nothing assigned."""
@@ -208,7 +240,7 @@ class FartherYieldsRule(_CloseRule):
     def assign(self, scene: Scene) -> None:
         """New close pairs: the farther yields; held pairs switch beyond the hysteresis."""
         close, was = self._update_close(scene)
-        g = np.linalg.norm(scene.points - scene.goal_points, axis=1)
+        g = _goal_distances(scene)
         G = g[:, None] - g[None, :]
         fresh = (G > 0) | ((G == 0) & self._later)
         held = np.where(G > self.hysteresis_m, True, np.where(G < -self.hysteresis_m, False, scene.yields))
@@ -218,7 +250,7 @@ class FartherYieldsRule(_CloseRule):
         """The same decisions on the measured pairs (i < j: "i later than j" never holds, "j later" always)."""
         close, was = self._update_close_pairs(scene)
         i, j = scene.pair_i, scene.pair_j
-        g = np.linalg.norm(scene.points - scene.goal_points, axis=1)
+        g = _goal_distances(scene)
         G = g[i] - g[j]  # G_ji = -G exactly (IEEE subtraction is antisymmetric)
         h = self.hysteresis_m
         Y = scene.yields
@@ -226,6 +258,11 @@ class FartherYieldsRule(_CloseRule):
         held_ji = np.where(-G > h, True, np.where(-G < -h, False, Y[j, i]))
         fresh_ij, fresh_ji = G > 0, G <= 0
         self._set_pairs(scene, close & np.where(was, held_ij, fresh_ij), close & np.where(was, held_ji, fresh_ji))
+
+
+def _goal_distances(scene: Scene) -> np.ndarray:
+    """(N,) each robot's distance to its goal point (m): the entries' squares summed left to right (as a compiled loop sums them), then the root."""
+    return np.sqrt(_squared_norms(scene.points - scene.goal_points))
 
 
 def make_rule(

@@ -193,6 +193,20 @@ class Scene:
         self.obstacle_surface, self._previous_obstacles = self._previous_obstacles, self.obstacle_surface
         self.avoidance = self.centre if self.distance_kind == "centre" else self.surface
 
+    def after_fused(self, samples: int, k: int, t: float, closest: Sequence[float]) -> None:
+        """Take the state a fused segment left: it measured ``samples`` samples, the last one k at time t (s), with ``closest`` = [surface, i, j, centre, i, j].
+
+        The segment wrote sample after sample into the buffers of :meth:`fused_buffers`, this
+        sample's and the previous one's in turn, as :meth:`SceneBuilder.measure` swaps them.
+        """
+        if samples % 2 == 1:
+            self._advance_buffers()
+        if samples:
+            self.k, self.t = k, t
+            self._closest_at = self._closest_centre_at = k
+            self._closest = (float(closest[0]), int(closest[1]), int(closest[2]))
+            self._closest_centre = (float(closest[3]), int(closest[4]), int(closest[5]))
+
     def _previous_pair_distance(self, i: IndexArray, j: IndexArray) -> Array:
         """Avoidance distance of pairs (i, j) at the previous sample, from its points (same arithmetic as the matrices)."""
         d: Array = np.sqrt(_squared_norms(self._previous_points[i] - self._previous_points[j]))

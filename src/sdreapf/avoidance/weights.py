@@ -259,10 +259,19 @@ class TeamCoefficients:
         speeds (m/s); ``closing`` and ``obstacle_closing`` are read only by laws that use the closing speed.
         """
         if self._team_q(rows, nearest, closing, obstacle, obstacle_closing, self._laws, self._against, self._out, self.q, self.guards):
-            for weight, (floors, caps) in zip(self.weights, self.guards.tolist(), strict=True):  # Python ints, as the scalar law's flags add up
-                if floors or caps:
-                    weight.floor_activations += floors
-                    weight.cap_activations += caps
+            self.credit(self.guards)
+
+    @property
+    def tables(self) -> tuple[Array, np.ndarray]:
+        """``(laws (N, T, LAW_FIELDS), against (N, T))``: what :func:`~sdreapf.avoidance.potentials.team_q` reads besides the distances."""
+        return self._laws, self._against
+
+    def credit(self, guards: np.ndarray) -> None:
+        """Add ``guards`` (N, 2) int64, floor and cap activations per robot (of one sample or summed over several), onto each weight's counters."""
+        for weight, (floors, caps) in zip(self.weights, guards.tolist(), strict=True):  # Python ints, as the scalar law's flags add up
+            if floors or caps:
+                weight.floor_activations += floors
+                weight.cap_activations += caps
 
 
 def describe_terms(weight: StateWeight) -> Sequence[dict[str, object]]:

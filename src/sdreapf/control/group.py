@@ -37,6 +37,7 @@ from .base import Controller, ControllerReport, ControlOutput
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
+    from .sdre_group import SegmentParts
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,10 @@ class Policy(ABC):
     def blame(self) -> str:
         """Who a numerical failure inside :meth:`step` is reported against."""
         return f"the {self.kind} policy"
+
+    def segment_parts(self) -> SegmentParts | None:
+        """What the team loop's fused segments (:mod:`sdreapf.sim.segment`) run this policy's next samples with; None (the default): sample by sample."""
+        return None
 
 
 class PerRobot(Policy):

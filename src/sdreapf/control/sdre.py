@@ -253,6 +253,35 @@ class SDREController:
         if self.dt_s is not None:
             self._sampling(scene, ratio)
 
+    @property
+    def compiled_maxima(self) -> tuple[float, float]:
+        """``(largest residual, largest sampling ratio)`` over the run's solves so far (0 before any): what :meth:`accept_compiled_samples` continues."""
+        return self._tally.max_residual, self._tally.max_ratio
+
+    def accept_compiled_samples(self, gain: Array, count: int, max_residual: float, max_ratio: float) -> None:
+        """:meth:`accept_compiled` of ``count`` samples in a row whose compiled steps all said OK and none was undersampled: their bulk twin.
+
+        ``max_residual`` and ``max_ratio`` are :attr:`compiled_maxima` carried over those samples
+        (the largest of the old value and every sample's, NaN never taken); the channels were written
+        by the caller, as :func:`accept_compiled_team` writes them (the fused segments of
+        :mod:`sdreapf.sim.segment`).
+        """
+        if count <= 0:
+            return
+        self.solver.compiled_step_done()
+        self._last_gain = gain
+        tally = self._tally
+        tally.solves += count
+        tally.compiled += count
+        tally.max_residual = max_residual
+        if self.dt_s is not None:
+            tally.max_ratio = max_ratio
+
+    @property
+    def residual_slot(self) -> int:
+        """The index of ``riccati.residual`` in :attr:`channel_names` (after the weight's ``apf.*`` channels)."""
+        return self._residual_slot
+
     def continue_declined(self, i: int, x: Array, scene: Scene, channels: Array) -> ControlOutput:
         """The rest of a step whose compiled step declined (a code other than OK): the solver continues as after its own compiled attempt.
 

@@ -33,7 +33,9 @@ policies in that order do: every recorded series and report is the per-robot pat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +44,7 @@ from .. import accel
 from ..avoidance.weights import TeamCoefficients
 from ..errors import InputError
 from ..models.base import Array
+from ..models.compiled import ModelKernels
 from ..riccati.compiled import STEP_INFO
 from ..riccati.core import CareSolver
 from ..riccati.fast import GAIN_OUT
@@ -49,10 +52,63 @@ from .base import Controller, ControlOutput
 from .compiled_step import CompiledGroupStep, sdre_group_step_of
 from .group import Policy, RunContext
 from .plan import Made
-from .sdre import SDREController, accept_compiled_team
+from .sdre import SAMPLING_RATIO_LIMIT, SDREController, accept_compiled_team
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentParts:
+    """An :class:`SDREGroup`'s arrays for a fused segment of the team loop (:mod:`sdreapf.sim.segment`); the group's own, not copies.
+
+    Attributes
+    ----------
+    kernels
+        The design model's kind: its compiled step is the one the group calls.
+    fixed
+        The group step's arguments after the states, in its order: ``p, goal, Q0, weights, coefs``
+        (stacked), ``dt``, and the stacked warm state ``ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out``.
+    laws, against, q, guards
+        The team's coefficient tables and outputs (:class:`~sdreapf.avoidance.weights.TeamCoefficients`).
+    info, codes
+        (N, STEP_INFO) and (N,): each robot's step info and code of the last compiled call.
+    rows
+        (N,) int64: the scene rows of the robots (0..N-1).
+    residual_slot
+        (N,) int64: where ``riccati.residual`` goes in each robot's channels.
+    ratio_limit
+        (N,): the sampling ratio above which a sample is reported (inf: the robot has no control period).
+    maxima
+        (N, 2): each robot's largest residual and sampling ratio so far; the segment carries them on.
+    uses_closing
+        Whether a weight reads closing speeds.
+    group
+        The group: :meth:`settle` and :meth:`finish` hand the segment's outcome back to it.
+    """
+
+    kernels: ModelKernels
+    fixed: tuple[object, ...]
+    laws: Array
+    against: np.ndarray
+    q: Array
+    guards: np.ndarray
+    info: Array
+    codes: np.ndarray
+    rows: np.ndarray
+    residual_slot: np.ndarray
+    ratio_limit: Array
+    maxima: Array
+    uses_closing: bool
+    group: SDREGroup
+
+    def settle(self, count: int, guards: np.ndarray) -> None:
+        """:meth:`SDREGroup.settle_segment` of these parts."""
+        self.group.settle_segment(self, count, guards)
+
+    def finish(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """:meth:`SDREGroup.finish_control`."""
+        self.group.finish_control(scene, states, channels, outputs, u, u_ff)
 
 
 class SDREGroup(Policy):
@@ -85,6 +141,7 @@ class SDREGroup(Policy):
         args = [a for a in arguments if a is not None]  # all of them: a controller with a group key has a compiled step
         first = args[0]
         kernels = first.kernels
+        self._kernels = kernels
         self._step: CompiledGroupStep = accel.dispatcher(sdre_group_step_of(kernels).entry)
         self._dt = first.dt
         N, n, m = len(group), kernels.state_size, kernels.input_size
@@ -162,12 +219,13 @@ class SDREGroup(Policy):
 
     def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
         """Every robot's input of this sample: the coefficients, one compiled call, then each robot's OK or continuation, in order."""
-        rows, group, solvers, held = self.rows, self._controllers, self._solvers, self._held
+        rows = self.rows
         nearest = scene.nearest
         if self._uses_closing:  # the closing speeds are computed on first use: only then
             self._team.compute(self._scene_rows, nearest, scene.nearest_closing, scene.nearest_obstacle, scene.nearest_obstacle_closing)
         else:
             self._team.compute(self._scene_rows, nearest, nearest, scene.nearest_obstacle, nearest)
+        solvers, held = self._solvers, self._held
         shape, f8, X = self._shape, np.float64, self._x
         batch: list[int] = []
         for k, i in enumerate(rows):
@@ -181,12 +239,20 @@ class SDREGroup(Policy):
                     continue  # a layout unlike the group's: the robot's own compiled step
                 X[k] = x
                 batch.append(k)
-        uu = np.empty((2, len(group), self._m))  # new rows at every sample: each output keeps its own
+        uu = np.empty((2, len(rows), self._m))  # new rows at every sample: each output keeps its own
         u, u_ff = uu
+        everyone = len(batch) == len(rows)
+        if batch:
+            self._step(self._everyone if everyone else np.array(batch, dtype=np.int64), X, *self._fixed, *self._stacked, u, u_ff, self._info, self._codes)
+        self._settle(scene, states, channels, outputs, batch, u, u_ff)
+
+    def _settle(
+        self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], batch: list[int], u: Array, u_ff: Array
+    ) -> None:
+        """After the compiled call over ``batch``: each robot's OK, continuation or own step, in order (``u``, ``u_ff`` (N, m) its outputs)."""
+        rows, group = self.rows, self._controllers
         info, codes = self._info, self._codes
         everyone = len(batch) == len(group)
-        if batch:
-            self._step(self._everyone if everyone else np.array(batch, dtype=np.int64), X, *self._fixed, *self._stacked, u, u_ff, info, codes)
         apf = self._team.q.tolist()
         if everyone and not any(codes.tolist()):  # every robot's compiled step said OK: the accepts in one loop
             accept_compiled_team(group, rows, scene, channels, self._gains, info[:, 0].tolist(), info[:, 4].tolist(), apf)  # type: ignore[arg-type]
@@ -218,6 +284,58 @@ class SDREGroup(Policy):
             for later in range(k + 1, len(group)):
                 _uncount(group[later], rows[later], scene)
             raise
+
+    def segment_parts(self) -> SegmentParts | None:
+        """What the team loop's fused segments (:mod:`sdreapf.sim.segment`) run this group with, or None when its next sample needs this Python step.
+
+        Ready when the group steps robots 0..N-1 of the scene, in order, and every robot's solver
+        lends the compiled warm state the group holds (after the group's first compiled sample):
+        the same condition under which :meth:`step` would put every robot in its one call.
+        """
+        N = len(self._controllers)
+        if self.rows != tuple(range(N)) or self._layout is None:
+            return None
+        for k, solver in enumerate(self._solvers):
+            c = solver.compiled_warm_state()
+            if c is None or c.arrays is not self._held[k]:
+                return None
+        group = self._controllers
+        maxima = np.array([c.compiled_maxima for c in group], dtype=np.float64)
+        laws, against = self._team.tables
+        return SegmentParts(
+            kernels=self._kernels,
+            fixed=(*self._fixed, *self._stacked),
+            laws=laws,
+            against=against,
+            q=self._team.q,
+            guards=self._team.guards,
+            info=self._info,
+            codes=self._codes,
+            rows=self._scene_rows,
+            residual_slot=np.array([c.residual_slot for c in group], dtype=np.int64),
+            ratio_limit=np.array([SAMPLING_RATIO_LIMIT if c.dt_s is not None else math.inf for c in group], dtype=np.float64),
+            maxima=maxima,
+            uses_closing=self._uses_closing,
+            group=self,
+        )
+
+    def settle_segment(self, parts: SegmentParts, count: int, guards: np.ndarray) -> None:
+        """The bookkeeping of ``count`` fused samples (every robot OK, none undersampled): tallies, held gains, guard counters (``guards`` (N, 2), summed)."""
+        if count <= 0:
+            return
+        for c, gain, (max_residual, max_ratio) in zip(self._controllers, self._gains, parts.maxima.tolist(), strict=True):
+            c.accept_compiled_samples(gain, count, max_residual, max_ratio)  # type: ignore[arg-type]  # set: every robot was adopted
+        self._team.credit(guards)
+
+    def finish_control(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """The rest of :meth:`step` after a fused segment ran this sample's coefficients and compiled call over every robot and stopped there.
+
+        This sample's guard activations (in the team's ``guards``) are added first, as
+        :meth:`~sdreapf.avoidance.weights.TeamCoefficients.compute` adds them; then each robot's
+        OK or continuation, in order, from ``info``, ``codes`` and ``u``, ``u_ff`` (N, m).
+        """
+        self._team.credit(self._team.guards)
+        self._settle(scene, states, channels, outputs, list(range(len(self._controllers))), u, u_ff)
 
     def blame(self) -> str:
         """The controller of the robot being stepped, as for a per-robot policy."""

@@ -106,6 +106,10 @@ class ModelKernels:
         ``(x, u, dt, substeps, p) -> x(t + dt)``: the RK4 control period over ``f`` (derived).
     rk4_entry, sdc_entry
         ``rk4`` and ``sdc`` for calls from Python: their ahead-of-time exports when the extension has them.
+    point
+        ``(x (n,), p, out (dim,)) -> None``: writes the model's collision point :math:`h(x)` (m) into
+        ``out``, the arithmetic of its ``collision_point``; None when the kind declares none (the team
+        loop's fused segments, :mod:`sdreapf.sim.segment`, then do not run for it).
     """
 
     module: str
@@ -116,6 +120,7 @@ class ModelKernels:
     sdc: Callable[..., tuple[Array, Array]]
     feedforward: Callable[..., None]
     f: Callable[..., Array]
+    point: Callable[..., None] | None = None
     rk4: PeriodKernel = field(init=False)
     rk4_entry: PeriodKernel = field(init=False)
     sdc_entry: Callable[..., tuple[Array, Array]] = field(init=False)

@@ -232,5 +232,13 @@ def hover_point_team(which: IndexArray, X: Array, params: Array, P: Array, V: Ar
         hover_point_into(X[k], params[k], R, v1, inner, RR, P[k], V[k], A0[k], Bp[k])
 
 
-HOVER = ModelKernels(__name__, "hover", 12, 6, PARAMETERS, sdc=hover_sdc, feedforward=hover_feedforward, f=hover_f)
+@njit
+def hover_collision_point(x: Array, p: Array, out: Array) -> None:
+    """The centre of mass (x, y, z) (m) into ``out`` (3,): :meth:`~sdreapf.models.hexarotor.HexarotorHover.collision_point`."""
+    out[0] = x[0]
+    out[1] = x[1]
+    out[2] = x[2]
+
+
+HOVER = ModelKernels(__name__, "hover", 12, 6, PARAMETERS, sdc=hover_sdc, feedforward=hover_feedforward, f=hover_f, point=hover_collision_point)
 """The hover model's kernels, as :class:`~sdreapf.models.hexarotor.HexarotorHover` declares them."""

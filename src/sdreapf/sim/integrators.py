@@ -98,7 +98,17 @@ def _team_period(X: Array, U: Array, dt: float, substeps: int, P: Array, out: Ar
     return bad
 
 
-_TEAM_KERNELS: dict[ModelKernels, TeamPeriodKernel] = {}
+_TEAM_KERNELS: dict[ModelKernels, tuple[TeamPeriodKernel, TeamPeriodKernel]] = {}
+
+
+def _team_kernels(kernels: ModelKernels) -> tuple[TeamPeriodKernel, TeamPeriodKernel]:
+    """(the just-in-time ``<prefix>_team_rk4``, what Python calls), made once per kind."""
+    made = _TEAM_KERNELS.get(kernels)
+    if made is None:
+        name = f"{kernels.prefix}_team_rk4"
+        jitted = accel.njit_specialized(_team_period, kernels.module, name, _model_rk4=kernels.rk4)
+        made = _TEAM_KERNELS[kernels] = (jitted, accel.dispatcher(kernels.ahead_of_time(name, jitted)))
+    return made
 
 
 def team_rk4_of(kernels: ModelKernels) -> TeamPeriodKernel:
@@ -107,12 +117,12 @@ def team_rk4_of(kernels: ModelKernels) -> TeamPeriodKernel:
     It is the function ``<prefix>_team_rk4`` of the kind's module (its ahead-of-time export when
     the extension has one, :meth:`~sdreapf.models.compiled.ModelKernels.ahead_of_time`).
     """
-    made = _TEAM_KERNELS.get(kernels)
-    if made is None:
-        name = f"{kernels.prefix}_team_rk4"
-        jitted = accel.njit_specialized(_team_period, kernels.module, name, _model_rk4=kernels.rk4)
-        made = _TEAM_KERNELS[kernels] = accel.dispatcher(kernels.ahead_of_time(name, jitted))
-    return made
+    return _team_kernels(kernels)[1]
+
+
+def team_rk4_kernel_of(kernels: ModelKernels) -> TeamPeriodKernel:
+    """The just-in-time kernel of :func:`team_rk4_of`, for calls from compiled code (an export is not one)."""
+    return _team_kernels(kernels)[0]
 
 
 def _kernels_period(plant: object, state_size: int) -> BoundKernels | None:
@@ -129,6 +139,7 @@ class _Team:
     """The robots of one kind advanced by one compiled call: their rows, stacked parameters and the last states it made."""
 
     def __init__(self, kernels: ModelKernels, rows: list[int], params: list[Array]) -> None:
+        self.kernels = kernels
         self.kernel = team_rk4_of(kernels)
         self.rows = rows
         self.P = np.ascontiguousarray(np.stack(params))
@@ -174,6 +185,24 @@ class TeamStepper:
         self.single = [i for i in range(len(plants)) if i not in grouped]
         """Rows advanced by their own stepper."""
         self._whole = self.teams[0] if len(self.teams) == 1 and self.teams[0].rows == list(range(len(plants))) else None
+
+    @property
+    def whole(self) -> tuple[ModelKernels, Array] | None:
+        """``(kernels, P (N, p))`` when one compiled kind advances every robot, in order (its RK4 period and stacked parameters); else None."""
+        team = self._whole
+        return None if team is None else (team.kernels, team.P)
+
+    def stacked_states(self, states: Sequence[Array]) -> Array:
+        """The team's states as one (N, n) array: :meth:`stacked` when the last step made them, else a new stack of ``states``."""
+        X = self.stacked(states)
+        return X if X is not None else np.ascontiguousarray(np.stack(states), dtype=np.float64)
+
+    def adopt(self, states: list[Array], X: Array) -> None:
+        """Make the rows of ``X`` (N, n) the loop's states, as if the whole-team step had made them (``X`` is not written again)."""
+        team = self._whole
+        assert team is not None  # noqa: S101 - only for a whole team (see whole)
+        team.X, team.views = X, list(X)
+        states[:] = team.views
 
     def stacked(self, states: Sequence[Array]) -> Array | None:
         """The (N, n) array whose rows are ``states`` (all of them, in order), when the last step made them as one team; else None.

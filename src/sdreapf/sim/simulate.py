@@ -60,6 +60,7 @@ from . import termination as term
 from .config import Agent, SimulationConfig, World, check_agents
 from .integrators import TeamStepper
 from .realism import Realism
+from .segment import ADVANCE, CONTROL, END, MEASURE, FusedSegments
 from .trajectory import ClosestApproach, ContactRecorder, Recorder, Recording, RunStatus, SimulationResult, recorded_samples
 
 __all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "run_loop", "simulate", "team_policies"]
@@ -189,6 +190,7 @@ class TeamLoop:
         realism: Realism | None = None,
         *,
         per_robot_rk4: bool = False,
+        fused: bool = True,
     ) -> None:
         dim = check_agents(agents)
         check_world(agents, world)
@@ -270,6 +272,8 @@ class TeamLoop:
         self.builder.reset()
         if self.sensed_builder is not None:
             self.sensed_builder.reset()
+        # samples run in fused compiled segments where the team allows it (sdreapf.sim.segment); fused=False: every sample here
+        self.fused = FusedSegments.of(self) if fused and not per_robot_rk4 else None
 
     def _real_flight(self, agents: Sequence[Agent], realism: Realism | None) -> None:
         r"""Set up what real flight adds (:mod:`.realism`): actuators, wind, sensing, the control period.
@@ -374,15 +378,16 @@ class TeamLoop:
 
     def _step_policies(self, t_k: float, scene: Scene, states: Sequence[np.ndarray], rows: list[np.ndarray], controls: list[ControlOutput]) -> term.Verdict:
         for policy, _ in self.policies:
-            try:
-                policy.step(scene, states, rows, controls)
-            except ControlFailure as err:
-                return _STATUSES.get(err.status, RunStatus.CONTROL_FAILURE), str(err)
-            except RiccatiError as err:  # a user's controller that let a solver error through
-                return RunStatus.RICCATI_FAILURE, f"Riccati failure at t = {t_k:.6g} s: {err}"
-            except NUMERICAL_ERRORS as exc:
-                return RunStatus.NUMERICAL_FAILURE, f"numerical failure in {policy.blame()} at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
+            verdict = _verdict_of(policy, t_k, lambda policy=policy: policy.step(scene, states, rows, controls))  # type: ignore[misc]
+            if verdict is not None:
+                return verdict
         return None
+
+    def finish_fused_control(self, t_k: float) -> term.Verdict:
+        """The rest of sample k's control after a fused segment stopped in it (:data:`~.segment.CONTROL`), with the verdicts of :meth:`control`."""
+        fused = self.fused
+        assert fused is not None  # noqa: S101 - only after a fused segment
+        return _verdict_of(self.policies[0][0], t_k, lambda: fused.finish_control(self.states))
 
     def record(self, t_k: float, states: Sequence[np.ndarray]) -> None:
         """Write the sample into the record."""
@@ -576,6 +581,19 @@ class TeamLoop:
         )
 
 
+def _verdict_of(policy: Policy, t_k: float, step: Callable[[], None]) -> term.Verdict:
+    """Run ``step`` (a policy's step at t_k) and turn what it raises into the run's verdict (None: it returned)."""
+    try:
+        step()
+    except ControlFailure as err:
+        return _STATUSES.get(err.status, RunStatus.CONTROL_FAILURE), str(err)
+    except RiccatiError as err:  # a user's controller that let a solver error through
+        return RunStatus.RICCATI_FAILURE, f"Riccati failure at t = {t_k:.6g} s: {err}"
+    except NUMERICAL_ERRORS as exc:
+        return RunStatus.NUMERICAL_FAILURE, f"numerical failure in {policy.blame()} at t = {t_k:.6g} s: {type(exc).__name__}: {exc}"
+    return None
+
+
 def simulate(
     agents: Sequence[Agent],
     config: SimulationConfig,
@@ -585,6 +603,7 @@ def simulate(
     recording: Recording | None = None,
     cull: bool | None = None,
     realism: Realism | None = None,
+    fused: bool = True,
 ) -> SimulationResult:
     """Run the team loop and return a :class:`SimulationResult` (never raises for a failed run).
 
@@ -595,10 +614,12 @@ def simulate(
     docstring; None: when the pair series are not recorded). BLAS is limited to one thread for
     the duration of the loop (scoped; see :func:`sdreapf.blas.single_blas_thread`). A
     ``KeyboardInterrupt`` ends the run with status ``interrupted`` and the samples so far. Raises
-    :class:`InputError` for an invalid team (before anything runs).
+    :class:`InputError` for an invalid team (before anything runs). ``fused`` runs the samples in
+    compiled segments where the team allows it (:mod:`.segment`: the same run, bit for bit);
+    False runs every sample in Python, the reference twin.
     """
     world = world if world is not None else World()
-    return run_loop(TeamLoop(agents, config, world, recording if recording is not None else Recording(), cull, realism), progress)
+    return run_loop(TeamLoop(agents, config, world, recording if recording is not None else Recording(), cull, realism, fused=fused), progress)
 
 
 def run_loop(loop: TeamLoop, progress: ProgressCallback | None = None) -> SimulationResult:
@@ -611,21 +632,42 @@ def run_loop(loop: TeamLoop, progress: ProgressCallback | None = None) -> Simula
     status, message = RunStatus.COMPLETED, f"completed {n_steps} steps"
     started = time.perf_counter()
     # Overflow on the way to a divergence is detected by the predicates, not warned about.
+    fused = loop.fused
     with single_blas_thread(), np.errstate(over="ignore", invalid="ignore", divide="ignore"), _cyclic_gc_paused():
         try:
-            for k in range(n_steps + 1):
+            k = 0
+            while k <= n_steps:
+                stop = MEASURE  # what of sample k is left to do here: all of it, unless a fused segment did part
+                if fused is not None and 0 < k < n_steps:
+                    # a segment ends at the next sample that reports progress (or before the last sample): progress and Ctrl-C as sample by sample
+                    done, stop = fused.run(k, min(n_steps, -(-k // report_every) * report_every + 1))
+                    if done:
+                        through = k + done - 1
+                        if progress is not None and through % report_every == 0:
+                            progress(through / n_steps)
+                        k += done
+                        if stop == END:
+                            continue
                 t_k = k * dt
-                verdict = measure(k, t_k) or (control(t_k, k) if k % control_every == 0 else None)
+                if stop == MEASURE:
+                    verdict = measure(k, t_k) or (control(t_k, k) if k % control_every == 0 else None)
+                elif stop == CONTROL:
+                    verdict = loop.finish_fused_control(t_k)
+                else:
+                    verdict = None
                 if verdict is None:
                     kept = every == 1 or k % every == 0 or k == n_steps
-                    if kept:
-                        record(t_k, loop.states)
                     before = loop.states if kept else list(loop.states)  # the steppers return new arrays: these stay sample k's
-                    if track:
-                        loop.track(t_k)
-                    if contacts:
-                        loop.log_contacts(t_k)
-                    verdict = terminate(t_k) or (advance(t_k) if k < n_steps else None)
+                    if stop == ADVANCE:  # the segment recorded and tracked sample k; its new state was not finite
+                        verdict = advance(t_k)
+                    else:
+                        if kept:
+                            record(t_k, loop.states)
+                        if track:
+                            loop.track(t_k)
+                        if contacts:
+                            loop.log_contacts(t_k)
+                        verdict = terminate(t_k) or (advance(t_k) if k < n_steps else None)
                     if verdict is not None and not kept:  # the last sample reached is always recorded
                         record(t_k, before)
                 if verdict is not None:
@@ -633,6 +675,7 @@ def run_loop(loop: TeamLoop, progress: ProgressCallback | None = None) -> Simula
                     break
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
+                k += 1
         except KeyboardInterrupt:
             last = loop.rec.t[loop.rec.filled - 1] if loop.rec.filled else 0.0
             status, message = RunStatus.INTERRUPTED, f"interrupted after t = {last:.6g} s"
