@@ -28,16 +28,18 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
 
 from ..errors import ControlFailure, InputError
 from ..models.base import Array
+from ..models.compiled import ModelKernels
 from ..models.kind import RobotKind
 from .base import Controller, ControllerReport, ControlOutput
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
-    from .sdre_group import SegmentParts
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,69 @@ class RunContext:
     names: tuple[str, ...]
     kinds: tuple[RobotKind, ...]
     goals: tuple[Array, ...]
+
+
+class SegmentOwner(Protocol):
+    """The policy behind :class:`SegmentParts`: it takes a fused segment's outcome back."""
+
+    def settle_segment(self, parts: SegmentParts, count: int, guards: np.ndarray) -> None:
+        """The bookkeeping of ``count`` samples the segment ran whole (``guards`` (N, 2): their guard activations, summed)."""
+
+    def finish_control(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """The rest of a sample's control after the segment stopped in it (``u``, ``u_ff`` (N, m): the compiled step's outputs)."""
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentParts:
+    """An SDRE group's arrays (:class:`~.sdre_group.SDREGroup`) for a fused segment of the team loop (:mod:`sdreapf.sim.segment`); the group's own, not copies.
+
+    Attributes
+    ----------
+    kernels
+        The design model's kind: its compiled step is the one the group calls.
+    fixed
+        The group step's arguments after the states, in its order: ``p, goal, Q0, weights, coefs``
+        (stacked), ``dt``, and the stacked warm state ``ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out``.
+    laws, against, q, guards
+        The team's coefficient tables and outputs (:class:`~sdreapf.avoidance.weights.TeamCoefficients`).
+    info, codes
+        (N, STEP_INFO) and (N,): each robot's step info and code of the last compiled call.
+    rows
+        (N,) int64: the scene rows of the robots (0..N-1).
+    residual_slot
+        (N,) int64: where ``riccati.residual`` goes in each robot's channels.
+    ratio_limit
+        (N,): the sampling ratio above which a sample is reported (inf: the robot has no control period).
+    maxima
+        (N, 2): each robot's largest residual and sampling ratio so far; the segment carries them on.
+    uses_closing
+        Whether a weight reads closing speeds.
+    group
+        The policy (:class:`~.sdre_group.SDREGroup`): :meth:`settle` and :meth:`finish` hand the segment's outcome back to it.
+    """
+
+    kernels: ModelKernels
+    fixed: tuple[object, ...]
+    laws: Array
+    against: np.ndarray
+    q: Array
+    guards: np.ndarray
+    info: Array
+    codes: np.ndarray
+    rows: np.ndarray
+    residual_slot: np.ndarray
+    ratio_limit: Array
+    maxima: Array
+    uses_closing: bool
+    group: SegmentOwner
+
+    def settle(self, count: int, guards: np.ndarray) -> None:
+        """:meth:`SegmentOwner.settle_segment` of these parts."""
+        self.group.settle_segment(self, count, guards)
+
+    def finish(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """:meth:`SegmentOwner.finish_control`."""
+        self.group.finish_control(scene, states, channels, outputs, u, u_ff)
 
 
 class Policy(ABC):

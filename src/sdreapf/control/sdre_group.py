@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -44,71 +43,17 @@ from .. import accel
 from ..avoidance.weights import TeamCoefficients
 from ..errors import InputError
 from ..models.base import Array
-from ..models.compiled import ModelKernels
 from ..riccati.compiled import STEP_INFO
 from ..riccati.core import CareSolver
 from ..riccati.fast import GAIN_OUT
 from .base import Controller, ControlOutput
 from .compiled_step import CompiledGroupStep, sdre_group_step_of
-from .group import Policy, RunContext
+from .group import Policy, RunContext, SegmentParts
 from .plan import Made
 from .sdre import SAMPLING_RATIO_LIMIT, SDREController, accept_compiled_team
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
-
-
-@dataclass(frozen=True, eq=False)
-class SegmentParts:
-    """An :class:`SDREGroup`'s arrays for a fused segment of the team loop (:mod:`sdreapf.sim.segment`); the group's own, not copies.
-
-    Attributes
-    ----------
-    kernels
-        The design model's kind: its compiled step is the one the group calls.
-    fixed
-        The group step's arguments after the states, in its order: ``p, goal, Q0, weights, coefs``
-        (stacked), ``dt``, and the stacked warm state ``ix, Rinv, Kst, Cst, states, settings, out, K_out, gain_out``.
-    laws, against, q, guards
-        The team's coefficient tables and outputs (:class:`~sdreapf.avoidance.weights.TeamCoefficients`).
-    info, codes
-        (N, STEP_INFO) and (N,): each robot's step info and code of the last compiled call.
-    rows
-        (N,) int64: the scene rows of the robots (0..N-1).
-    residual_slot
-        (N,) int64: where ``riccati.residual`` goes in each robot's channels.
-    ratio_limit
-        (N,): the sampling ratio above which a sample is reported (inf: the robot has no control period).
-    maxima
-        (N, 2): each robot's largest residual and sampling ratio so far; the segment carries them on.
-    uses_closing
-        Whether a weight reads closing speeds.
-    group
-        The group: :meth:`settle` and :meth:`finish` hand the segment's outcome back to it.
-    """
-
-    kernels: ModelKernels
-    fixed: tuple[object, ...]
-    laws: Array
-    against: np.ndarray
-    q: Array
-    guards: np.ndarray
-    info: Array
-    codes: np.ndarray
-    rows: np.ndarray
-    residual_slot: np.ndarray
-    ratio_limit: Array
-    maxima: Array
-    uses_closing: bool
-    group: SDREGroup
-
-    def settle(self, count: int, guards: np.ndarray) -> None:
-        """:meth:`SDREGroup.settle_segment` of these parts."""
-        self.group.settle_segment(self, count, guards)
-
-    def finish(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
-        """:meth:`SDREGroup.finish_control`."""
-        self.group.finish_control(scene, states, channels, outputs, u, u_ff)
 
 
 class SDREGroup(Policy):

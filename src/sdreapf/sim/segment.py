@@ -1,6 +1,6 @@
 r"""Fused segments of the team loop: many samples of an SDRE team in one compiled call, the per-sample loop as its reference twin.
 
-For a team the loop can run without Python at every sample, :class:`FusedSegments` runs the
+For a team the loop can run without Python at every sample, :class:`~.simulate.FusedSegments` runs the
 samples :math:`k_0 \le k < k_1` of :func:`~sdreapf.sim.simulate.run_loop` in one call of
 ``<design>_<plant>_team_segment`` (:func:`segment_kernel_of`, generated once per pair of kinds from
 their compiled kernels). At each sample it does what the loop's steps do, with the same compiled
@@ -26,7 +26,7 @@ new state not finite. Python then does that sample as the loop does (``stop`` sa
 left), and the next segment starts after it. Segments end at the loop's progress samples, so
 progress and Ctrl-C behave as sample by sample.
 
-Where it runs (:meth:`FusedSegments.of`): the team is one :class:`~sdreapf.control.sdre_group.SDREGroup`
+Where it runs (:meth:`~.simulate.FusedSegments.of`): the team is one :class:`~sdreapf.control.sdre_group.SDREGroup`
 of every robot, in order, ready for its compiled call (:meth:`~sdreapf.control.group.Policy.segment_parts`);
 one compiled plant kind advances every robot (:attr:`~.integrators.TeamStepper.whole`) and
 declares its collision point (:attr:`~sdreapf.models.compiled.ModelKernels.point`); ideal flight
@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,17 +48,12 @@ from .. import accel
 from ..avoidance.measure import _masked_row_minima as _scene_row_minima
 from ..avoidance.measure import _pair_matrices as _scene_pair_matrices
 from ..avoidance.potentials import team_q as _team_coefficients
-from ..control.base import ControlOutput
 from ..control.compiled_step import sdre_step_of
-from ..control.sdre_group import SegmentParts
 from ..models.base import Array
 from ..models.compiled import ModelKernels
 from .integrators import team_rk4_kernel_of
 
-if TYPE_CHECKING:
-    from .simulate import TeamLoop
-
-__all__ = ["ADVANCE", "CONTROL", "END", "MEASURE", "FusedSegments", "segment_kernel_of"]
+__all__ = ["ADVANCE", "CONTROL", "END", "MEASURE", "RECORD_NEAREST", "RECORD_NONE", "RECORD_PAIRS", "RETRY_AFTER", "segment_kernel_of"]
 
 END, MEASURE, CONTROL, ADVANCE = 0, 1, 2, 3
 """Why a segment returned: it ran to its end; or at sample k0 + done, Python must do the whole sample
@@ -438,170 +432,3 @@ def segment_kernel_of(design: ModelKernels, plant: ModelKernels) -> Callable[...
 
 _first_argmin_kernel = accel.njit(_first_argmin)
 _assign_rule_kernel = accel.njit(_assign_rule)
-
-
-class FusedSegments:
-    """Runs a team loop's samples in fused segments where it can (module docstring); made by :meth:`of`."""
-
-    def __init__(self, loop: TeamLoop, policy_index: int, plant: ModelKernels, P: Array, record_mode: int) -> None:
-        self.loop = loop
-        self.policy = loop.policies[policy_index][0]
-        self.plant, self.P = plant, P
-        self.record_mode = record_mode
-        rec, scene = loop.rec, loop.builder.scene
-        n = len(loop.agents)
-        self.pair_i = np.ascontiguousarray(loop.pair_i, dtype=np.int64)
-        self.pair_j = np.ascontiguousarray(loop.pair_j, dtype=np.int64)
-        self.record_arrays = (
-            rec.t,
-            rec.all_points,
-            rec.channel_block,
-            rec.x_block,
-            rec.u_block,
-            rec.uff_block,
-            self.pair_i,
-            self.pair_j,
-            rec.surface if record_mode == RECORD_PAIRS else np.zeros((0, 0)),
-            rec.centre if record_mode == RECORD_PAIRS else np.zeros((0, 0)),
-            rec.yields if record_mode == RECORD_PAIRS else np.zeros((0, 0), dtype=np.int8),
-            rec.nearest if record_mode == RECORD_NEAREST else np.zeros((0, n)),
-            rec.nearest_centre if record_mode == RECORD_NEAREST else np.zeros((0, n)),
-            rec.nearest_robot if record_mode == RECORD_NEAREST else np.zeros((0, n), dtype=np.int32),
-            rec.yielded_to if record_mode == RECORD_NEAREST else np.zeros((0, n), dtype=np.int32),
-        )
-        self.dt = float(loop.config.dt_s)
-        self.inv_dt = 1.0 / scene.dt_s
-        self.substeps = int(loop.config.substeps)
-        self.avoid_centre = scene.distance_kind == "centre"
-        self.contact_m = loop.contact_distance if loop.contact_distance is not None and n > 1 else -math.inf
-        self.closest = np.empty(6)
-        self.goal_distance = np.empty(n)
-        self.best = np.empty(8)
-        self.result = np.zeros(3, dtype=np.int64)
-        self.uu = np.empty((2, n, loop.rec.u_block.shape[2]))
-        self._kernel: Callable[..., None] | None = None
-        self._parts: SegmentParts | None = None
-        self._retry_at = 0
-        self.samples = 0
-        """Samples run whole in segments so far."""
-        self.stops = [0, 0, 0, 0]
-        """Segments that returned, by ``stop`` (:data:`END`, :data:`MEASURE`, :data:`CONTROL`, :data:`ADVANCE`)."""
-
-    @staticmethod
-    def of(loop: TeamLoop) -> FusedSegments | None:
-        """The fused segments of ``loop``, or None where the module docstring's conditions do not hold (every sample then runs in Python)."""
-        if not accel.AVAILABLE or loop.realistic or loop.control_every != 1 or loop.sensed_builder is not None:
-            return None
-        if len(loop.policies) != 1 or loop.has_obstacles or any(o is not None for o in loop.outputs):
-            return None
-        builder = loop.builder
-        if not builder.spheres_only or builder.culled or loop.rule.fused_kind < 0 or loop.channel_rows is None:
-            return None
-        whole = loop.stepper.whole
-        if whole is None or whole[0].point is None:
-            return None
-        n = len(loop.agents)
-        mode = RECORD_PAIRS if loop.pairs else (RECORD_NEAREST if n > 1 else RECORD_NONE)
-        if loop.pairs and builder.scene.culled:
-            return None
-        return FusedSegments(loop, 0, whole[0], whole[1], mode)
-
-    def run(self, k: int, k_end: int) -> tuple[int, int]:
-        """Samples ``k <= j < k_end`` in one call if the policy is ready (else none); ``(done, stop)`` (module docstring, :data:`END` ...).
-
-        After it the loop's states, record, closest approach, scene and controllers are those of
-        the sample-by-sample loop after sample ``k + done - 1``; with ``stop`` :data:`CONTROL` or
-        :data:`ADVANCE` also those of sample ``k + done`` up to the part ``stop`` names (see
-        :meth:`finish_control`).
-        """
-        if k < self._retry_at:
-            return 0, MEASURE
-        parts = self.policy.segment_parts()
-        if parts is None:
-            return 0, MEASURE
-        loop = self.loop
-        if self._kernel is None:
-            self._kernel = segment_kernel_of(parts.kernels, self.plant)
-        scene = loop.builder.scene
-        X = loop.stepper.stacked_states(loop.states)
-        W = np.empty((2, *X.shape))
-        closest_list = loop.closest
-        best = self.best
-        best[:] = closest_list
-        guard_sum = np.zeros_like(parts.guards)
-        u, u_ff = self.uu
-        collision_m = loop.config.safety_margin_m if loop.first_collision is None else -math.inf
-        rule = loop.rule
-        rec = loop.rec
-        self._kernel(
-            k,
-            k_end,
-            loop.every,
-            rec.filled,
-            self.dt,
-            self.inv_dt,
-            self.substeps,
-            X,
-            W[0],
-            W[1],
-            self.P,
-            *loop.builder.fused_buffers(),
-            self.closest,
-            rule.fused_kind,
-            scene.goal_points,
-            *rule.fused_state(),  # the close pairs: the rule's array of the last sample (a sample in Python makes a new one)
-            scene.yields,
-            self.goal_distance,
-            self.avoid_centre,
-            parts.uses_closing,
-            self.contact_m,
-            collision_m,
-            loop.track_closest,
-            self.record_mode,
-            *parts.fixed,
-            parts.rows,
-            parts.laws,
-            parts.against,
-            parts.q,
-            parts.guards,
-            u,
-            u_ff,
-            parts.info,
-            parts.codes,
-            parts.residual_slot,
-            parts.ratio_limit,
-            parts.maxima,
-            guard_sum,
-            loop.channel_rows,
-            *self.record_arrays,
-            best,
-            self.result,
-        )
-        done, stop, recorded = (int(v) for v in self.result)
-        self.samples += done
-        self.stops[stop] += 1
-        if not done:  # a condition that lasts (robots in contact, a solver that keeps declining): a few samples in Python before the next try
-            self._retry_at = k + RETRY_AFTER
-        parts.settle(done + (stop == ADVANCE), guard_sum)  # an advance stop: its sample's control was done and counted in the call
-        rec.filled += recorded
-        if loop.track_closest:
-            b = best.tolist()
-            closest_list[:] = [b[0], b[1], int(b[2]), int(b[3]), b[4], b[5], int(b[6]), int(b[7])]
-        measured = done + (stop in (CONTROL, ADVANCE))  # samples whose scene the call wrote
-        last = k + measured - 1
-        scene.after_fused(measured, last, last * loop.config.dt_s, self.closest.tolist())
-        if done:
-            loop.stepper.adopt(loop.states, W[(done - 1) % 2])
-        scene.states = loop.states
-        self._parts = parts
-        if stop in (END, ADVANCE) and (done or stop == ADVANCE):
-            kept = self.uu.copy()  # each output keeps rows of its own, as the group's step makes them
-            loop.controls[:] = [ControlOutput(u_k, u_ff_k) for u_k, u_ff_k in zip(kept[0], kept[1], strict=True)]
-        return done, stop
-
-    def finish_control(self, scene_states: list[Array]) -> None:
-        """After a :data:`CONTROL` stop: the group settles that sample from the call's outputs (the rest of its step, in Python)."""
-        loop = self.loop
-        u, u_ff = self.uu.copy()
-        assert self._parts is not None  # noqa: S101 - after run()
-        self._parts.finish(loop.builder.scene, scene_states, loop.rows, loop.controls, u, u_ff)

@@ -46,24 +46,26 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
+from .. import accel
 from ..avoidance.measure import SceneBuilder
 from ..avoidance.responsibility import ResponsibilityRule, StaticRule
 from ..avoidance.scene import Scene, pair_centre
 from ..blas import single_blas_thread
 from ..control.base import ControlOutput
-from ..control.group import PerRobot, Policy, RunContext
+from ..control.group import PerRobot, Policy, RunContext, SegmentParts
 from ..errors import ControlFailure, InputError, RiccatiError
 from ..models.actuators import ActuatorModel, SensorNoise
-from ..models.base import OutputMap
+from ..models.base import Array, OutputMap
+from ..models.compiled import ModelKernels
 from . import realism as real_flight
 from . import termination as term
 from .config import Agent, SimulationConfig, World, check_agents
 from .integrators import TeamStepper
 from .realism import Realism
-from .segment import ADVANCE, CONTROL, END, MEASURE, FusedSegments
+from .segment import ADVANCE, CONTROL, END, MEASURE, RECORD_NEAREST, RECORD_NONE, RECORD_PAIRS, RETRY_AFTER, segment_kernel_of
 from .trajectory import ClosestApproach, ContactRecorder, Recorder, Recording, RunStatus, SimulationResult, recorded_samples
 
-__all__ = ["ProgressCallback", "TeamLoop", "check_world", "cull_range", "run_loop", "simulate", "team_policies"]
+__all__ = ["FusedSegments", "ProgressCallback", "TeamLoop", "check_world", "cull_range", "run_loop", "simulate", "team_policies"]
 
 ProgressCallback = Callable[[float], None]
 
@@ -579,6 +581,173 @@ class TeamLoop:
             realism=self.realism.record() if self.realism is not None else None,
             contacts=self.contacts.log() if self.contacts is not None else None,
         )
+
+
+class FusedSegments:
+    """Runs a team loop's samples in fused segments where it can (:mod:`.segment`); made by :meth:`of`."""
+
+    def __init__(self, loop: TeamLoop, policy_index: int, plant: ModelKernels, P: Array, record_mode: int) -> None:
+        self.loop = loop
+        self.policy = loop.policies[policy_index][0]
+        self.plant, self.P = plant, P
+        self.record_mode = record_mode
+        rec, scene = loop.rec, loop.builder.scene
+        n = len(loop.agents)
+        self.pair_i = np.ascontiguousarray(loop.pair_i, dtype=np.int64)
+        self.pair_j = np.ascontiguousarray(loop.pair_j, dtype=np.int64)
+        self.record_arrays = (
+            rec.t,
+            rec.all_points,
+            rec.channel_block,
+            rec.x_block,
+            rec.u_block,
+            rec.uff_block,
+            self.pair_i,
+            self.pair_j,
+            rec.surface if record_mode == RECORD_PAIRS else np.zeros((0, 0)),
+            rec.centre if record_mode == RECORD_PAIRS else np.zeros((0, 0)),
+            rec.yields if record_mode == RECORD_PAIRS else np.zeros((0, 0), dtype=np.int8),
+            rec.nearest if record_mode == RECORD_NEAREST else np.zeros((0, n)),
+            rec.nearest_centre if record_mode == RECORD_NEAREST else np.zeros((0, n)),
+            rec.nearest_robot if record_mode == RECORD_NEAREST else np.zeros((0, n), dtype=np.int32),
+            rec.yielded_to if record_mode == RECORD_NEAREST else np.zeros((0, n), dtype=np.int32),
+        )
+        self.dt = float(loop.config.dt_s)
+        self.inv_dt = 1.0 / scene.dt_s
+        self.substeps = int(loop.config.substeps)
+        self.avoid_centre = scene.distance_kind == "centre"
+        self.contact_m = loop.contact_distance if loop.contact_distance is not None and n > 1 else -math.inf
+        self.closest = np.empty(6)
+        self.goal_distance = np.empty(n)
+        self.best = np.empty(8)
+        self.result = np.zeros(3, dtype=np.int64)
+        self.uu = np.empty((2, n, loop.rec.u_block.shape[2]))
+        self._kernel: Callable[..., None] | None = None
+        self._parts: SegmentParts | None = None
+        self._retry_at = 0
+        self.samples = 0
+        """Samples run whole in segments so far."""
+        self.stops = [0, 0, 0, 0]
+        """Segments that returned, by ``stop`` (:data:`END`, :data:`MEASURE`, :data:`CONTROL`, :data:`ADVANCE`)."""
+
+    @staticmethod
+    def of(loop: TeamLoop) -> FusedSegments | None:
+        """The fused segments of ``loop``, or None where the conditions of :mod:`.segment` do not hold (every sample then runs in Python)."""
+        if not accel.AVAILABLE or loop.realistic or loop.control_every != 1 or loop.sensed_builder is not None:
+            return None
+        if len(loop.policies) != 1 or loop.has_obstacles or any(o is not None for o in loop.outputs):
+            return None
+        builder = loop.builder
+        if not builder.spheres_only or builder.culled or loop.rule.fused_kind < 0 or loop.channel_rows is None:
+            return None
+        whole = loop.stepper.whole
+        if whole is None or whole[0].point is None:
+            return None
+        n = len(loop.agents)
+        mode = RECORD_PAIRS if loop.pairs else (RECORD_NEAREST if n > 1 else RECORD_NONE)
+        if loop.pairs and builder.scene.culled:
+            return None
+        return FusedSegments(loop, 0, whole[0], whole[1], mode)
+
+    def run(self, k: int, k_end: int) -> tuple[int, int]:
+        """Samples ``k <= j < k_end`` in one call if the policy is ready (else none); ``(done, stop)`` (:mod:`.segment`, :data:`~.segment.END` ...).
+
+        After it the loop's states, record, closest approach, scene and controllers are those of
+        the sample-by-sample loop after sample ``k + done - 1``; with ``stop`` :data:`~.segment.CONTROL` or
+        :data:`~.segment.ADVANCE` also those of sample ``k + done`` up to the part ``stop`` names (see
+        :meth:`finish_control`).
+        """
+        if k < self._retry_at:
+            return 0, MEASURE
+        parts = self.policy.segment_parts()
+        if parts is None:
+            return 0, MEASURE
+        loop = self.loop
+        if self._kernel is None:
+            self._kernel = segment_kernel_of(parts.kernels, self.plant)
+        scene = loop.builder.scene
+        X = loop.stepper.stacked_states(loop.states)
+        W = np.empty((2, *X.shape))
+        closest_list = loop.closest
+        best = self.best
+        best[:] = closest_list
+        guard_sum = np.zeros_like(parts.guards)
+        u, u_ff = self.uu
+        collision_m = loop.config.safety_margin_m if loop.first_collision is None else -math.inf
+        rule = loop.rule
+        rec = loop.rec
+        self._kernel(
+            k,
+            k_end,
+            loop.every,
+            rec.filled,
+            self.dt,
+            self.inv_dt,
+            self.substeps,
+            X,
+            W[0],
+            W[1],
+            self.P,
+            *loop.builder.fused_buffers(),
+            self.closest,
+            rule.fused_kind,
+            scene.goal_points,
+            *rule.fused_state(),  # the close pairs: the rule's array of the last sample (a sample in Python makes a new one)
+            scene.yields,
+            self.goal_distance,
+            self.avoid_centre,
+            parts.uses_closing,
+            self.contact_m,
+            collision_m,
+            loop.track_closest,
+            self.record_mode,
+            *parts.fixed,
+            parts.rows,
+            parts.laws,
+            parts.against,
+            parts.q,
+            parts.guards,
+            u,
+            u_ff,
+            parts.info,
+            parts.codes,
+            parts.residual_slot,
+            parts.ratio_limit,
+            parts.maxima,
+            guard_sum,
+            loop.channel_rows,
+            *self.record_arrays,
+            best,
+            self.result,
+        )
+        done, stop, recorded = (int(v) for v in self.result)
+        self.samples += done
+        self.stops[stop] += 1
+        if not done:  # a condition that lasts (robots in contact, a solver that keeps declining): a few samples in Python before the next try
+            self._retry_at = k + RETRY_AFTER
+        parts.settle(done + (stop == ADVANCE), guard_sum)  # an advance stop: its sample's control was done and counted in the call
+        rec.filled += recorded
+        if loop.track_closest:
+            b = best.tolist()
+            closest_list[:] = [b[0], b[1], int(b[2]), int(b[3]), b[4], b[5], int(b[6]), int(b[7])]
+        measured = done + (stop in (CONTROL, ADVANCE))  # samples whose scene the call wrote
+        last = k + measured - 1
+        scene.after_fused(measured, last, last * loop.config.dt_s, self.closest.tolist())
+        if done:
+            loop.stepper.adopt(loop.states, W[(done - 1) % 2])
+        scene.states = loop.states
+        self._parts = parts
+        if stop in (END, ADVANCE) and (done or stop == ADVANCE):
+            kept = self.uu.copy()  # each output keeps rows of its own, as the group's step makes them
+            loop.controls[:] = [ControlOutput(u_k, u_ff_k) for u_k, u_ff_k in zip(kept[0], kept[1], strict=True)]
+        return done, stop
+
+    def finish_control(self, scene_states: list[Array]) -> None:
+        """After a :data:`~.segment.CONTROL` stop: the group settles that sample from the call's outputs (the rest of its step, in Python)."""
+        loop = self.loop
+        u, u_ff = self.uu.copy()
+        assert self._parts is not None  # noqa: S101 - after run()
+        self._parts.finish(loop.builder.scene, scene_states, loop.rows, loop.controls, u, u_ff)
 
 
 def _verdict_of(policy: Policy, t_k: float, step: Callable[[], None]) -> term.Verdict:
