@@ -104,6 +104,9 @@ class SDREGroup(Policy):
         for k, c in enumerate(group):
             c.keep_coefficients_in(self._coefs[k, : c.coefficients.shape[0]])
         self._team = TeamCoefficients([c.weight for c in group], self._coefs)
+        # what a fused segment reads of each robot besides the arrays above: where its residual goes, when a sample is undersampled
+        self._residual_slots = np.array([c.residual_slot for c in group], dtype=np.int64)
+        self._ratio_limits = np.array([SAMPLING_RATIO_LIMIT if c.dt_s is not None else math.inf for c in group], dtype=np.float64)
         self._fixed = (self._params, self._goals, self._Q0, self._weights, self._coefs, self._dt)  # the step's arguments after x, before the warm state
         self._uses_closing = any(c.weight.uses_closing_speed for c in group)
         self._x = np.zeros((N, n))
@@ -257,8 +260,8 @@ class SDREGroup(Policy):
             info=self._info,
             codes=self._codes,
             rows=self._scene_rows,
-            residual_slot=np.array([c.residual_slot for c in group], dtype=np.int64),
-            ratio_limit=np.array([SAMPLING_RATIO_LIMIT if c.dt_s is not None else math.inf for c in group], dtype=np.float64),
+            residual_slot=self._residual_slots,
+            ratio_limit=self._ratio_limits,
             maxima=maxima,
             uses_closing=self._uses_closing,
             group=self,

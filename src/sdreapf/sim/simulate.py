@@ -389,7 +389,7 @@ class TeamLoop:
         """The rest of sample k's control after a fused segment stopped in it (:data:`~.segment.CONTROL`), with the verdicts of :meth:`control`."""
         fused = self.fused
         assert fused is not None  # noqa: S101 - only after a fused segment
-        return _verdict_of(self.policies[0][0], t_k, lambda: fused.finish_control(self.states))
+        return _verdict_of(self.policies[0][0], t_k, fused.finish_control)
 
     def record(self, t_k: float, states: Sequence[np.ndarray]) -> None:
         """Write the sample into the record."""
@@ -645,8 +645,6 @@ class FusedSegments:
             return None
         n = len(loop.agents)
         mode = RECORD_PAIRS if loop.pairs else (RECORD_NEAREST if n > 1 else RECORD_NONE)
-        if loop.pairs and builder.scene.culled:
-            return None
         return FusedSegments(loop, 0, whole[0], whole[1], mode)
 
     def run(self, k: int, k_end: int) -> tuple[int, int]:
@@ -742,12 +740,12 @@ class FusedSegments:
             loop.controls[:] = [ControlOutput(u_k, u_ff_k) for u_k, u_ff_k in zip(kept[0], kept[1], strict=True)]
         return done, stop
 
-    def finish_control(self, scene_states: list[Array]) -> None:
+    def finish_control(self) -> None:
         """After a :data:`~.segment.CONTROL` stop: the group settles that sample from the call's outputs (the rest of its step, in Python)."""
         loop = self.loop
         u, u_ff = self.uu.copy()
         assert self._parts is not None  # noqa: S101 - after run()
-        self._parts.finish(loop.builder.scene, scene_states, loop.rows, loop.controls, u, u_ff)
+        self._parts.finish(loop.builder.scene, loop.states, loop.rows, loop.controls, u, u_ff)
 
 
 def _verdict_of(policy: Policy, t_k: float, step: Callable[[], None]) -> term.Verdict:
