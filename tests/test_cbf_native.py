@@ -180,10 +180,11 @@ SCENARIOS = [
 
 
 def scenario_run(name: str, overrides: list[str], path: str):
+    """The run sample by sample (the filter's own step at every sample: tests/test_segment.py compares the fused samples to it)."""
     built = build(load_scenario(name, overrides))
     policy = built.agents[0].policy
     policy._team.path = path
-    return built.simulate(), policy
+    return built.simulate(fused=False), policy
 
 
 @native

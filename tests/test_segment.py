@@ -14,6 +14,7 @@ import pytest
 
 from sdreapf import accel
 from sdreapf.config.scenario import build, load_scenario
+from sdreapf.control import cbf, daqp_native, qp
 from sdreapf.models.hexarotor import HexarotorHover
 from sdreapf.models.hexarotor_kernels import HOVER
 from sdreapf.sim.segment import ADVANCE, CONTROL, END, MEASURE
@@ -21,6 +22,7 @@ from sdreapf.sim.simulate import TeamLoop, run_loop
 from sdreapf.sim.trajectory import Recording
 
 from .helpers import assert_same_run
+from .test_cbf_native import assert_same_bits
 
 needs_numba = pytest.mark.skipif(not accel.AVAILABLE, reason="numba not installed")
 
@@ -209,3 +211,58 @@ def test_the_compiled_rule_assigns_as_the_rule(rule_name):
         assert np.array_equal(close, reference.fused_state()[0]), step
         assert np.array_equal(mask, np.where(scene.yields, 0.0, np.inf)), step
     assert scene.yields.any()  # the walk brought robots close
+
+
+# --- the CBF-QP filter around an SDRE group: its compiled sample inside the segment ----------------
+
+CBF_CASES = [
+    # every QP solved hard: whole segments
+    ("random-encounters", ["generator.agents=16", "realism.profile=ideal", "simulation.t_final_s=1.0", "controller.kind=cbf-qp"]),
+    (
+        "random-encounters",
+        ["generator.agents=16", "realism.profile=ideal", "simulation.t_final_s=1.0", "controller.kind=cbf-qp", "controller.cbf.mode=centralized"],
+    ),
+    # the swap's QPs become infeasible (relaxed, counted with their event in Python); the team's pair rows outgrow their buffers
+    ("circle-swap", ["generator.agents=8", "realism.profile=ideal", "simulation.t_final_s=4.5", "controller.kind=cbf-qp"]),
+    ("circle-swap", ["generator.agents=12", "realism.profile=ideal", "simulation.t_final_s=4.5", "controller.kind=cbf-qp", "controller.cbf.mode=centralized"]),
+]
+
+
+@needs_numba
+@pytest.mark.skipif(not daqp_native.AVAILABLE, reason=f"DAQP's C entry is not bound: {daqp_native.WHY_NOT}")
+@pytest.mark.parametrize(("name", "overrides"), CBF_CASES, ids=["decentralized", "centralized", "relaxed", "grown-rows"])
+def test_a_fused_cbf_run_is_the_sample_by_sample_run_bit_for_bit(name, overrides, monkeypatch):
+    """The filter's sample (cbf_kernels._fused_filter) in the segment: the same run as its own Python step at every sample, clocks aside."""
+    grown = []
+    team_rows = cbf._Team._team_rows
+    monkeypatch.setattr(cbf._Team, "_team_rows", lambda team, pairs: (grown.append((pairs, segments.samples)), team_rows(team, pairs))[1])
+    loop = _loop(name, overrides, fused=True)
+    segments = loop.fused
+    assert segments is not None
+    ours = run_loop(loop)
+    theirs = run_loop(_loop(name, overrides, fused=False))
+    assert ours.status.value == "completed", ours.message
+    assert_same_bits(ours, theirs)
+    assert segments.stops[END] >= 1 and segments.samples >= 0.3 * (ours.n_samples - 1)
+    counts = [agent.report.counts for agent in ours.agents]
+    assert all(c["qp_solves"] == ours.n_samples for c in counts)
+    if name == "circle-swap":  # samples the filter left to Python: a relaxed QP, rows that outgrew their buffers
+        assert segments.stops[CONTROL] >= 1 and sum(c["qp_relaxed"] for c in counts) > 0
+    if "generator.agents=12" in overrides:
+        assert any(samples > 0 for _, samples in grown), grown  # the team's rows grew after fused samples
+
+
+@needs_numba
+def test_a_cbf_filter_whose_qps_are_not_daqps_own_runs_sample_by_sample(monkeypatch):
+    """A replaced solve_qp (a spy, another solver) takes every QP: the policy declines the segments."""
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return qp.solve_qp(*args, **kwargs)
+
+    monkeypatch.setattr(cbf, "solve_qp", spy)
+    loop = _loop("random-encounters", ["generator.agents=4", "realism.profile=ideal", "simulation.t_final_s=0.2", "controller.kind=cbf-qp"], fused=True)
+    result = run_loop(loop)
+    assert result.status.value == "completed" and loop.fused is not None and loop.fused.samples == 0
+    assert len(calls) >= 4 * (result.n_samples - 1)

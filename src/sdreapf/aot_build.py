@@ -127,7 +127,7 @@ def _segment_signature(types: Any) -> Any:
     # rows, laws, against, q, guards, u, u_ff, info, codes, residual slots, ratio limits, maxima, guard sums, channels
     team = (i1, a3, i2, a2, i2, a2, a2, a2, i1, i1, a1, a2, i2, a2)
     record = (a1, a3, a3, a3, a3, a3, i1, i1, a2, a2, types.Array(types.int8, 2, "C"), a2, a2, j2, j2)
-    return types.none(*loop, *plant, *scene, *rule, *flags, *group, *team, *record, a1, i1)
+    return types.none(*loop, *plant, *scene, *rule, *flags, *group, *team, *record, a1, types.Tuple(()), i1)  # best, no filter's arguments, result
 
 
 def compiler() -> Any:

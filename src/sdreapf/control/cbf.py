@@ -160,6 +160,16 @@ arrays: the numbers of each robot's own reader, bit for bit; otherwise robot by 
 The same arithmetic in the same order, so the same QPs, inputs and records bit for bit
 (tests/test_cbf_kernels.py, tests/test_cbf_native.py).
 
+**Fused samples.** On the native path, around one SDRE group, with one compiled team reader, no
+obstacles, no actuator polytope and a diagonal H, the whole sample of the filter (point dynamics,
+rows, :math:`h_{\min}`, every QP, the unpadding, the ``cbf.*`` channels and the counts) is also one
+compiled function, :func:`.cbf_kernels._fused_filter`, which the team loop's fused segments call
+after the group's step at every sample (:meth:`CBFPolicy.segment_parts`, :mod:`sdreapf.sim.segment`).
+It calls the same kernels in the same order, so the run is the same bit for bit
+(tests/test_segment.py). A sample it cannot finish, a QP without a hard solution (its relaxed
+re-solve, the event and the fallback), new QP columns, or more pair rows than the team's buffers
+hold, goes back to Python whole (:meth:`CBFPolicy.finish_control`).
+
 Channels: ``cbf.status``, ``cbf.h_min`` (smallest barrier value of the robot's pair and obstacle
 barriers at the sample, m/s, before the filter acts: negative means the previous step left the safe
 set; nan without any), ``cbf.active`` (rows and bounds of the robot active at the solution). Report
@@ -175,7 +185,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Literal
 
@@ -192,7 +202,7 @@ from . import cbf_kernels as kernels
 from . import daqp_native
 from . import qp as _qp
 from .base import Controller, ControllerReport, ControlOutput
-from .group import GroupPolicy, RunContext
+from .group import GroupPolicy, RunContext, SegmentParts
 from .limits import InputLimits
 from .qp import ActuatorPolytope, QPSolution, require_daqp, solve_qp
 from .sdre import SDREController
@@ -826,6 +836,39 @@ class _Team:
         )  # fmt: skip
         return u_out
 
+    def fused_arguments(self, slots: NDArray[np.int64], fused: _FusedTally) -> tuple[object, ...] | None:
+        """The arguments of :func:`.cbf_kernels._fused_filter` (this team's own arrays, in its order), or None where it does not apply.
+
+        It applies on the native path once a sample has made this layout's buffers, for robots
+        read by one compiled team reader, without obstacles, actuator polytopes (their projection
+        is numpy's) or a non-diagonal H (its product is BLAS's). ``slots`` (N,): where each robot's
+        ``cbf.*`` channels start; ``fused``: the buffers of the fused samples' answers and tallies.
+        """
+        stacked = self.stacked
+        if self.path != "native" or stacked is None or stacked.callee is None or self.obstacles or self.actuated or not all(self.diagonal):
+            return None
+        if self._used is None or self._buffers_of != (self._layout_version, stacked.dim):
+            return None
+        prm = self.params
+        numbers = (
+            prm.margin_m, prm.barrier_gain_1_s, prm.range_m, prm.speed_gain_1_s, prm.speed_limit_m_s, prm.speed_limit_m_s**2,
+            prm.accel_limit_m_s2, prm.relaxation_weight, prm.mode == "decentralized",
+        )  # fmt: skip
+        work = self._work
+        return (
+            (stacked.everyone, stacked.params, self._P, self._V, self._A0, self._Bp),
+            (self._sizes, self._every_input, self._used_now, np.empty_like(self._used_now), self.idx, self.real, self.radii, self._pair_alpha),
+            (self.ob_normal, self.ob_c, self.ob_near, self.act_A, self.act_lower, self.act_upper, self.z_lower, self.z_upper),
+            numbers,
+            (self.G, self.normal, self.h, self.c, self.near, self.own_A, self.own_lower, self.own_upper, self.dec_A, self.dec_lower, self.dec_upper),
+            (self.H_r, self._diagonal, self._f, self._U, self._u_lo, self._u_hi, self.dec_soft, self._ext, self._z),
+            (self._H_w, self._f_w, self._A_w, self._upper_w, self._lower_w),
+            (work.problem, work.result, work.settings, work.sense, work.z, work.lam),
+            (self.H_team, self._f_team, self._A_team, self._upper_team, self._lower_team, self._soft_team, self._first, self._second, self._Z),
+            (fused.u, self._status, self._active, self._slack, self._flag, self._seconds, fused.h_min),
+            (slots, fused.h_negative, fused.max_time),
+        )
+
     def _solve(
         self, H: Array, f: Array, A: Array, upper: Array, lower: Array, soft: Array, clipped: bool = False
     ) -> tuple[Array | None, int, float, QPSolution]:
@@ -900,6 +943,25 @@ class _CBFTally:
             self.fallbacks += 1
 
 
+@dataclass(frozen=True)
+class _FusedTally:
+    """What the fused samples of one segment leave for :meth:`CBFPolicy.settle_segment`: the answers' buffers and each robot's tallies.
+
+    ``u`` (N, m_max) the filtered inputs, ``h_min`` (N,) the smallest barriers (both of the last
+    sample), ``h_negative`` (N,) int64 the samples with a negative one, ``max_time`` (N,) DAQP's
+    longest time (s).
+    """
+
+    u: Array
+    h_min: Array
+    h_negative: NDArray[np.int64]
+    max_time: Array
+
+    @staticmethod
+    def zeros(n: int, m_max: int) -> _FusedTally:
+        return _FusedTally(np.zeros((n, m_max)), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n))
+
+
 class CBFPolicy(GroupPolicy):
     """The CBF-QP filter of a team around each robot's nominal controller: one step for all its robots.
 
@@ -930,6 +992,8 @@ class CBFPolicy(GroupPolicy):
             raise InputError("group", len(group.controllers), "an SDRE group of the nominals must hold exactly the nominals, in their order")
         self._group = group
         self._group_channels: list[Array] = []  # the group's channel rows of a centralized step, by scene row
+        self._slots_array = np.array(self._slots, dtype=np.int64)  # where each robot's cbf.* channels start
+        self._fused = _FusedTally.zeros(0, 0)  # the last fused segment's answers and tallies (segment_parts)
 
     def start(self, context: RunContext) -> None:
         """Take the control period (the braking fallback's) and the robots' actuators (their kinds), reset the nominal controllers and the counts.
@@ -973,17 +1037,72 @@ class CBFPolicy(GroupPolicy):
                 out = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])
                 outputs[i] = self._filtered(k, channels[i], scene.t, out, team.solve_one(k, out.u))
 
-    def _step_native(self, scene: Scene, states: Sequence[Array], mine: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
+    def segment_parts(self) -> SegmentParts | None:
+        """The nominal group's parts (:meth:`~.sdre_group.SDREGroup.segment_parts`) with the filter's compiled sample (``cbf_kernels._fused_filter``), or None.
+
+        Ready when the nominals form one SDRE group that is ready, the QPs go through DAQP's C
+        entry (no replaced :func:`~.qp.solve_qp`) and the team's arrays fit the compiled sample
+        (:meth:`_Team.fused_arguments`).
+        """
+        group, team = self._group, self._team
+        if group is None or team.path != "native" or solve_qp is not _qp.solve_qp:
+            return None
+        parts = group.segment_parts()
+        if parts is None:
+            return None
+        fused = _FusedTally.zeros(team.n, team.m_max)
+        args = team.fused_arguments(self._slots_array, fused)
+        if args is None:
+            return None
+        callee = team.stacked.callee if team.stacked is not None else None
+        self._fused = fused
+        return replace(parts, group=self, filter=kernels.fused_filter_of(callee), filter_name="cbf", filter_args=args)
+
+    def settle_segment(self, parts: SegmentParts, count: int, guards: np.ndarray) -> None:
+        """The nominal group's bookkeeping of ``count`` fused samples, then this filter's: every robot's QP solved hard at each of them."""
+        assert self._group is not None  # noqa: S101 - segment_parts gave the parts
+        self._group.settle_segment(parts, count, guards)
+        if count <= 0:
+            return
+        team, fused = self._team, self._fused
+        team.h_min = fused.h_min.copy()
+        team.qp_time_s = float(team._seconds[-1])
+        for tally, negative, longest in zip(self._tallies, fused.h_negative.tolist(), fused.max_time.tolist(), strict=True):
+            tally.solves += count
+            tally.h_negative += negative
+            tally.max_time_s = max(tally.max_time_s, longest)
+
+    def finish_control(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """The rest of :meth:`step` after a fused segment stopped in it: the nominal inputs ``u``, ``u_ff`` (N, m) settled by the group, then the filter."""
+        assert self._group is not None  # noqa: S101 - segment_parts gave the parts
+        group, mine = self._group, [states[i] for i in self.rows]
+        self._team.measure(scene, mine)
+        self._step_native(scene, states, mine, channels, outputs, lambda rows, nominal: group.finish_control(scene, states, rows, nominal, u, u_ff))
+
+    def _step_native(
+        self,
+        scene: Scene,
+        states: Sequence[Array],
+        mine: Sequence[Array],
+        channels: Sequence[Array],
+        outputs: list[ControlOutput],
+        group_step: Callable[[Sequence[Array], list[ControlOutput]], None] | None = None,
+    ) -> None:
         """:meth:`step` on the native path: the nominals (one :class:`~.sdre_group.SDREGroup` call when they form one), then every QP in one compiled call.
 
-        What a failing nominal (robot k) leaves is the per-robot order's: decentralized, the robots
-        before k have their filtered inputs, channels and counts; centralized, no robot has.
+        ``group_step(channels, outputs)``: how the group gives its nominal inputs (None: its
+        :meth:`~.sdre_group.SDREGroup.step`). What a failing nominal (robot k) leaves is the
+        per-robot order's: decentralized, the robots before k have their filtered inputs, channels
+        and counts; centralized, no robot has.
         """
         rows, group = self.rows, self._group
         nominal = [_NOT_STEPPED] * len(states)
         if self.params.mode == "centralized":
             if group is not None:
-                group.step(scene, states, self._group_channels, nominal)
+                if group_step is None:
+                    group.step(scene, states, self._group_channels, nominal)
+                else:
+                    group_step(self._group_channels, nominal)
                 scratch = [self._group_channels[i] for i in rows]
             else:
                 for k, i in enumerate(rows):
@@ -996,7 +1115,10 @@ class CBFPolicy(GroupPolicy):
             return
         try:
             if group is not None:
-                group.step(scene, states, channels, nominal)
+                if group_step is None:
+                    group.step(scene, states, channels, nominal)
+                else:
+                    group_step(channels, nominal)
             else:
                 for k, i in enumerate(rows):
                     nominal[i] = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])

@@ -36,6 +36,7 @@ numpy. tests/test_cbf_native.py asserts the same runs, bit for bit, as through `
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -612,3 +613,116 @@ def centralized_answers(
         m = sizes[i]
         _unpadded_into(U[i, :m], u_lower[i, :m], u_upper[i, :m], idx[i], real[i], z[i * k : (i + 1) * k], u_out[i, :m])
     return s, e, d, t
+
+
+# --- one sample of the filter inside a fused segment of the team loop (sdreapf.sim.segment) ---------------------
+
+FILTER_OK, FILTER_IN_PYTHON = 0, 1
+"""What :func:`_fused_filter` returns: the inputs are filtered (and the channels and tallies written), or this sample's filter is left to Python."""
+
+
+def _team_point(which: NDArray[np.int64], X: Array, params: Array, P: Array, V: Array, A0: Array, Bp: Array) -> None:
+    """Stands for the robots' compiled team point reader in :func:`_fused_filter` (``TeamPointReader.callee``); :func:`fused_filter_of` binds it."""
+    raise NotImplementedError("a fused filter is made by fused_filter_of(kernel)")
+
+
+def _fused_filter(X: Array, u: Array, channel_rows: Array, args: tuple[Any, ...]) -> int:
+    r"""One sample of the filter (``CBFPolicy._step_native`` after the nominal inputs), in place: :data:`FILTER_OK` or :data:`FILTER_IN_PYTHON`.
+
+    ``X`` (N, n): the robots' states; ``u`` (N, m): the nominal inputs on entry, the filtered ones
+    on :data:`FILTER_OK`; ``channel_rows`` (N, C): each robot's channels, ``cbf.*`` at
+    ``slots[i]``. ``args`` are :meth:`sdreapf.control.cbf._Team.fused_arguments`, the team's own
+    arrays: the point dynamics by the team reader, then :func:`rows`, the smallest barrier
+    :math:`h_{\min,i} = \min_{j \ne i} h_{ij}` (NaN kept, as ``np.min``), and every robot's QP
+    (:func:`decentralized_answers`) or the team's (:func:`team_problem`, :func:`centralized_answers`).
+
+    It leaves the sample to Python, having written nothing of ``u``, the channels or the tallies,
+    when Python must act: the QP columns change (a new layout), the team's rows do not fit its
+    buffers, or a QP has no hard solution (the relaxed one's event and the fallback are counted in
+    Python). Otherwise each robot's ``cbf.*`` channels (status, :math:`h_{\min}`, active rows) are
+    written and its tallies (``h_negative``, ``max_time``) carried on.
+    """
+    point, layout, world, numbers, out_rows, qp, relaxed, work, team, answers, tally = args
+    everyone, params, P, V, A0, Bp = point
+    sizes, every_input, used_now, used_scratch, idx, real, radii, alpha = layout
+    ob_normal, ob_c, ob_near, act_A, act_lower, act_upper, z_lower, z_upper = world
+    margin, gamma, range_m, speed_gain, speed_limit, limit_sq, accel_limit, weight, decentralized = numbers
+    G, normal, h, c, near, own_A, own_lower, own_upper, dec_A, dec_lower, dec_upper = out_rows
+    H_r, diagonal, F, U, u_lo, u_hi, dec_soft, ext, z_pad = qp
+    H_w, f_w, A_w, upper_w, lower_w = relaxed
+    problem, result, settings, sense, z, lam = work
+    H_team, f_team, A_team, upper_team, lower_team, soft_team, first, second, Z = team
+    u_out, status, active, slack, flag, seconds, h_min = answers
+    slots, h_negative, max_time = tally
+    n = X.shape[0]
+    _team_point(everyone, X, params, P, V, A0, Bp)
+    for i in range(n):  # a copy: columns_changed updates its argument, and Python's own check must still see the change
+        for a in range(used_now.shape[1]):
+            used_scratch[i, a] = used_now[i, a]
+    if columns_changed(Bp, sizes, every_input, used_scratch):
+        return FILTER_IN_PYTHON
+    rows(
+        P, V, A0, Bp, idx, radii, alpha, ob_normal, ob_c, ob_near, act_A, act_lower, act_upper, z_lower, z_upper,
+        margin, gamma, range_m, speed_gain, speed_limit, limit_sq, accel_limit, decentralized,
+        G, normal, h, c, near, own_A, own_lower, own_upper, dec_A, dec_lower, dec_upper,
+    )  # fmt: skip
+    for i in range(n):  # _Team._h_min without obstacles: the smallest pair barrier (nan for a lone robot)
+        low = math.inf if n > 1 else math.nan
+        for j in range(n):
+            if j != i:
+                value = h[i, j]
+                if value != value or value < low:
+                    low = value
+                    if value != value:
+                        break
+        h_min[i] = low
+    for i in range(n):
+        for a in range(sizes[i]):
+            U[i, a] = u[i, a]
+    if decentralized:
+        decentralized_answers(
+            n, H_r, diagonal, F, U, sizes, idx, real, u_lo, u_hi, dec_A, dec_upper, dec_lower, dec_soft, weight, ext, z_pad,
+            H_w, f_w, A_w, upper_w, lower_w, problem, result, settings, sense, z, lam, u_out, status, active, slack, flag, seconds,
+        )  # fmt: skip
+    else:
+        pairs = team_problem(
+            H_r, U, sizes, idx, own_A, own_lower, own_upper, z_lower, z_upper, normal, c, near, G, A0, ext, Z,
+            f_team, A_team, upper_team, lower_team, first, second,
+        )  # fmt: skip
+        if pairs < 0:
+            return FILTER_IN_PYTHON
+        s, e, d, t = centralized_answers(
+            H_team, f_team, A_team, n * own_A.shape[1] + pairs, upper_team, lower_team, soft_team, weight,
+            U, sizes, idx, real, u_lo, u_hi, first, second, H_w, f_w, A_w, upper_w, lower_w,
+            problem, result, settings, sense, z, lam, u_out, active,
+        )  # fmt: skip
+        for i in range(n):
+            status[i], flag[i], slack[i], seconds[i] = s, e, d, t
+    for i in range(n):
+        if status[i] != SOLVED:
+            return FILTER_IN_PYTHON
+    for i in range(n):
+        for a in range(sizes[i]):
+            u[i, a] = u_out[i, a]
+        row = channel_rows[i]
+        slot = slots[i]
+        row[slot] = status[i]
+        row[slot + 1] = h_min[i]
+        row[slot + 2] = active[i]
+        if h_min[i] < 0.0:
+            h_negative[i] += 1
+        if seconds[i] > max_time[i]:
+            max_time[i] = seconds[i]
+    return FILTER_OK
+
+
+_fused_filters: dict[object, object] = {}
+
+
+def fused_filter_of(point_kernel: object) -> object:
+    """The compiled :func:`_fused_filter` of robots read by the numba kernel ``point_kernel``, named ``cbf_filter_<its name>`` (made once per kernel, kept)."""
+    made = _fused_filters.get(point_kernel)
+    if made is None:
+        name = getattr(getattr(point_kernel, "py_func", point_kernel), "__name__", "point")
+        made = _fused_filters[point_kernel] = accel.njit_specialized(_fused_filter, __name__, f"cbf_filter_{name}", _team_point=point_kernel)
+    return made

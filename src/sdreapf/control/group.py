@@ -103,7 +103,13 @@ class SegmentParts:
     uses_closing
         Whether a weight reads closing speeds.
     group
-        The policy (:class:`~.sdre_group.SDREGroup`): :meth:`settle` and :meth:`finish` hand the segment's outcome back to it.
+        The policy (:class:`~.sdre_group.SDREGroup`, or a filter around one): :meth:`settle` and
+        :meth:`finish` hand the segment's outcome back to it.
+    filter, filter_name, filter_args
+        A compiled filter of the group's inputs at every sample, ``filter(X, u, channel_rows,
+        filter_args) -> int`` (0: ``u`` (N, m) replaced by the filtered inputs; else the sample's
+        filter is left to Python), its name in the segment's, and its arguments (the filter's own
+        arrays); None: the group's inputs are the robots'.
     """
 
     kernels: ModelKernels
@@ -120,6 +126,9 @@ class SegmentParts:
     maxima: Array
     uses_closing: bool
     group: SegmentOwner
+    filter: object = None
+    filter_name: str = ""
+    filter_args: tuple[object, ...] = ()
 
     def settle(self, count: int, guards: np.ndarray) -> None:
         """:meth:`SegmentOwner.settle_segment` of these parts."""

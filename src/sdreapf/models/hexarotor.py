@@ -483,7 +483,9 @@ def _hover_team_reader(design: SDCModel) -> TeamPointReader | None:
     if bound is None:
         return None
     kernel = accel.dispatcher(hexarotor_kernels.HOVER.ahead_of_time("hover_point_team", hexarotor_kernels.hover_point_team))
-    return TeamPointReader(kernel, bound.params, hexarotor_kernels.HOVER.state_size, 3, hexarotor_kernels.HOVER_POINT_INPUTS)
+    return TeamPointReader(
+        kernel, bound.params, hexarotor_kernels.HOVER.state_size, 3, hexarotor_kernels.HOVER_POINT_INPUTS, callee=hexarotor_kernels.hover_point_team
+    )
 
 
 @final

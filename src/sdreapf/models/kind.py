@@ -127,6 +127,9 @@ class TeamPointReader:
         This design's parameter vector (p,) float64, as the kernel reads it.
     state_size, dim, inputs
         n, the point's dimension dim and m (``Bp``'s columns that the kernel writes).
+    callee
+        The numba kernel behind ``kernel`` (which may be its ahead-of-time export, callable from
+        Python only), for compiled callers such as the CBF-QP filter's fused sample; None: none.
     """
 
     kernel: TeamPointKernel
@@ -134,6 +137,7 @@ class TeamPointReader:
     state_size: int
     dim: int
     inputs: int
+    callee: TeamPointKernel | None = None
 
 
 def _one_kernel(readers: Sequence[TeamPointReader]) -> bool:
@@ -161,7 +165,7 @@ class StackedPointReader:
         if not _one_kernel(readers):
             raise ValueError("the robots' team point readers differ: they cannot be read in one call")
         first = readers[0]
-        self.kernel = first.kernel
+        self.kernel, self.callee = first.kernel, first.callee
         self.state_size, self.dim, self.inputs = first.state_size, first.dim, first.inputs
         self.params = np.ascontiguousarray(np.stack([np.asarray(r.params, dtype=np.float64) for r in readers]))
         self.X = np.zeros((len(readers), first.state_size))

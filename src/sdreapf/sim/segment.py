@@ -13,7 +13,10 @@ functions in the same order:
    when a weight reads it, that pair's closing speed :math:`-(d^k - d^{k-1})/\Delta t`;
 2. **control**: the coefficients :math:`c_{k,t} = L_t q_t` (:func:`~sdreapf.avoidance.potentials.team_q`)
    and each robot's compiled SDRE step (the design kind's ``<prefix>_sdre_step``, as the group's
-   call runs it); the ``apf.*`` and ``riccati.residual`` channels and the controllers' tallies;
+   call runs it); then, for a policy that filters the group's inputs (the CBF-QP filter around its
+   nominal SDRE group: ``SegmentParts.filter``, :func:`~sdreapf.control.cbf_kernels._fused_filter`),
+   its compiled sample, which replaces the inputs by the filtered ones; the ``apf.*``,
+   ``riccati.residual`` (and the filter's) channels and the controllers' tallies;
 3. **record** (every ``every``-th sample) the states, inputs, feed-forwards, channels, points and the
    pair distances (or each robot's nearest), and **track** the closest approach;
 4. **advance** every robot with the plant kind's team RK4 period (the loop's own call), :math:`u_k` held.
@@ -22,12 +25,16 @@ The call returns at the end of the segment, or early, at the first sample that n
 Python: a reference point not finite, a pair closer than the contact distance (it is logged), a
 collision not yet reported, a compiled step that declined or a sampling ratio above its limit
 (the group settles that sample: :meth:`~sdreapf.control.sdre_group.SDREGroup.finish_control`), a
-new state not finite. Python then does that sample as the loop does (``stop`` says which part is
+filter that leaves its sample to Python (the CBF-QP filter: a QP without a hard solution, new QP
+columns, pair rows beyond its buffers; the group settles the sample, then the filter runs), a new
+state not finite. Python then does that sample as the loop does (``stop`` says which part is
 left), and the next segment starts after it. Segments end at the loop's progress samples, so
 progress and Ctrl-C behave as sample by sample.
 
 Where it runs (:meth:`~.simulate.FusedSegments.of`): the team is one :class:`~sdreapf.control.sdre_group.SDREGroup`
-of every robot, in order, ready for its compiled call (:meth:`~sdreapf.control.group.Policy.segment_parts`);
+of every robot, in order, ready for its compiled call (:meth:`~sdreapf.control.group.Policy.segment_parts`),
+or a CBF-QP filter around one (:meth:`~sdreapf.control.cbf.CBFPolicy.segment_parts`: DAQP's C entry,
+one compiled team point reader, no actuator polytope, a diagonal H);
 one compiled plant kind advances every robot (:attr:`~.integrators.TeamStepper.whole`) and
 declares its collision point (:attr:`~sdreapf.models.compiled.ModelKernels.point`); ideal flight
 (no actuators, wind, sensing or delay; control at every step); every robot one sphere, no
@@ -100,6 +107,16 @@ def _assign(*args: object) -> None:
 def _team_q(*args: object) -> int:
     """Stands for :func:`sdreapf.avoidance.potentials.team_q`."""
     raise NotImplementedError("a fused segment is made by segment_kernel_of(design, plant)")
+
+
+def _filter(X: Array, u: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
+    """Stands for the policy's filter of the nominal inputs in :func:`_segment` (:attr:`~sdreapf.control.group.SegmentParts.filter`); 0: filtered."""
+    raise NotImplementedError("a fused segment is made by segment_kernel_of(design, plant)")
+
+
+def _no_filter(X: Array, u: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
+    """The filter of a team without one: the SDRE's inputs as they are."""
+    return 0
 
 
 def _assign_rule(
@@ -254,6 +271,7 @@ def _segment(
     rec_nearest_robot: np.ndarray,
     rec_yielded_to: np.ndarray,
     best: Array,
+    filter_args: tuple[object, ...],
     result: np.ndarray,
 ) -> None:
     r"""Samples ``k0 <= k < k_end`` of the team loop (module docstring); ``result`` = [done, stop, rows recorded].
@@ -261,8 +279,10 @@ def _segment(
     States: ``X`` (N, n) at sample k0 (read only); sample j of the segment writes its new states
     into ``W0`` if j is even, ``W1`` if odd. Scene: the ``a`` buffers hold sample k0 - 1, the ``b``
     buffers k0 - 2; sample j writes into ``b`` if j is even, ``a`` if odd (the loop's swap). The
-    group's arrays are :class:`~sdreapf.control.sdre_group.SegmentParts`; ``maxima`` (N, 2) and
+    group's arrays are :class:`~sdreapf.control.group.SegmentParts`; ``maxima`` (N, 2) and
     ``guard_sum`` (N, 2) are carried over the committed samples; the record's rows start at ``r0``.
+    ``filter_args``: the arguments of the policy's filter (``SegmentParts.filter_args``; ``()``
+    without one), which replaces the group's inputs ``u`` before the channels are written.
     """
     N = X.shape[0]
     n_pairs = pair_i.shape[0]
@@ -338,6 +358,9 @@ def _segment(
         if declined:
             stop = 2
             break
+        if _filter(cur, u, channel_rows, filter_args) != 0:  # the filter's sample is left to Python: the group settles its control first
+            stop = 2
+            break
         for i in range(N):
             row = channel_rows[i]
             slot = residual_slot[i]
@@ -395,22 +418,25 @@ def _segment(
     result[0], result[1], result[2] = done, stop, r - r0
 
 
-_generated: dict[tuple[ModelKernels, ModelKernels], Callable[..., None]] = {}
+_generated: dict[tuple[ModelKernels, ModelKernels, object], Callable[..., None]] = {}
 
 
-def segment_kernel_of(design: ModelKernels, plant: ModelKernels) -> Callable[..., None]:
+def segment_kernel_of(design: ModelKernels, plant: ModelKernels, filter_kernel: object = None, filter_name: str = "") -> Callable[..., None]:
     """The fused segment of an SDRE team whose controllers' design kind is ``design`` and whose plants are of kind ``plant`` (made once per pair, kept).
+
+    ``filter_kernel``: the compiled filter of the SDRE's inputs (``SegmentParts.filter``, named
+    ``filter_name`` in the segment's name ``<design>_<plant>_<filter>_team_segment``), None: none.
 
     Raises
     ------
     ValueError
         ``plant`` declares no collision point kernel.
     """
-    made = _generated.get((design, plant))
+    made = _generated.get((design, plant, filter_kernel))
     if made is None:
         if plant.point is None:
             raise ValueError(f"the {plant.prefix} kernels declare no collision point")
-        name = f"{design.prefix}_{plant.prefix}_team_segment"
+        name = f"{design.prefix}_{plant.prefix}_{filter_name + '_' if filter_kernel is not None else ''}team_segment"
         kernel = accel.njit_specialized(
             _segment,
             __name__,
@@ -423,12 +449,15 @@ def segment_kernel_of(design: ModelKernels, plant: ModelKernels) -> Callable[...
             _team_q=_team_coefficients,
             _first_argmin=_first_argmin_kernel,
             _assign=_assign_rule_kernel,
+            _filter=_no_filter_kernel if filter_kernel is None else filter_kernel,
         )
-        # the package's own kinds: the ahead-of-time export when the extension has it (sdreapf.aot_build)
-        entry = accel.ahead_of_time("sim.segment", name, kernel) if design.module.startswith("sdreapf.") and plant.module.startswith("sdreapf.") else kernel
-        made = _generated[(design, plant)] = accel.dispatcher(entry)
+        # the package's own kinds without a filter: the ahead-of-time export when the extension has it (sdreapf.aot_build)
+        own = design.module.startswith("sdreapf.") and plant.module.startswith("sdreapf.") and filter_kernel is None
+        entry = accel.ahead_of_time("sim.segment", name, kernel) if own else kernel
+        made = _generated[(design, plant, filter_kernel)] = accel.dispatcher(entry)
     return made
 
 
 _first_argmin_kernel = accel.njit(_first_argmin)
 _assign_rule_kernel = accel.njit(_assign_rule)
+_no_filter_kernel = accel.njit(_no_filter)

@@ -662,7 +662,7 @@ class FusedSegments:
             return 0, MEASURE
         loop = self.loop
         if self._kernel is None:
-            self._kernel = segment_kernel_of(parts.kernels, self.plant)
+            self._kernel = segment_kernel_of(parts.kernels, self.plant, parts.filter, parts.filter_name)
         scene = loop.builder.scene
         X = loop.stepper.stacked_states(loop.states)
         W = np.empty((2, *X.shape))
@@ -716,6 +716,7 @@ class FusedSegments:
             loop.channel_rows,
             *self.record_arrays,
             best,
+            parts.filter_args,
             self.result,
         )
         done, stop, recorded = (int(v) for v in self.result)
