@@ -719,10 +719,10 @@ def _fused_filter(X: Array, u: Array, channel_rows: Array, args: tuple[Any, ...]
 _fused_filters: dict[object, object] = {}
 
 
-def fused_filter_of(point_kernel: object) -> object:
+def fused_filter_of(point_kernel: Any) -> object:
     """The compiled :func:`_fused_filter` of robots read by the numba kernel ``point_kernel``, named ``cbf_filter_<its name>`` (made once per kernel, kept)."""
     made = _fused_filters.get(point_kernel)
     if made is None:
-        name = getattr(getattr(point_kernel, "py_func", point_kernel), "__name__", "point")
+        name = point_kernel.py_func.__name__  # every kernel accel makes has its Python function (accel.kernels)
         made = _fused_filters[point_kernel] = accel.njit_specialized(_fused_filter, __name__, f"cbf_filter_{name}", _team_point=point_kernel)
     return made
