@@ -253,6 +253,19 @@ def test_a_fused_cbf_run_is_the_sample_by_sample_run_bit_for_bit(name, overrides
 
 
 @needs_numba
+@pytest.mark.skipif(not daqp_native.AVAILABLE, reason=f"DAQP's C entry is not bound: {daqp_native.WHY_NOT}")
+def test_declined_warm_solves_of_the_cbf_nominals_are_settled_by_the_group_then_filtered():
+    """Nominals that carry the APF weight and a forward-error tolerance their warm solves often miss: the segment stops in the control."""
+    overrides = ["generator.agents=8", "realism.profile=ideal", "simulation.t_final_s=0.5", "controller.kind=cbf-qp"]
+    overrides += ["controller.nominal_avoidance=true", "solver.accuracy_tol=1e-12"]
+    loop = _loop("random-encounters", overrides, fused=True)
+    ours = run_loop(loop)
+    assert_same_bits(ours, run_loop(_loop("random-encounters", overrides, fused=False)))
+    assert loop.fused is not None and loop.fused.stops[CONTROL] >= 1 and loop.fused.samples > 0
+    assert sum(a.report.breakdown["methods"].get("hamiltonian-sign", 0) for a in ours.agents) > len(ours.agents)
+
+
+@needs_numba
 def test_a_cbf_filter_whose_qps_are_not_daqps_own_runs_sample_by_sample(monkeypatch):
     """A replaced solve_qp (a spy, another solver) takes every QP: the policy declines the segments."""
     calls = []
