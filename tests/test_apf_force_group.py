@@ -78,7 +78,8 @@ def test_a_group_run_is_the_per_robot_run_bit_for_bit(monkeypatch, name, overrid
         team_add_inputs(members, *args)
 
     monkeypatch.setattr(apf_force._kernels, "team_add_inputs", counting)
-    ours, theirs = ours_built.simulate(), theirs_built.simulate()
+    # the group's own step at every sample (it counts the Python path's calls; tests/test_segment.py compares the fused samples to it)
+    ours, theirs = ours_built.simulate(fused=False), theirs_built.simulate()
     assert ours.status.value == "completed", ours.message
     assert_same_run(ours, theirs)
     assert calls and sum(calls) == sum(a.report.counts["active_samples"] for a in ours.agents) > 0  # every push went through the team call

@@ -279,3 +279,54 @@ def test_a_cbf_filter_whose_qps_are_not_daqps_own_runs_sample_by_sample(monkeypa
     result = run_loop(loop)
     assert result.status.value == "completed" and loop.fused is not None and loop.fused.samples == 0
     assert len(calls) >= 4 * (result.n_samples - 1)
+
+
+# --- APF-force around an SDRE group: its demands and inputs in the segment's two filter stages ----------------
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("random-encounters", ["generator.agents=16", "realism.profile=ideal", "simulation.t_final_s=1.0", "controller.kind=apf-force"]),
+        ("circle-swap", ["generator.agents=8", "realism.profile=ideal", "simulation.t_final_s=4.5", "controller.kind=apf-force"]),
+        # nominals that carry the APF weight, with warm solves that often miss a tight tolerance: the segment stops in the control
+        ("random-encounters", ["generator.agents=8", "realism.profile=ideal", "simulation.t_final_s=0.5", "controller.kind=apf-force"]
+         + ["controller.nominal_avoidance=true", "solver.accuracy_tol=1e-12"]),
+    ],
+    ids=["random-encounters", "circle-swap", "declined"],
+)  # fmt: skip
+def test_a_fused_apf_force_run_is_the_sample_by_sample_run_bit_for_bit(name, overrides):
+    loop = _loop(name, overrides, fused=True)
+    segments = loop.fused
+    assert segments is not None
+    ours = run_loop(loop)
+    assert ours.status.value == "completed", ours.message
+    assert_same_bits(ours, run_loop(_loop(name, overrides, fused=False)))
+    assert segments.stops[END] >= 1 and segments.samples > 0
+    assert sum(a.report.counts["active_samples"] for a in ours.agents) > 0  # the forces pushed
+    if "solver.accuracy_tol=1e-12" in overrides:
+        assert segments.stops[CONTROL] >= 1
+    else:
+        assert segments.samples >= 0.8 * (ours.n_samples - 1)
+
+
+@needs_numba
+def test_a_pushed_robot_whose_team_reading_is_not_finite_sends_the_sample_to_python():
+    """The team reader's parameters turn NaN mid-run (each robot's own reader stays finite): the segment's first stage stops, the group steps robot by robot."""
+    overrides = ["generator.agents=8", "realism.profile=ideal", "simulation.t_final_s=0.5", "controller.kind=apf-force"]
+
+    def run(fused):
+        loop = _loop("random-encounters", overrides, fused=fused)
+        group = loop.policies[0][0]
+
+        def progress(done):
+            if done >= 0.5:
+                group._stacked.params[:] = np.nan
+
+        return run_loop(loop, progress), loop.fused
+
+    ours, segments = run(True)
+    theirs, _ = run(False)
+    assert_same_bits(ours, theirs)
+    assert ours.status.value == "completed" and segments.samples > 0 and segments.stops[MEASURE] >= 1

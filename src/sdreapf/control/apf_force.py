@@ -41,7 +41,7 @@ regulator fly through it). Channel ``apf_force.magnitude`` = :math:`\|a_{rep}\|`
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING, cast
@@ -57,7 +57,7 @@ from ..models.kind import PointReader, StackedPointReader, TeamPointReader
 from ..models.kinematics import point_dynamics
 from . import apf_force_kernels as _kernels
 from .base import Controller, ControllerReport, ControlOutput
-from .group import Policy, RunContext
+from .group import Policy, RunContext, SegmentParts
 from .plan import Made
 from .sdre import SDREController
 from .sdre_group import SDREGroup
@@ -294,6 +294,15 @@ def group_key(force: APFForceController, nominal: SDREController) -> Hashable | 
     return None if key is None else ("apf-force", key)
 
 
+@dataclass(frozen=True)
+class _FusedCounts:
+    """Each force's counts over one fused segment's samples (N,): active and capped samples, the largest demand (m/s^2)."""
+
+    active: NDArray[np.int64]
+    capped: NDArray[np.int64]
+    largest: Array
+
+
 class APFForceGroup(Policy):
     r"""APF-force controllers of robots whose nominal SDREs share a compiled step, stepped together.
 
@@ -312,7 +321,10 @@ class APFForceGroup(Policy):
 
     Each step is the per-robot :meth:`APFForceController.step`'s arithmetic on the same numbers:
     every recorded series and report is the per-robot path's (:class:`~sdreapf.control.group.PerRobot`
-    policies, the reference twin), bit for bit. A nominal that fails ends the sample at its robot,
+    policies, the reference twin), bit for bit. In the team loop's fused segments
+    (:mod:`sdreapf.sim.segment`) the four steps are compiled, around the nominal group's fused step
+    (:meth:`segment_parts`, ``apf_force_kernels._fused_force``): the same kernels, the same numbers
+    (``tests/test_segment.py``). A nominal that fails ends the sample at its robot,
     as the per-robot policies in this order end it: the robots before it have their force (counts,
     channel), the ones after it were never stepped (the SDRE group takes back their weights' counts).
     A point reader that raises or gives a non-finite :math:`B_p` makes the sample the per-robot
@@ -355,6 +367,7 @@ class APFForceGroup(Policy):
         self._scene_rows = np.zeros(0, dtype=np.int64)
         self._nominal_out: list[ControlOutput] = []
         self._alone: int | None = None  # the robot being stepped alone (the per-robot path of a sample), for blame()
+        self._fused = _FusedCounts(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))  # the last fused segment's counts
 
     @property
     def controllers(self) -> tuple[Controller, ...]:
@@ -376,6 +389,14 @@ class APFForceGroup(Policy):
 
     def step(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput]) -> None:
         """Every robot's input of this sample (class docstring): the demands, the B_p, the nominal group, the inputs."""
+        measured = self._measure(scene, states)
+        if measured is None:
+            self._one_by_one(scene, states, channels, outputs)
+            return
+        self._control(scene, states, channels, outputs, *measured)
+
+    def _measure(self, scene: Scene, states: Sequence[Array]) -> tuple[list[int], NDArray[np.int64], list[float]] | None:
+        """Steps 1 and 2: every robot's demand, the pushed robots' B_p; (pushed, the same as an array, each robot's demand size), or None: a B_p unread."""
         forces, rows = self._forces, self.rows
         self._alone = None
         points = accel.float64_c(scene.points)
@@ -395,13 +416,30 @@ class APFForceGroup(Policy):
         pushed_rows = np.flatnonzero(sizes)  # the pushed robots (a_rep != 0), ascending
         pushed = pushed_rows.tolist()
         if pushed and not (self._read_Bp if self._stacked is None else self._read_Bp_stacked)(pushed, pushed_rows, states, dim):
-            self._one_by_one(scene, states, channels, outputs)
-            return
+            return None
+        return pushed, pushed_rows, size_of
+
+    def _control(
+        self,
+        scene: Scene,
+        states: Sequence[Array],
+        channels: Sequence[Array],
+        outputs: list[ControlOutput],
+        pushed: list[int],
+        pushed_rows: NDArray[np.int64],
+        size_of: list[float],
+        nominal_step: Callable[[Sequence[Array], list[ControlOutput]], None] | None = None,
+    ) -> None:
+        """Steps 3 and 4 after :meth:`_measure`: the nominal inputs (``nominal_step(channels, outputs)``; None: the SDRE group's step), then the inputs."""
+        rows, N = self.rows, len(self._forces)
         done = self._nominal_out
         for i in rows:
             done[i] = _PENDING
         try:
-            self._nominals.step(scene, states, channels, done)
+            if nominal_step is None:
+                self._nominals.step(scene, states, channels, done)
+            else:
+                nominal_step(channels, done)
         except BaseException:
             # the sample ends at the robot whose nominal failed: the ones before it get their force, as per-robot policies in this order give it
             stepped = [k for k, i in enumerate(rows) if done[i] is not _PENDING]
@@ -432,10 +470,8 @@ class APFForceGroup(Policy):
         if stacked.dim != dim:  # as a reader's B_p of another shape
             return False
         if Bp.shape[1:] != (dim, stacked.inputs):  # the first B_p, as _read_Bp sizes it
-            N = len(self._forces)
-            self._Bp = Bp = np.zeros((N, dim, stacked.inputs))
-            self._u_nom = np.zeros((N, stacked.inputs))
-            self._points = np.zeros((3, N, dim))
+            self._stacked_buffers(stacked)
+            Bp = self._Bp
         X = stacked.X
         try:
             for k in pushed:
@@ -445,6 +481,55 @@ class APFForceGroup(Policy):
         P, V, A0 = self._points
         stacked.read(pushed_rows, P, V, A0, Bp)
         return bool(_kernels.all_finite(Bp, pushed_rows))
+
+    def _stacked_buffers(self, stacked: StackedPointReader) -> None:
+        """The team reader's arrays: B_p (N, dim, m), the nominal inputs (N, m), its P, V, A0 (3, N, dim)."""
+        N, dim = len(self._forces), stacked.dim
+        self._Bp = np.zeros((N, dim, stacked.inputs))
+        self._u_nom = np.zeros((N, stacked.inputs))
+        self._points = np.zeros((3, N, dim))
+
+    def segment_parts(self) -> SegmentParts | None:
+        """The nominal group's parts (``SDREGroup.segment_parts``) with the forces' compiled sample (``apf_force_kernels._fused_force``), or None.
+
+        Ready when the nominal group is, every robot is read by one compiled team reader, no robot
+        reacts to obstacles, and a sample has sized the demands.
+        """
+        stacked = self._stacked
+        if stacked is None or stacked.callee is None or self._obstacles or self._totals.shape[1] != stacked.dim:
+            return None
+        parts = self._nominals.segment_parts()
+        if parts is None:
+            return None
+        if self._Bp.shape[1:] != (stacked.dim, stacked.inputs):
+            self._stacked_buffers(stacked)
+        N = len(self._forces)
+        counts = _FusedCounts(np.zeros(N, dtype=np.int64), np.zeros(N, dtype=np.int64), np.zeros(N))
+        P, V, A0 = self._points
+        args = (
+            self._scene_rows, self._params, self._totals, self._sizes, self._capped, np.zeros(N, dtype=np.int64), np.zeros(1, dtype=np.int64),
+            stacked.params, P, V, A0, self._Bp, _kernels.lstsq_rcond(self._Bp[0]), self._u_nom, np.array(self._slots, dtype=np.int64),
+            counts.active, counts.capped, counts.largest,
+        )  # fmt: skip
+        self._fused = counts
+        return replace(parts, group=self, filter=_kernels.fused_force_of(stacked.callee), filter_name="apf_force", filter_args=args)
+
+    def settle_segment(self, parts: SegmentParts, count: int, guards: np.ndarray) -> None:
+        """The nominal group's bookkeeping of ``count`` fused samples, then each force's counts."""
+        self._nominals.settle_segment(parts, count, guards)
+        counts = self._fused
+        for force, active, capped, largest in zip(self._forces, counts.active.tolist(), counts.capped.tolist(), counts.largest.tolist(), strict=True):
+            force._active += active
+            force._capped += capped
+            force._max = max(force._max, largest)
+
+    def finish_control(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
+        """The rest of :meth:`step` after a fused segment stopped in its control: the demands, the nominal ``u``, ``u_ff`` settled by the group, the inputs."""
+        measured = self._measure(scene, states)
+        # the segment's first stage read every pushed B_p finite at these states: the same reads, the same numbers
+        assert measured is not None  # noqa: S101
+        group = self._nominals
+        self._control(scene, states, channels, outputs, *measured, lambda rows, done: group.finish_control(scene, states, rows, done, u, u_ff))
 
     def _finish(
         self,

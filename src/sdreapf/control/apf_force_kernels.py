@@ -163,3 +163,67 @@ def team_add_inputs(members: NDArray[np.int64], Bp: Array, totals: Array, rcond:
         delta = np.linalg.lstsq(Bp[k], totals[k], rcond)[0]
         for c in range(u_out.shape[1]):
             u_out[k, c] = u_nom[k, c] + delta[c]
+
+
+# --- one sample of the group inside a fused segment of the team loop (sdreapf.sim.segment) ---------------------
+
+
+def _team_point(which: NDArray[np.int64], X: Array, params: Array, P: Array, V: Array, A0: Array, Bp: Array) -> None:
+    """Stands for the robots' compiled team point reader in :func:`_fused_force` (``TeamPointReader.callee``); :func:`fused_force_of` binds it."""
+    raise NotImplementedError("a fused force is made by fused_force_of(kernel)")
+
+
+def _fused_force(stage: int, X: Array, u: Array, points: Array, surface: Array, channel_rows: Array, args: tuple[Any, ...]) -> int:
+    r""":class:`~sdreapf.control.apf_force.APFForceGroup`'s step around its nominal SDRE group, in the two stages of a fused segment; 0: done.
+
+    ``args``: ``APFForceGroup.fused_arguments``, the group's own arrays. Stage 0 (the scene's
+    ``points`` (N, dim) and ``surface`` (N, N) of this sample, before the nominals): every robot's
+    capped demand (:func:`team_demand`), the pushed robots (:math:`a_{rep,k} \ne 0`, ascending)
+    and their :math:`B_{p,k}` at ``X`` (N, n) by the team reader; 1 when a :math:`B_p` is not
+    finite (the loop's Python then does the whole sample: the group steps robot by robot).
+    Stage 1 (``u`` (N, m): the nominal inputs): :math:`u_k = u_{nom,k} + B_{p,k}^{+} a_{rep,k}` of
+    the pushed robots (:func:`team_add_inputs`), each robot's channel :math:`\|a_{rep,k}\|` at
+    ``slots[k]`` and its counts (active and capped samples, the largest demand).
+    """
+    rows, params, totals, sizes, capped, pushed, count, point_params, P, V, A0, Bp, rcond, u_nom, slots, active, capped_count, largest = args
+    n = X.shape[0]
+    if stage == 0:
+        team_demand(rows, points, surface, params, totals, sizes, capped)
+        c = 0
+        for k in range(n):  # np.flatnonzero(sizes)
+            if sizes[k] != 0.0:
+                pushed[c] = k
+                c += 1
+        count[0] = c
+        if c == 0:
+            return 0
+        _team_point(pushed[:c], X, point_params, P, V, A0, Bp)
+        return 0 if all_finite(Bp, pushed[:c]) else 1
+    c = count[0]
+    if c:
+        members = pushed[:c]
+        for k in members:
+            for a in range(u.shape[1]):
+                u_nom[k, a] = u[k, a]
+        team_add_inputs(members, Bp, totals, rcond, u_nom, u)
+    for k in range(n):
+        size = sizes[k]
+        channel_rows[k, slots[k]] = size
+        if size != 0.0:  # APFForceController._count
+            active[k] += 1
+            capped_count[k] += 1 if capped[k] else 0
+            if size > largest[k]:
+                largest[k] = size
+    return 0
+
+
+_fused_forces: dict[object, object] = {}
+
+
+def fused_force_of(point_kernel: Any) -> object:
+    """The compiled :func:`_fused_force` of robots read by the numba kernel ``point_kernel``, named ``apf_force_<its name>`` (made once per kernel, kept)."""
+    made = _fused_forces.get(point_kernel)
+    if made is None:
+        name = point_kernel.py_func.__name__  # every kernel accel makes has its Python function (accel.kernels)
+        made = _fused_forces[point_kernel] = accel.njit_specialized(_fused_force, __name__, f"apf_force_{name}", _team_point=point_kernel)
+    return made

@@ -626,9 +626,11 @@ def _team_point(which: NDArray[np.int64], X: Array, params: Array, P: Array, V: 
     raise NotImplementedError("a fused filter is made by fused_filter_of(kernel)")
 
 
-def _fused_filter(X: Array, u: Array, channel_rows: Array, args: tuple[Any, ...]) -> int:
+def _fused_filter(stage: int, X: Array, u: Array, points: Array, surface: Array, channel_rows: Array, args: tuple[Any, ...]) -> int:
     r"""One sample of the filter (``CBFPolicy._step_native`` after the nominal inputs), in place: :data:`FILTER_OK` or :data:`FILTER_IN_PYTHON`.
 
+    The segment's stage 0 (the scene's ``points``, ``surface``) does nothing: the filter reads its
+    own point dynamics. At stage 1,
     ``X`` (N, n): the robots' states; ``u`` (N, m): the nominal inputs on entry, the filtered ones
     on :data:`FILTER_OK`; ``channel_rows`` (N, C): each robot's channels, ``cbf.*`` at
     ``slots[i]``. ``args`` are :meth:`sdreapf.control.cbf._Team.fused_arguments`, the team's own
@@ -642,6 +644,8 @@ def _fused_filter(X: Array, u: Array, channel_rows: Array, args: tuple[Any, ...]
     Python). Otherwise each robot's ``cbf.*`` channels (status, :math:`h_{\min}`, active rows) are
     written and its tallies (``h_negative``, ``max_time``) carried on.
     """
+    if stage == 0:
+        return FILTER_OK
     point, layout, world, numbers, out_rows, qp, relaxed, work, team, answers, tally = args
     everyone, params, P, V, A0, Bp = point
     sizes, every_input, used_now, used_scratch, idx, real, radii, alpha = layout

@@ -106,10 +106,13 @@ class SegmentParts:
         The policy (:class:`~.sdre_group.SDREGroup`, or a filter around one): :meth:`settle` and
         :meth:`finish` hand the segment's outcome back to it.
     filter, filter_name, filter_args
-        A compiled filter of the group's inputs at every sample, ``filter(X, u, channel_rows,
-        filter_args) -> int`` (0: ``u`` (N, m) replaced by the filtered inputs; else the sample's
-        filter is left to Python), its name in the segment's, and its arguments (the filter's own
-        arrays); None: the group's inputs are the robots'.
+        A compiled filter of the group's inputs at every sample, ``filter(stage, X, u, points,
+        surface, channel_rows, filter_args) -> int``, its name in the segment's, and its arguments
+        (the filter's own arrays); None: the group's inputs are the robots'. Stage 0 comes after
+        the scene's points (N, dim) and surface distances (N, N), before the rule and the group's
+        steps (nonzero: the loop's Python does the whole sample); stage 1 after the group's steps,
+        with ``u`` (N, m) their inputs, which it replaces by the filtered ones (nonzero: the group
+        settles its control and the policy finishes the sample in Python, :meth:`finish`).
     """
 
     kernels: ModelKernels

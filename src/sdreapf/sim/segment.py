@@ -13,9 +13,11 @@ functions in the same order:
    when a weight reads it, that pair's closing speed :math:`-(d^k - d^{k-1})/\Delta t`;
 2. **control**: the coefficients :math:`c_{k,t} = L_t q_t` (:func:`~sdreapf.avoidance.potentials.team_q`)
    and each robot's compiled SDRE step (the design kind's ``<prefix>_sdre_step``, as the group's
-   call runs it); then, for a policy that filters the group's inputs (the CBF-QP filter around its
-   nominal SDRE group: ``SegmentParts.filter``, :func:`~sdreapf.control.cbf_kernels._fused_filter`),
-   its compiled sample, which replaces the inputs by the filtered ones; the ``apf.*``,
+   call runs it); then, for a policy that filters the group's inputs (``SegmentParts.filter``:
+   the CBF-QP filter around its nominal SDRE group, :func:`~sdreapf.control.cbf_kernels._fused_filter`;
+   APF-force's forces, :func:`~sdreapf.control.apf_force_kernels._fused_force`), its compiled
+   stage 1, which replaces the inputs by the filtered ones (its stage 0 ran after the pair
+   matrices: the forces' demands and their robots' :math:`B_p`); the ``apf.*``,
    ``riccati.residual`` (and the filter's) channels and the controllers' tallies;
 3. **record** (every ``every``-th sample) the states, inputs, feed-forwards, channels, points and the
    pair distances (or each robot's nearest), and **track** the closest approach;
@@ -23,18 +25,21 @@ functions in the same order:
 
 The call returns at the end of the segment, or early, at the first sample that needs the loop's
 Python: a reference point not finite, a pair closer than the contact distance (it is logged), a
-collision not yet reported, a compiled step that declined or a sampling ratio above its limit
-(the group settles that sample: :meth:`~sdreapf.control.sdre_group.SDREGroup.finish_control`), a
-filter that leaves its sample to Python (the CBF-QP filter: a QP without a hard solution, new QP
-columns, pair rows beyond its buffers; the group settles the sample, then the filter runs), a new
-state not finite. Python then does that sample as the loop does (``stop`` says which part is
+collision not yet reported, a filter's stage 0 that leaves the sample to Python (APF-force: a
+pushed robot's :math:`B_p` not finite), a compiled step that declined or a sampling ratio above
+its limit (the group settles that sample: :meth:`~sdreapf.control.sdre_group.SDREGroup.finish_control`),
+a filter's stage 1 that leaves its sample to Python (the CBF-QP filter: a QP without a hard
+solution, new QP columns, pair rows beyond its buffers; the group settles the sample, then the
+filter runs), a new state not finite. Python then does that sample as the loop does (``stop`` says which part is
 left), and the next segment starts after it. Segments end at the loop's progress samples, so
 progress and Ctrl-C behave as sample by sample.
 
 Where it runs (:meth:`~.simulate.FusedSegments.of`): the team is one :class:`~sdreapf.control.sdre_group.SDREGroup`
 of every robot, in order, ready for its compiled call (:meth:`~sdreapf.control.group.Policy.segment_parts`),
 or a CBF-QP filter around one (:meth:`~sdreapf.control.cbf.CBFPolicy.segment_parts`: DAQP's C entry,
-one compiled team point reader, no actuator polytope, a diagonal H);
+one compiled team point reader, no actuator polytope, a diagonal H), or APF-force's group around
+one (:meth:`~sdreapf.control.apf_force.APFForceGroup.segment_parts`: one compiled team point
+reader, no obstacle demands);
 one compiled plant kind advances every robot (:attr:`~.integrators.TeamStepper.whole`) and
 declares its collision point (:attr:`~sdreapf.models.compiled.ModelKernels.point`); ideal flight
 (no actuators, wind, sensing or delay; control at every step); every robot one sphere, no
@@ -109,12 +114,12 @@ def _team_q(*args: object) -> int:
     raise NotImplementedError("a fused segment is made by segment_kernel_of(design, plant)")
 
 
-def _filter(X: Array, u: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
-    """Stands for the policy's filter of the nominal inputs in :func:`_segment` (:attr:`~sdreapf.control.group.SegmentParts.filter`); 0: filtered."""
+def _filter(stage: int, X: Array, u: Array, points: Array, surface: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
+    """Stands for the policy's filter of the group's inputs in :func:`_segment` (:attr:`~sdreapf.control.group.SegmentParts.filter`); 0: done."""
     raise NotImplementedError("a fused segment is made by segment_kernel_of(design, plant)")
 
 
-def _no_filter(X: Array, u: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
+def _no_filter(stage: int, X: Array, u: Array, points: Array, surface: Array, channel_rows: Array, args: tuple[object, ...]) -> int:
     """The filter of a team without one: the SDRE's inputs as they are."""
     return 0
 
@@ -282,7 +287,9 @@ def _segment(
     group's arrays are :class:`~sdreapf.control.group.SegmentParts`; ``maxima`` (N, 2) and
     ``guard_sum`` (N, 2) are carried over the committed samples; the record's rows start at ``r0``.
     ``filter_args``: the arguments of the policy's filter (``SegmentParts.filter_args``; ``()``
-    without one), which replaces the group's inputs ``u`` before the channels are written.
+    without one). The filter's stage 0 runs after the scene's pair matrices, before the rule (it
+    reads the points and surface distances; nonzero: Python does the whole sample); its stage 1
+    after the group's steps replaces the inputs ``u`` (nonzero: the rest of the control is Python's).
     """
     N = X.shape[0]
     n_pairs = pair_i.shape[0]
@@ -311,6 +318,9 @@ def _segment(
             break
         _pair_matrices(points, radius_sum, centre, surface, closest)
         if closest[0] < contact_m or closest[0] < collision_m:  # before the rule: a stop here leaves the rule's state as it was
+            stop = 1
+            break
+        if _filter(0, cur, u, points, surface, channel_rows, filter_args) != 0:  # the filter's scene stage: Python does the whole sample
             stop = 1
             break
         avoidance = centre if avoid_centre else surface
@@ -358,7 +368,7 @@ def _segment(
         if declined:
             stop = 2
             break
-        if _filter(cur, u, channel_rows, filter_args) != 0:  # the filter's sample is left to Python: the group settles its control first
+        if _filter(1, cur, u, points, surface, channel_rows, filter_args) != 0:  # left to Python: the group settles its control, then the filter
             stop = 2
             break
         for i in range(N):
