@@ -395,6 +395,18 @@ def module_name() -> str:
     return "_aot_" + kernel_sources_stamp().hex()[:16]
 
 
+_specialized: dict[tuple[Any, ...], Any] = {}
+
+
+def njit_specialized_once(template: F, module: str, name: str, **callees: Any) -> F:
+    """:func:`njit_specialized`, made once per template, name and callees and kept: a second call returns the first copy."""
+    key = (template, module, name, *sorted(callees.items()))
+    made = _specialized.get(key)
+    if made is None:
+        made = _specialized[key] = njit_specialized(template, module, name, **callees)
+    return cast(F, made)
+
+
 def ahead_of_time(module: str, function: str, jitted: F) -> F:
     """``module.function``'s ahead-of-time compiled export when :func:`aot_module` has it, else ``jitted``.
 

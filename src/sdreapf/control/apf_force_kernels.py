@@ -217,13 +217,6 @@ def _fused_force(stage: int, X: Array, u: Array, points: Array, surface: Array, 
     return 0
 
 
-_fused_forces: dict[object, object] = {}
-
-
 def fused_force_of(point_kernel: Any) -> object:
     """The compiled :func:`_fused_force` of robots read by the numba kernel ``point_kernel``, named ``apf_force_<its name>`` (made once per kernel, kept)."""
-    made = _fused_forces.get(point_kernel)
-    if made is None:
-        name = point_kernel.py_func.__name__  # every kernel accel makes has its Python function (accel.kernels)
-        made = _fused_forces[point_kernel] = accel.njit_specialized(_fused_force, __name__, f"apf_force_{name}", _team_point=point_kernel)
-    return made
+    return accel.njit_specialized_once(_fused_force, __name__, f"apf_force_{point_kernel.py_func.__name__}", _team_point=point_kernel)

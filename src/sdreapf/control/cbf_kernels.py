@@ -720,13 +720,6 @@ def _fused_filter(stage: int, X: Array, u: Array, points: Array, surface: Array,
     return FILTER_OK
 
 
-_fused_filters: dict[object, object] = {}
-
-
 def fused_filter_of(point_kernel: Any) -> object:
     """The compiled :func:`_fused_filter` of robots read by the numba kernel ``point_kernel``, named ``cbf_filter_<its name>`` (made once per kernel, kept)."""
-    made = _fused_filters.get(point_kernel)
-    if made is None:
-        name = point_kernel.py_func.__name__  # every kernel accel makes has its Python function (accel.kernels)
-        made = _fused_filters[point_kernel] = accel.njit_specialized(_fused_filter, __name__, f"cbf_filter_{name}", _team_point=point_kernel)
-    return made
+    return accel.njit_specialized_once(_fused_filter, __name__, f"cbf_filter_{point_kernel.py_func.__name__}", _team_point=point_kernel)
