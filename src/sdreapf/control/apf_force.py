@@ -41,7 +41,7 @@ regulator fly through it). Channel ``apf_force.magnitude`` = :math:`\|a_{rep}\|`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING, cast
@@ -428,18 +428,15 @@ class APFForceGroup(Policy):
         pushed: list[int],
         pushed_rows: NDArray[np.int64],
         size_of: list[float],
-        nominal_step: Callable[[Sequence[Array], list[ControlOutput]], None] | None = None,
+        computed: tuple[Array, Array] | None = None,
     ) -> None:
-        """Steps 3 and 4 after :meth:`_measure`: the nominal inputs (``nominal_step(channels, outputs)``; None: the SDRE group's step), then the inputs."""
+        """Steps 3 and 4 after :meth:`_measure`: the nominal inputs (``SDREGroup.step_or_finish``, ``computed`` a fused segment's), then the inputs."""
         rows, N = self.rows, len(self._forces)
         done = self._nominal_out
         for i in rows:
             done[i] = _PENDING
         try:
-            if nominal_step is None:
-                self._nominals.step(scene, states, channels, done)
-            else:
-                nominal_step(channels, done)
+            self._nominals.step_or_finish(scene, states, channels, done, computed)
         except BaseException:
             # the sample ends at the robot whose nominal failed: the ones before it get their force, as per-robot policies in this order give it
             stepped = [k for k, i in enumerate(rows) if done[i] is not _PENDING]
@@ -528,8 +525,7 @@ class APFForceGroup(Policy):
         measured = self._measure(scene, states)
         # the segment's first stage read every pushed B_p finite at these states: the same reads, the same numbers
         assert measured is not None  # noqa: S101
-        group = self._nominals
-        self._control(scene, states, channels, outputs, *measured, lambda rows, done: group.finish_control(scene, states, rows, done, u, u_ff))
+        self._control(scene, states, channels, outputs, *measured, (u, u_ff))
 
     def _finish(
         self,

@@ -185,9 +185,9 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -1054,9 +1054,9 @@ class CBFPolicy(GroupPolicy):
         args = team.fused_arguments(self._slots_array, fused)
         if args is None:
             return None
-        callee = team.stacked.callee if team.stacked is not None else None
         self._fused = fused
-        return replace(parts, group=self, filter=kernels.fused_filter_of(callee), filter_name="cbf", filter_args=args)
+        stacked = cast(StackedPointReader, team.stacked)  # fused_arguments gave arguments: one compiled team reader, with its callee
+        return replace(parts, group=self, filter=kernels.fused_filter_of(stacked.callee), filter_name="cbf", filter_args=args)
 
     def settle_segment(self, parts: SegmentParts, count: int, guards: np.ndarray) -> None:
         """The nominal group's bookkeeping of ``count`` fused samples, then this filter's: every robot's QP solved hard at each of them."""
@@ -1075,9 +1075,9 @@ class CBFPolicy(GroupPolicy):
     def finish_control(self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], u: Array, u_ff: Array) -> None:
         """The rest of :meth:`step` after a fused segment stopped in it: the nominal inputs ``u``, ``u_ff`` (N, m) settled by the group, then the filter."""
         assert self._group is not None  # noqa: S101 - segment_parts gave the parts
-        group, mine = self._group, [states[i] for i in self.rows]
+        mine = [states[i] for i in self.rows]
         self._team.measure(scene, mine)
-        self._step_native(scene, states, mine, channels, outputs, lambda rows, nominal: group.finish_control(scene, states, rows, nominal, u, u_ff))
+        self._step_native(scene, states, mine, channels, outputs, (u, u_ff))
 
     def _step_native(
         self,
@@ -1086,12 +1086,12 @@ class CBFPolicy(GroupPolicy):
         mine: Sequence[Array],
         channels: Sequence[Array],
         outputs: list[ControlOutput],
-        group_step: Callable[[Sequence[Array], list[ControlOutput]], None] | None = None,
+        computed: tuple[Array, Array] | None = None,
     ) -> None:
         """:meth:`step` on the native path: the nominals (one :class:`~.sdre_group.SDREGroup` call when they form one), then every QP in one compiled call.
 
-        ``group_step(channels, outputs)``: how the group gives its nominal inputs (None: its
-        :meth:`~.sdre_group.SDREGroup.step`). What a failing nominal (robot k) leaves is the
+        ``computed``: a fused segment's outputs of the group's compiled call at this sample (None:
+        the group steps, :meth:`~.sdre_group.SDREGroup.step_or_finish`). What a failing nominal (robot k) leaves is the
         per-robot order's: decentralized, the robots before k have their filtered inputs, channels
         and counts; centralized, no robot has.
         """
@@ -1099,10 +1099,7 @@ class CBFPolicy(GroupPolicy):
         nominal = [_NOT_STEPPED] * len(states)
         if self.params.mode == "centralized":
             if group is not None:
-                if group_step is None:
-                    group.step(scene, states, self._group_channels, nominal)
-                else:
-                    group_step(self._group_channels, nominal)
+                group.step_or_finish(scene, states, self._group_channels, nominal, computed)
                 scratch = [self._group_channels[i] for i in rows]
             else:
                 for k, i in enumerate(rows):
@@ -1115,10 +1112,7 @@ class CBFPolicy(GroupPolicy):
             return
         try:
             if group is not None:
-                if group_step is None:
-                    group.step(scene, states, channels, nominal)
-                else:
-                    group_step(channels, nominal)
+                group.step_or_finish(scene, states, channels, nominal, computed)
             else:
                 for k, i in enumerate(rows):
                     nominal[i] = self.nominals[k].step(i, mine[k], scene, channels[i][: self._slots[k]])

@@ -285,6 +285,18 @@ class SDREGroup(Policy):
         self._team.credit(self._team.guards)
         self._settle(scene, states, channels, outputs, list(range(len(self._controllers))), u, u_ff)
 
+    def step_or_finish(
+        self, scene: Scene, states: Sequence[Array], channels: Sequence[Array], outputs: list[ControlOutput], computed: tuple[Array, Array] | None
+    ) -> None:
+        """:meth:`step`, or with ``computed`` = (u, u_ff) (N, m), a fused segment's outputs of this sample's compiled call, :meth:`finish_control`.
+
+        For a policy around the group (a filter) whose own step runs either way.
+        """
+        if computed is None:
+            self.step(scene, states, channels, outputs)
+        else:
+            self.finish_control(scene, states, channels, outputs, *computed)
+
     def blame(self) -> str:
         """The controller of the robot being stepped, as for a per-robot policy."""
         return f"the controller of {self.names[self._current]}" if self.names else "the sdre group"
